@@ -1,0 +1,252 @@
+"""Thesis XML (Appendix A) to typed :class:`Config`, and back."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+from senmp.config.schema import Attr, attr_error, read_attrs
+from senmp.config.types import (
+    CONNECTION_ATTRS,
+    CONTROLLER_ATTRS,
+    INTERVAL_ATTRS,
+    LAYER_ATTRS,
+    NETWORK_ATTRS,
+    SENMP_ATTRS,
+    SYSTEMS,
+    Config,
+    Connection,
+    DoublePoleSystemConfig,
+    Interval,
+    Layer,
+    NetworkConfig,
+    RobotServerConfig,
+    SenmpConfig,
+    XorSystemConfig,
+)
+from senmp.config.xmltree import Node, parse_xml
+from senmp.errors import ConfigError
+
+
+def load_config(path: str | Path) -> Config:
+    """The typed configuration of an experiment file; :class:`ConfigError` if it cannot run."""
+    return parse_config(parse_xml(path), str(path))
+
+
+def loads_config(text: str | bytes, source: str = "<string>") -> Config:
+    """Like :func:`load_config`, from the text of a file."""
+    raw = text.encode() if isinstance(text, str) else text
+    return parse_config(parse_xml(source, raw), source)
+
+
+def _children(node: Node, path: str, allowed: tuple[str, ...]) -> list[Node]:
+    if node.text.strip():
+        raise ConfigError(path, node.line, "text content is not allowed", element=node.tag)
+    for child in node.children:
+        if child.tag not in allowed:
+            names = ", ".join(f"<{a}>" for a in allowed) or "none"
+            raise ConfigError(
+                path, child.line, f"unknown element inside <{node.tag}>",
+                element=child.tag, allowed=f"allowed: {names}",
+            )
+    return node.children
+
+
+def parse_config(root: Node, path: str) -> Config:
+    if root.tag != "controller":
+        raise ConfigError(path, root.line, "the root element must be <controller>", element=root.tag)
+    top = read_attrs(root, CONTROLLER_ATTRS, path)
+    kids = _children(root, path, (*SYSTEMS, "senmp"))
+    systems = [k for k in kids if k.tag in SYSTEMS]
+    senmps = [k for k in kids if k.tag == "senmp"]
+    if len(systems) != 1:
+        line = systems[1].line if len(systems) > 1 else root.line
+        raise ConfigError(
+            path, line, f"expected exactly one system element, found {len(systems)}",
+            element="controller", allowed="one of " + ", ".join(f"<{s}>" for s in SYSTEMS),
+        )
+    if len(senmps) != 1:
+        line = senmps[1].line if len(senmps) > 1 else root.line
+        raise ConfigError(
+            path, line, f"expected exactly one <senmp>, found {len(senmps)}", element="controller"
+        )
+    sys_node = systems[0]
+    cls, schema = SYSTEMS[sys_node.tag]
+    _children(sys_node, path, ())
+    system = cls(**read_attrs(sys_node, schema, path))
+    senmp = _parse_senmp(senmps[0], path)
+    config = Config(epochs=top["epochs"], system=system, senmp=senmp, source=path)
+    _check_system(config, sys_node, senmps[0], path)
+    return config
+
+
+def _parse_senmp(node: Node, path: str) -> SenmpConfig:
+    values = read_attrs(node, SENMP_ATTRS, path)
+    nets = _children(node, path, ("neuralnetwork",))
+    if len(nets) != 1:
+        raise ConfigError(
+            path, nets[1].line if nets else node.line,
+            f"expected exactly one <neuralnetwork>, found {len(nets)}", element="senmp",
+        )
+    return SenmpConfig(**values, network=_parse_network(nets[0], path))
+
+
+def _parse_network(node: Node, path: str) -> NetworkConfig:
+    head = read_attrs(node, NETWORK_ATTRS, path)
+    kids = _children(node, path, ("layer", "connection", "interval"))
+    layer_nodes = [k for k in kids if k.tag == "layer"]
+    conn_nodes = [k for k in kids if k.tag == "connection"]
+    int_nodes = [k for k in kids if k.tag == "interval"]
+    for k in kids:
+        _children(k, path, ())
+
+    intervals: dict[str, Interval] = {}
+    for n in int_nodes:
+        v = read_attrs(n, INTERVAL_ATTRS, path)
+        if v["id"] in intervals:
+            raise attr_error(n, path, "id", f"interval '{v['id']}' is defined twice")
+        if v["end"] < v["begin"]:
+            raise attr_error(n, path, "end", f"{v['end']} is before begin {v['begin']}",
+                             "allowed: end >= begin")
+        intervals[v["id"]] = Interval(**v)
+    for name in ("forward", "recurrent"):
+        if name not in intervals:
+            raise ConfigError(path, node.line, f"missing <interval id='{name}'>",
+                              element="neuralnetwork")
+    fwd, rec = intervals["forward"], intervals["recurrent"]
+    if rec.begin <= fwd.end:
+        n = next(n for n in int_nodes if n.attrs.get("id") == "recurrent")
+        raise attr_error(n, path, "begin", f"recurrent interval starts at {rec.begin}, inside or "
+                         f"before the forward interval", f"allowed: > {fwd.end}")
+
+    layers: list[Layer] = []
+    lnode: dict[str, Node] = {}
+    for n in layer_nodes:
+        v = read_attrs(n, LAYER_ATTRS, path)
+        if v["id"] in lnode:
+            raise attr_error(n, path, "id", f"layer '{v['id']}' is defined twice")
+        if v["time"] not in fwd:
+            raise attr_error(n, path, "time", f"slot {v['time']} is outside the forward interval",
+                             f"allowed: {fwd.begin}..{fwd.end}")
+        lnode[v["id"]] = n
+        layers.append(Layer(**v, line=n.line))
+    if not layers:
+        raise ConfigError(path, node.line, "no <layer>", element="neuralnetwork")
+    for kind in ("input", "output"):
+        of_kind = [la for la in layers if la.type == kind]
+        if len(of_kind) != 1:
+            where = lnode[of_kind[1].id] if len(of_kind) > 1 else node
+            raise ConfigError(path, where.line, f"expected exactly one {kind} layer, "
+                              f"found {len(of_kind)}", element=where.tag)
+
+    slot_users: dict[int, str] = {la.time: f"layer '{la.id}'" for la in layers}
+    connections: list[Connection] = []
+    seen_edges: dict[tuple[str, str, str], int] = {}
+    for n in conn_nodes:
+        v = read_attrs(n, CONNECTION_ATTRS, path)
+        for attr, names in (("from", (v["source"],)), ("to", v["targets"])):
+            for name in names:
+                if name not in lnode:
+                    raise attr_error(n, path, attr, f"no layer with id '{name}'",
+                                     "allowed: " + ", ".join(f"'{i}'" for i in lnode))
+        if len(v["functions"]) != len(v["times"]):
+            raise attr_error(n, path, "time", f"{len(v['times'])} slot(s) for "
+                             f"{len(v['functions'])} function(s)",
+                             "allowed: one slot per function")
+        if len(set(v["functions"])) != len(v["functions"]):
+            raise attr_error(n, path, "function", "a function is listed twice")
+        if len(set(v["targets"])) != len(v["targets"]):
+            raise attr_error(n, path, "to", "a layer is listed twice")
+        if v["source"] in v["targets"] and (v["functions"] != ("recurrent",)):
+            raise attr_error(n, path, "function", "a connection from a layer to itself carries "
+                             "feedback only", "allowed: 'recurrent' with to = from alone")
+        if v["source"] in v["targets"] and len(v["targets"]) > 1:
+            raise attr_error(n, path, "to", "a within-layer connection names only its own layer")
+        for fn, slot in zip(v["functions"], v["times"], strict=True):
+            interval = fwd if fn == "forward" else rec
+            if slot not in interval:
+                raise attr_error(n, path, "time", f"{fn} slot {slot} is outside the {fn} "
+                                 f"interval", f"allowed: {interval.begin}..{interval.end}")
+            user = slot_users.get(slot)
+            if user is not None and user.startswith("layer"):
+                raise attr_error(n, path, "time", f"slot {slot} is already used by {user}",
+                                 "allowed: a slot of its own, apart from layer slots")
+            slot_users.setdefault(slot, "connection")
+            for target in v["targets"]:
+                key = (v["source"], target, fn)
+                if key in seen_edges:
+                    raise attr_error(n, path, "to", f"the {fn} edges {v['source']} -> {target} "
+                                     f"are already made on line {seen_edges[key]}")
+                seen_edges[key] = n.line
+        connections.append(Connection(**v, line=n.line))
+
+    order = (
+        [la for la in layers if la.type == "input"]
+        + [la for la in layers if la.type == "hidden"]
+        + [la for la in layers if la.type == "output"]
+    )
+    return NetworkConfig(
+        format=head["format"], biasnodes=head["biasnodes"], layers=tuple(order),
+        connections=tuple(connections), forward=fwd, recurrent=rec,
+    )
+
+
+def _check_system(config: Config, sys_node: Node, senmp_node: Node, path: str) -> None:
+    """Network shape against what the system feeds it and reads from it."""
+    net = config.network
+    inp = next(la for la in net.layers if la.type == "input")
+    out = next(la for la in net.layers if la.type == "output")
+    sysc = config.system
+    if isinstance(sysc, XorSystemConfig):
+        n_in, outs = 2, (1,)
+    elif isinstance(sysc, DoublePoleSystemConfig):
+        n_in, outs = (3 if sysc.nonmarkov else 6), (1, 2)
+    elif isinstance(sysc, RobotServerConfig):
+        if sysc.bumpers not in (0, 2, 4):
+            raise attr_error(sys_node, path, "bumpers", f"{sysc.bumpers} bumpers",
+                             "allowed: 0, 2 or 4")
+        n_in, outs = sysc.sonarcount + sysc.bumpers, (2, 4)
+    else:  # pragma: no cover - SYSTEMS and this function are kept in step
+        return
+    net_node = senmp_node.children[0]
+    layer_node = {c.attrs.get("id"): c for c in net_node.children if c.tag == "layer"}
+    if inp.size != n_in:
+        raise attr_error(layer_node[inp.id], path, "size", f"<{sysc.tag}> feeds {n_in} sensory "
+                         f"inputs, the input layer has {inp.size}", f"allowed: {n_in}")
+    if out.size not in outs:
+        raise attr_error(layer_node[out.id], path, "size", f"<{sysc.tag}> reads "
+                         f"{' or '.join(map(str, outs))} outputs, the output layer has {out.size}",
+                         "allowed: " + " or ".join(map(str, outs)))
+    if config.senmp.method == "ea" and config.senmp.configs < 2:  # pragma: no cover - low=2
+        raise attr_error(senmp_node, path, "configs", "the EA needs two parents")
+
+
+def _element(tag: str, schema: tuple[Attr, ...], obj: object, indent: str, close: bool) -> str:
+    parts = []
+    for a in schema:
+        value = getattr(obj, a.py)
+        if value is None:
+            continue
+        parts.append(f"{a.name}={quoteattr(a.format(value))}".replace('"', "'"))
+    pad = "\n" + indent + " " * (len(tag) + 2)
+    body = " ".join(parts) if len(parts) <= 5 else pad.join(parts)
+    return f"{indent}<{tag} {body}{'/' if close else ''}>" if parts else f"{indent}<{tag}>"
+
+
+def config_to_xml(config: Config) -> str:
+    """The experiment file of ``config``, every attribute written out (defaults included)."""
+    sysc = config.system
+    _, sys_schema = SYSTEMS[sysc.tag]
+    net = config.network
+    lines = [f"<controller epochs='{config.epochs}'>",
+             _element(sysc.tag, sys_schema, sysc, "  ", True),
+             _element("senmp", SENMP_ATTRS, config.senmp, "  ", False),
+             _element("neuralnetwork", NETWORK_ATTRS, net, "    ", False)]
+    for la in net.layers:
+        lines.append(_element("layer", LAYER_ATTRS, la, "      ", True))
+    for c in net.connections:
+        lines.append(_element("connection", CONNECTION_ATTRS, c, "      ", True))
+    for iv in (net.forward, net.recurrent):
+        lines.append(_element("interval", INTERVAL_ATTRS, iv, "      ", True))
+    lines += ["    </neuralnetwork>", "  </senmp>", "</controller>", ""]
+    return "\n".join(lines)

@@ -1,0 +1,156 @@
+"""Typed reading of XML attributes: one :class:`Attr` per attribute, with its type and range."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from senmp.config.xmltree import Node
+from senmp.errors import ConfigError
+
+REQUIRED = object()
+
+
+@dataclass(frozen=True)
+class Attr:
+    """An XML attribute: its name, type, default and the values it may take.
+
+    ``kind`` is one of ``bool``, ``int``, ``float``, ``str``, ``choice``, ``intlist``,
+    ``strlist``, ``choicelist``. ``low``/``high`` bound numbers (``low_open`` makes the lower
+    bound strict). ``field`` is the Python name when it differs from the XML name.
+    """
+
+    name: str
+    kind: str
+    default: Any = REQUIRED
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    choices: tuple[str, ...] = ()
+    field: str | None = None
+    doc: str = ""
+
+    @property
+    def py(self) -> str:
+        return self.field or self.name
+
+    def allowed(self) -> str:
+        if self.kind == "bool":
+            return "allowed: 'true' or 'false'"
+        if self.kind in ("choice", "choicelist"):
+            opts = ", ".join(f"'{c}'" for c in self.choices)
+            return f"allowed: {opts}" + (", comma-separated" if self.kind == "choicelist" else "")
+        if self.kind in ("int", "float", "intlist"):
+            what = {"int": "an integer", "float": "a number", "intlist": "comma-separated integers"}
+            parts = [what[self.kind]]
+            if self.low is not None:
+                parts.append(f"{'>' if self.low_open else '>='} {_num(self.low)}")
+            if self.high is not None:
+                parts.append(f"<= {_num(self.high)}")
+            return "allowed: " + " ".join(parts)
+        if self.kind == "strlist":
+            return "allowed: comma-separated names"
+        return "allowed: text"
+
+    def parse(self, text: str) -> Any:
+        """Return the typed value of ``text``, or raise ``ValueError`` with what is wrong."""
+        s = text.strip()
+        if self.kind == "bool":
+            if s not in ("true", "false"):
+                raise ValueError(f"'{text}' is not a boolean")
+            return s == "true"
+        if self.kind == "int":
+            return self._range(_int(s))
+        if self.kind == "float":
+            try:
+                v = float(s)
+            except ValueError:
+                raise ValueError(f"'{text}' is not a number") from None
+            if not math.isfinite(v):
+                raise ValueError(f"'{text}' is not a finite number")
+            return self._range(v)
+        if self.kind == "choice":
+            if s not in self.choices:
+                raise ValueError(f"'{text}' is not a known value")
+            return s
+        if self.kind == "str":
+            return s
+        items = [p.strip() for p in s.split(",")]
+        if not s or any(not p for p in items):
+            raise ValueError(f"'{text}' has an empty item")
+        if self.kind == "intlist":
+            return tuple(self._range(_int(p)) for p in items)
+        if self.kind == "choicelist":
+            bad = [p for p in items if p not in self.choices]
+            if bad:
+                raise ValueError(f"'{bad[0]}' is not a known value")
+        return tuple(items)
+
+    def format(self, value: Any) -> str:
+        """The XML text of a typed value (inverse of :meth:`parse`)."""
+        if self.kind == "bool":
+            return "true" if value else "false"
+        if self.kind in ("intlist", "strlist", "choicelist"):
+            return ",".join(str(v) for v in value)
+        if self.kind == "float":
+            return repr(float(value))
+        return str(value)
+
+    def _range(self, v: float) -> Any:
+        if self.low is not None and (v < self.low or (self.low_open and v == self.low)):
+            raise ValueError(f"{_num(v)} is too small")
+        if self.high is not None and v > self.high:
+            raise ValueError(f"{_num(v)} is too large")
+        return v
+
+
+def _int(s: str) -> int:
+    try:
+        return int(s)
+    except ValueError:
+        raise ValueError(f"'{s}' is not an integer") from None
+
+
+def _num(v: float) -> str:
+    return str(int(v)) if float(v).is_integer() else str(v)
+
+
+def read_attrs(node: Node, schema: tuple[Attr, ...], path: str) -> dict[str, Any]:
+    """Typed values of ``node``'s attributes by Python name, defaults filled in.
+
+    Unknown attributes, missing required ones and bad values raise :class:`ConfigError`.
+    """
+    by_name = {a.name: a for a in schema}
+    for name in node.attrs:
+        if name not in by_name:
+            known = ", ".join(a.name for a in schema)
+            raise ConfigError(
+                path, node.attr_lines.get(name, node.line), "unknown attribute",
+                element=node.tag, attribute=name, allowed=f"known: {known}",
+            )
+    out: dict[str, Any] = {}
+    for a in schema:
+        if a.name in node.attrs:
+            try:
+                out[a.py] = a.parse(node.attrs[a.name])
+            except ValueError as exc:
+                raise ConfigError(
+                    path, node.attr_lines.get(a.name, node.line), str(exc),
+                    element=node.tag, attribute=a.name, allowed=a.allowed(),
+                ) from None
+        elif a.default is REQUIRED:
+            raise ConfigError(
+                path, node.line, "missing", element=node.tag, attribute=a.name, allowed=a.allowed()
+            )
+        else:
+            out[a.py] = a.default
+    return out
+
+
+def attr_error(node: Node, path: str, attribute: str, message: str, allowed: str = "") -> ConfigError:
+    """A :class:`ConfigError` pointing at ``attribute`` of ``node``."""
+    return ConfigError(
+        path, node.attr_lines.get(attribute, node.line), message,
+        element=node.tag, attribute=attribute, allowed=allowed or None,
+    )

@@ -1,0 +1,239 @@
+"""The typed configuration of an experiment, one dataclass per XML element.
+
+Field names follow the XML attribute names of the thesis files (Appendix A) so that a file and
+its configuration read alike; a few properties give the thesis's words for them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from senmp.config.schema import Attr
+
+NODE_FUNCTIONS = ("linear", "threshold", "tanh", "logistic", "pulsed")
+LAYER_TYPES = ("input", "hidden", "output")
+EDGE_FUNCTIONS = ("forward", "recurrent")
+METHODS = ("factoredsampling", "ea")
+
+CONTROLLER_ATTRS = (Attr("epochs", "int", low=1, doc="maximum number of generations"),)
+
+LAYER_ATTRS = (
+    Attr("id", "str"),
+    Attr("size", "int", low=1),
+    Attr("type", "choice", "hidden", choices=LAYER_TYPES),
+    Attr("function", "choice", choices=NODE_FUNCTIONS),
+    Attr("time", "int", low=0),
+)
+CONNECTION_ATTRS = (
+    Attr("from", "str", field="source"),
+    Attr("to", "strlist", field="targets"),
+    Attr("function", "choicelist", choices=EDGE_FUNCTIONS, field="functions"),
+    Attr("time", "intlist", low=0, field="times"),
+)
+INTERVAL_ATTRS = (
+    Attr("id", "choice", choices=EDGE_FUNCTIONS),
+    Attr("begin", "int", low=0),
+    Attr("end", "int", low=0),
+)
+NETWORK_ATTRS = (
+    Attr("format", "int", 1, low=1, high=1),
+    Attr("biasnodes", "int", 0, low=0),
+)
+SENMP_ATTRS = (
+    Attr("configs", "int", low=2, doc="ensemble (population) size N"),
+    Attr("offsetradius", "float", 0.0, low=0),
+    Attr("offsetsigma", "float", 0.05, low=0, low_open=True, doc="initial 2*sigma^2"),
+    Attr("normalizephase", "bool", True),
+    Attr("normalizefeedback", "bool", False),
+    Attr("normalizetau", "bool", False),
+    Attr("resetactionpotential", "bool", True),
+    Attr("locksigma", "bool", False),
+    Attr("enablenodeoutputlog", "bool", False),
+    Attr("enablenodeactionpotentiallog", "bool", False),
+    Attr("lambda", "float", 0.01, low=0, low_open=True, field="lambda_"),
+    Attr("method", "choice", "factoredsampling", choices=METHODS),
+    Attr("seed", "int", None, low=0),
+    Attr("normalizationradius", "float", None, low=0),
+)
+XOR_ATTRS = (
+    Attr("mseenabled", "bool", False),
+    Attr("enabletau", "bool", True),
+    Attr("enablefeedback", "bool", True),
+    Attr("mse", "float", 0.0, low=0),
+    Attr("stopifoptimal", "bool", True),
+    Attr("enablelog", "bool", False),
+)
+DOUBLE_POLE_ATTRS = (
+    Attr("time", "int", 100_000, low=1, doc="steps to balance"),
+    Attr("polelength", "float", 1.0, low=0, low_open=True, doc="full length of pole 1 (m)"),
+    Attr("nonmarkov", "bool", False),
+    Attr("stopifoptimal", "bool", True),
+    Attr("tracklimit", "float", 2.4, low=0, low_open=True),
+    Attr("protocol", "choice", "thesis", choices=("thesis", "gruau")),
+)
+ROBOT_ATTRS = (
+    Attr("host", "str", "localhost"),
+    Attr("port", "int", 7020, low=1, high=65535),
+    Attr("time", "int", 200, low=1, doc="control steps per network"),
+    Attr("bumpers", "int", 2, low=0, high=4),
+    Attr("maxspeed", "float", 200.0, low=0, low_open=True, doc="Nomad units, 0.1 inch/s"),
+    Attr("sonarrange", "float", 100.0, low=0, low_open=True, high=100),
+    Attr("closehighmeasurements", "bool", False),
+    Attr("enablelog", "bool", False),
+    Attr("collideanddie", "bool", False),
+    Attr("sonarcount", "int", 7, low=1, high=16),
+    Attr("world", "str", None),
+    Attr("collisionpenalty", "float", 0.2, low=0),
+)
+
+
+@dataclass(frozen=True)
+class Layer:
+    id: str
+    size: int
+    type: str
+    function: str
+    time: int
+    line: int = field(default=0, compare=False, repr=False)
+
+
+@dataclass(frozen=True)
+class Connection:
+    source: str
+    targets: tuple[str, ...]
+    functions: tuple[str, ...]
+    times: tuple[int, ...]
+    line: int = field(default=0, compare=False, repr=False)
+
+
+@dataclass(frozen=True)
+class Interval:
+    id: str
+    begin: int
+    end: int
+
+    def __contains__(self, slot: object) -> bool:
+        return isinstance(slot, int) and self.begin <= slot <= self.end
+
+
+@dataclass(frozen=True)
+class NetworkConfig:
+    """``<neuralnetwork>``: layers, connections and the two slot intervals."""
+
+    format: int
+    biasnodes: int
+    layers: tuple[Layer, ...]
+    connections: tuple[Connection, ...]
+    forward: Interval
+    recurrent: Interval
+
+
+@dataclass(frozen=True)
+class SenmpConfig:
+    """``<senmp>``: the ensemble, its initialisation and the mutation switches (SPEC §1, §4)."""
+
+    configs: int
+    offsetradius: float
+    offsetsigma: float
+    normalizephase: bool
+    normalizefeedback: bool
+    normalizetau: bool
+    resetactionpotential: bool
+    locksigma: bool
+    enablenodeoutputlog: bool
+    enablenodeactionpotentiallog: bool
+    lambda_: float
+    method: str
+    seed: int | None
+    normalizationradius: float | None
+    network: NetworkConfig
+
+    @property
+    def population_size(self) -> int:
+        return self.configs
+
+
+@dataclass(frozen=True)
+class XorSystemConfig:
+    """``<xorsystem>`` (SPEC §6.1)."""
+
+    mseenabled: bool
+    enabletau: bool
+    enablefeedback: bool
+    mse: float
+    stopifoptimal: bool
+    enablelog: bool
+    tag = "xorsystem"
+
+
+@dataclass(frozen=True)
+class DoublePoleSystemConfig:
+    """``<doublepolesystem>`` (SPEC §6.2)."""
+
+    time: int
+    polelength: float
+    nonmarkov: bool
+    stopifoptimal: bool
+    tracklimit: float
+    protocol: str
+    enabletau = True
+    enablefeedback = True
+    tag = "doublepolesystem"
+
+
+@dataclass(frozen=True)
+class RobotServerConfig:
+    """``<robotserver>``: the navigation system (SPEC §6.3); embedded simulator by default."""
+
+    host: str
+    port: int
+    time: int
+    bumpers: int
+    maxspeed: float
+    sonarrange: float
+    closehighmeasurements: bool
+    enablelog: bool
+    collideanddie: bool
+    sonarcount: int
+    world: str | None
+    collisionpenalty: float
+    enabletau = True
+    enablefeedback = True
+    stopifoptimal = False
+    tag = "robotserver"
+
+
+SystemConfig = XorSystemConfig | DoublePoleSystemConfig | RobotServerConfig
+
+SYSTEMS: dict[str, tuple[type, tuple[Attr, ...]]] = {
+    "xorsystem": (XorSystemConfig, XOR_ATTRS),
+    "doublepolesystem": (DoublePoleSystemConfig, DOUBLE_POLE_ATTRS),
+    "robotserver": (RobotServerConfig, ROBOT_ATTRS),
+}
+
+
+@dataclass(frozen=True)
+class Config:
+    """A whole experiment file: ``<controller epochs>`` with one system and one ``<senmp>``."""
+
+    epochs: int
+    system: SystemConfig
+    senmp: SenmpConfig
+    source: str | None = field(default=None, compare=False)
+
+    @property
+    def network(self) -> NetworkConfig:
+        return self.senmp.network
+
+    def with_seed(self, seed: int | None) -> Config:
+        return replace(self, senmp=replace(self.senmp, seed=seed))
+
+    def with_epochs(self, epochs: int) -> Config:
+        return replace(self, epochs=epochs)
+
+    def with_senmp(self, **changes: Any) -> Config:
+        return replace(self, senmp=replace(self.senmp, **changes))
+
+    def with_system(self, **changes: Any) -> Config:
+        return replace(self, system=replace(self.system, **changes))

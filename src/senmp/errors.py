@@ -1,0 +1,49 @@
+"""Errors that the command line reports as one line and a non-zero exit code."""
+
+from __future__ import annotations
+
+
+class SenmpError(Exception):
+    """Base of every error meant for the user: the message is the whole story."""
+
+    exit_code = 1
+
+
+class ConfigError(SenmpError):
+    """A configuration file that cannot be run: names the file, line, element and attribute.
+
+    Formats as ``FILE:LINE: attribute 'X' of <element>: what is wrong (what is allowed)``.
+    """
+
+    exit_code = 2
+
+    def __init__(
+        self,
+        path: str,
+        line: int | None,
+        message: str,
+        *,
+        element: str | None = None,
+        attribute: str | None = None,
+        allowed: str | None = None,
+    ) -> None:
+        self.path = path
+        self.line = line
+        self.element = element
+        self.attribute = attribute
+        self.allowed = allowed
+        self.message = message
+        where = f"{path}:{line}" if line is not None else path
+        subject = ""
+        if attribute is not None and element is not None:
+            subject = f"attribute '{attribute}' of <{element}>: "
+        elif element is not None:
+            subject = f"<{element}>: "
+        tail = f" ({allowed})" if allowed else ""
+        super().__init__(f"{where}: {subject}{message}{tail}")
+
+
+class RunError(SenmpError):
+    """A run directory that cannot be resumed, read or written."""
+
+    exit_code = 2
