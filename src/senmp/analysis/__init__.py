@@ -1,0 +1,1 @@
+"""Statistics computed from ensembles and run directories (pure NumPy, no plotting)."""
