@@ -54,7 +54,8 @@ def _children(node: Node, path: str, allowed: tuple[str, ...]) -> list[Node]:
 
 def parse_config(root: Node, path: str) -> Config:
     if root.tag != "controller":
-        raise ConfigError(path, root.line, "the root element must be <controller>", element=root.tag)
+        raise ConfigError(path, root.line, "the root element must be <controller>",
+                          element=root.tag)
     top = read_attrs(root, CONTROLLER_ATTRS, path)
     kids = _children(root, path, (*SYSTEMS, "senmp"))
     systems = [k for k in kids if k.tag in SYSTEMS]

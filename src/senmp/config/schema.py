@@ -148,7 +148,9 @@ def read_attrs(node: Node, schema: tuple[Attr, ...], path: str) -> dict[str, Any
     return out
 
 
-def attr_error(node: Node, path: str, attribute: str, message: str, allowed: str = "") -> ConfigError:
+def attr_error(
+    node: Node, path: str, attribute: str, message: str, allowed: str = ""
+) -> ConfigError:
     """A :class:`ConfigError` pointing at ``attribute`` of ``node``."""
     return ConfigError(
         path, node.attr_lines.get(attribute, node.line), message,

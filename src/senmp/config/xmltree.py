@@ -89,7 +89,8 @@ def parse_xml(source: str | Path, raw: bytes | None = None) -> Node:
     except DefusedXmlException as exc:
         line = parser.parser.CurrentLineNumber if parser.parser else None
         raise ConfigError(
-            path, line, f"refused XML construct: {type(exc).__name__} (DTDs and entities are not allowed)"
+            path, line, f"refused XML construct: {type(exc).__name__} "
+            "(DTDs and entities are not allowed)",
         ) from None
     if root is None:
         raise ConfigError(path, None, "malformed XML: no root element")
