@@ -1,0 +1,10 @@
+"""Double pole balancing (SPEC §6.2, thesis §7.2): physics, the task and a Gymnasium env.
+
+Importing this package registers the Gymnasium environment ``senmp/DoublePole-v0``.
+"""
+
+from senmp.tasks.double_pole.env import ENV_ID, DoublePoleEnv, DoublePoleError, register_env
+
+register_env()
+
+__all__ = ["ENV_ID", "DoublePoleEnv", "DoublePoleError"]
