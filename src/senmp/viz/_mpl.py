@@ -1,0 +1,61 @@
+"""Matplotlib access for the figures: object-oriented ``Figure`` only, never pyplot, so that
+plotting neither needs nor changes a global backend."""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Iterable
+from pathlib import Path
+
+from senmp.errors import SenmpError
+
+try:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+except ImportError as exc:  # pragma: no cover - exercised only without the extra
+    raise SenmpError(
+        "plotting needs the optional viz extra: pip install 'senmp[viz]'"
+    ) from exc
+
+__all__ = ["Figure", "new_figure", "png_bytes", "rgb_array", "save_figure"]
+
+DPI = 120
+
+
+def new_figure(width: float, height: float) -> Figure:
+    """A figure of ``width`` × ``height`` inches with an Agg canvas attached."""
+    fig = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def save_figure(
+    fig: Figure, out_dir: str | Path, stem: str, formats: Iterable[str] = ("png", "svg")
+) -> list[Path]:
+    """Write ``fig`` as ``out_dir/stem.<format>`` for each format; returns the paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for fmt in formats:
+        path = out / f"{stem}.{fmt}"
+        fig.savefig(path, format=fmt, dpi=DPI)
+        paths.append(path)
+    return paths
+
+
+def png_bytes(fig: Figure, dpi: int = DPI) -> bytes:
+    """The figure as PNG bytes."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
+
+
+def rgb_array(fig: Figure):  # -> np.ndarray (h, w, 3) uint8
+    """Render the figure and return its pixels as an RGB array."""
+    import numpy as np
+
+    canvas = fig.canvas
+    if not isinstance(canvas, FigureCanvasAgg):
+        canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[:, :, :3].copy()
