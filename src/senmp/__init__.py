@@ -1,6 +1,12 @@
-"""senmp: the Stochastic Evolutionary Neuron Migration Process."""
+"""senmp: the Stochastic Evolutionary Neuron Migration Process.
 
-from senmp.config import load_config
+Neurons live in a plane; connection weights follow from their distance and phase (eq. 6.1); an
+ensemble of networks evolves by per-neuron fitness-proportional resampling, and the spreading
+neuron cloud anneals the search.
+"""
 
-__all__ = ["load_config"]
 __version__ = "0.1.0"
+
+from senmp.api import evaluate, load_config, weights  # noqa: E402
+
+__all__ = ["__version__", "evaluate", "load_config", "weights"]

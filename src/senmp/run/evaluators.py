@@ -1,0 +1,149 @@
+"""Evaluating an ensemble in this process, in a local process pool, or on a Ray cluster.
+
+Every evaluator splits nothing but the work: each network's result depends only on its genome
+and its draws, so one process and many give identical results.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from typing import Protocol
+
+import numpy as np
+
+from senmp.config import Config, config_to_xml, loads_config
+from senmp.tasks.base import Evaluation, Task, make_task
+
+
+class Evaluator(Protocol):
+    """What the run loop needs: evaluate an ensemble given its draws; release resources."""
+
+    def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation: ...
+
+    def close(self) -> None: ...
+
+
+class LocalEvaluator:
+    """Evaluate in this process with the run's own task."""
+
+    def __init__(self, task: Task) -> None:
+        self.task = task
+
+    def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
+        return self.task.evaluate(population, draws)
+
+    def close(self) -> None:
+        pass
+
+
+_WORKER_TASK: Task | None = None
+
+
+def _init_worker(xml: str) -> None:
+    global _WORKER_TASK
+    _WORKER_TASK = make_task(loads_config(xml, "<run config>"))
+
+
+def _evaluate_chunk(population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
+    assert _WORKER_TASK is not None
+    return _WORKER_TASK.evaluate(population, draws)
+
+
+def chunk_bounds(size: int, parts: int) -> list[tuple[int, int]]:
+    """Contiguous, nearly equal ``(start, stop)`` chunks of ``range(size)``."""
+    parts = max(1, min(parts, size))
+    edges = np.linspace(0, size, parts + 1).round().astype(int)
+    return [(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
+
+
+class ProcessPoolEvaluator:
+    """Evaluate contiguous chunks of the ensemble in ``workers`` local processes.
+
+    Each worker builds its own task from the configuration once; works from a script or a
+    notebook (processes are forked on Linux, spawned elsewhere).
+    """
+
+    def __init__(self, config: Config, workers: int) -> None:
+        method = "fork" if sys.platform.startswith("linux") else "spawn"
+        self.workers = workers
+        self.pool = ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context(method),
+            initializer=_init_worker, initargs=(config_to_xml(config),),
+        )
+
+    def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
+        bounds = chunk_bounds(population.shape[0], self.workers)
+        futures = [
+            self.pool.submit(_evaluate_chunk, population[a:b],
+                             None if draws is None else draws[a:b])
+            for a, b in bounds
+        ]
+        return Evaluation.concat([f.result() for f in futures])
+
+    def close(self) -> None:
+        self.pool.shutdown(cancel_futures=True)
+
+
+class RayEvaluator:
+    """Evaluate chunks on Ray actors, each holding its own task (``pip install senmp[ray]``).
+
+    ``address`` is passed to ``ray.init`` (``None`` starts or joins a local cluster).
+    """
+
+    def __init__(self, config: Config, workers: int, address: str | None = None) -> None:
+        try:
+            import ray
+        except ImportError:  # pragma: no cover - depends on the optional extra
+            from senmp.errors import SenmpError
+
+            raise SenmpError("the Ray backend needs the 'ray' extra: pip install "
+                             "'senmp[ray]'") from None
+        self.ray = ray
+        if not ray.is_initialized():
+            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+        xml = config_to_xml(config)
+
+        @ray.remote
+        class _Worker:
+            def __init__(self, xml: str) -> None:
+                _init_worker(xml)
+
+            def evaluate(self, population, draws):  # type: ignore[no-untyped-def]
+                return _evaluate_chunk(population, draws)
+
+        self.actors = [_Worker.remote(xml) for _ in range(workers)]
+
+    def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
+        bounds = chunk_bounds(population.shape[0], len(self.actors))
+        refs = [actor.evaluate.remote(population[a:b], None if draws is None else draws[a:b])
+                for actor, (a, b) in zip(self.actors, bounds, strict=False)]
+        return Evaluation.concat(self.ray.get(refs))
+
+    def close(self) -> None:
+        for actor in self.actors:
+            self.ray.kill(actor)
+
+
+def default_workers() -> int:
+    """All cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def make_evaluator(config: Config, task: Task, workers: int | None,
+                   backend: str = "local") -> Evaluator:
+    """The evaluator for ``workers`` processes (``None``: all cores where the task gains)."""
+    if workers is None:
+        workers = default_workers() if getattr(task, "parallel_worthwhile", False) else 1
+    if workers < 1:
+        raise ValueError("workers must be at least 1")
+    if workers == 1 or not task.parallel_safe:
+        return LocalEvaluator(task)
+    if backend == "ray":
+        return RayEvaluator(config, workers)
+    return ProcessPoolEvaluator(config, workers)

@@ -1,0 +1,110 @@
+"""Ask/tell interface of the neuron migration process, with exactly serialisable state."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+
+from senmp.config.types import Config
+from senmp.model.genome import initial_population
+from senmp.search.operators import METHODS, MutationParams, mutate
+
+SEARCH_STREAM = 0
+EVALUATION_STREAM = 1
+
+
+def search_generator(seed: int) -> np.random.Generator:
+    """The search's generator for a run seed (independent of the evaluation streams)."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed,
+                                                                      spawn_key=(SEARCH_STREAM,))))
+
+
+def evaluation_generator(seed: int, generation: int) -> np.random.Generator:
+    """The generator of generation ``generation``'s evaluation draws (start states etc.)."""
+    ss = np.random.SeedSequence(seed, spawn_key=(EVALUATION_STREAM, generation))
+    return np.random.Generator(np.random.PCG64(ss))
+
+
+def mutation_params(config: Config) -> MutationParams:
+    s = config.senmp
+    return MutationParams(
+        lambda_=s.lambda_, normalize_phase=s.normalizephase,
+        normalize_feedback=s.normalizefeedback, normalize_tau=s.normalizetau,
+        lock_sigma=s.locksigma, enable_tau=bool(getattr(config.system, "enabletau", True)),
+        enable_feedback=bool(getattr(config.system, "enablefeedback", True)),
+        normalization_radius=s.normalizationradius,
+    )
+
+
+class Senmp:
+    """The SENMP search: ``ask()`` the ensemble to evaluate, ``tell(fitness)`` to migrate it.
+
+    ``generation`` counts the generations told so far (0 before the first ``tell``), and
+    ``evaluations`` the networks evaluated.
+    """
+
+    def __init__(self, population: np.ndarray, rng: np.random.Generator,
+                 params: MutationParams, method: str = "factoredsampling") -> None:
+        if method not in METHODS:
+            raise ValueError(f"unknown method {method!r} (known: {', '.join(METHODS)})")
+        self.population = np.ascontiguousarray(population, dtype=np.float64)
+        self.rng = rng
+        self.params = params
+        self.method = method
+        self.generation = 0
+        self.evaluations = 0
+
+    @classmethod
+    def from_config(cls, config: Config, n_neurons: int, seed: int) -> Senmp:
+        """A fresh search for ``config`` (an initial ensemble drawn from the seed)."""
+        rng = search_generator(seed)
+        params = mutation_params(config)
+        s = config.senmp
+        pop = initial_population(
+            s.configs, n_neurons, rng, lambda_=s.lambda_, offset_radius=s.offsetradius,
+            offset_sigma=s.offsetsigma, enable_tau=params.enable_tau,
+            enable_feedback=params.enable_feedback,
+        )
+        return cls(pop, rng, params, s.method)
+
+    def ask(self) -> np.ndarray:
+        """The ensemble to evaluate next, ``(N, n, 6)`` (a copy)."""
+        return self.population.copy()
+
+    def tell(self, fitness: np.ndarray) -> None:
+        """Resample the ensemble in proportion to ``fitness`` and mutate it."""
+        fitness = np.asarray(fitness, dtype=np.float64)
+        if fitness.shape != (self.population.shape[0],):
+            raise ValueError(f"expected {self.population.shape[0]} fitness values, "
+                             f"got shape {fitness.shape}")
+        parents = METHODS[self.method](self.population, fitness, self.rng)
+        self.population = mutate(parents, self.rng, self.params)
+        self.generation += 1
+        self.evaluations += fitness.size
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue exactly: arrays and a JSON-able header."""
+        return {
+            "population": self.population.copy(),
+            "header": json.dumps({
+                "rng": self.rng.bit_generator.state,
+                "generation": self.generation,
+                "evaluations": self.evaluations,
+                "method": self.method,
+                "params": asdict(self.params),
+            }),
+        }
+
+    @classmethod
+    def from_state_dict(cls, state: dict[str, Any]) -> Senmp:
+        header = json.loads(str(state["header"]))
+        rng = np.random.Generator(np.random.PCG64())
+        rng.bit_generator.state = header["rng"]
+        search = cls(np.asarray(state["population"]), rng, MutationParams(**header["params"]),
+                     header["method"])
+        search.generation = int(header["generation"])
+        search.evaluations = int(header["evaluations"])
+        return search

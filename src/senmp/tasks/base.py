@@ -1,0 +1,116 @@
+"""What every task (system) provides to the run loop, and the registry of tasks.
+
+A task turns an ensemble ``(N, n, 6)`` into fitness. It never imports the search: the run loop
+connects the two. All randomness a task needs arrives through :meth:`Task.draw`, from a
+generator that the run derives from the seed and the generation, so that evaluation is the same
+in one process or many.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from senmp.config.types import Config
+from senmp.model.network import NetworkSpec
+
+
+@dataclass
+class Evaluation:
+    """Per-network results of evaluating an ensemble."""
+
+    fitness: np.ndarray
+    solved: np.ndarray
+    extras: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @classmethod
+    def concat(cls, parts: list[Evaluation]) -> Evaluation:
+        """Join the evaluations of consecutive chunks of one ensemble."""
+        keys = parts[0].extras.keys()
+        return cls(
+            fitness=np.concatenate([p.fitness for p in parts]),
+            solved=np.concatenate([p.solved for p in parts]),
+            extras={k: np.concatenate([p.extras[k] for p in parts]) for k in keys},
+        )
+
+
+class Task:
+    """Base of the systems. Subclasses implement :meth:`evaluate`; the rest has defaults."""
+
+    #: end the run at the first solution (the system's ``stopifoptimal``)
+    stop_if_optimal: bool = True
+    #: networks can be evaluated independently (in any process), given their draws
+    parallel_safe: bool = True
+    #: evaluation is costly enough that all cores are used unless told otherwise
+    parallel_worthwhile: bool = False
+
+    def __init__(self, config: Config, spec: NetworkSpec) -> None:
+        self.config = config
+        self.spec = spec
+
+    def draw(self, count: int, rng: np.random.Generator) -> np.ndarray | None:
+        """Per-network random data for one generation (e.g. start states), or ``None``."""
+        return None
+
+    def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
+        raise NotImplementedError
+
+    def solution_index(self, evaluation: Evaluation) -> int | None:
+        """The network at which the run counts as solved in this generation, or ``None``.
+
+        The run then costs ``(g − 1)·N + index + 1`` evaluations (SPEC §4).
+        """
+        hits = np.flatnonzero(evaluation.solved)
+        return int(hits[0]) if hits.size else None
+
+    def milestones(self, evaluation: Evaluation) -> dict[str, bool]:
+        """Named events whose first generation the run records (e.g. a first perfect network)."""
+        return {}
+
+    def metrics(self, evaluation: Evaluation) -> dict[str, float]:
+        """Extra per-generation figures written to ``generations.csv``."""
+        return {}
+
+    def state_dict(self) -> dict[str, Any]:
+        """State carried between evaluations (robot pose, neuron state), for checkpoints."""
+        return {}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if state:
+            raise ValueError(f"{type(self).__name__} carries no state")
+
+
+TaskFactory = Callable[[Config, NetworkSpec], Task]
+_REGISTRY: dict[str, TaskFactory] = {}
+_MODULES = {
+    "xorsystem": "senmp.tasks.xor",
+    "doublepolesystem": "senmp.tasks.double_pole",
+    "robotserver": "senmp.tasks.navigation",
+}
+
+
+def register(tag: str) -> Callable[[TaskFactory], TaskFactory]:
+    """Register a task factory for the XML system element ``tag``."""
+
+    def deco(factory: TaskFactory) -> TaskFactory:
+        _REGISTRY[tag] = factory
+        return factory
+
+    return deco
+
+
+def make_task(config: Config, spec: NetworkSpec | None = None) -> Task:
+    """The task of ``config``'s system element."""
+    import importlib
+
+    tag = config.system.tag
+    if tag not in _REGISTRY and tag in _MODULES:
+        importlib.import_module(_MODULES[tag])
+    if tag not in _REGISTRY:
+        from senmp.errors import SenmpError
+
+        raise SenmpError(f"no task is available for <{tag}>")
+    return _REGISTRY[tag](config, spec or NetworkSpec.from_config(config.network))

@@ -1,0 +1,77 @@
+"""The XOR problem (thesis §7.1, SPEC §6.1).
+
+The four patterns (0,0)→0, (0,1)→1, (1,0)→1, (1,1)→0 are presented in that order, one network
+step each, action potentials reset before each pattern. Fitness is 1/(MSE + ε), ε = 0.001.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from senmp.config.types import Config, XorSystemConfig
+from senmp.model.genome import TAU
+from senmp.model.network import NetworkSpec
+from senmp.model.weights import lateral_weights
+from senmp.tasks.base import Evaluation, Task, register
+
+PATTERNS = np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0], [1.0, 1.0]])
+TARGETS = np.array([0.0, 1.0, 1.0, 0.0])
+EPSILON = 0.001
+
+
+@njit
+def _respond(step, wf, wr, tau, patterns, out_start, out_stop):
+    size, n = tau.shape
+    out = np.empty((size, patterns.shape[0], out_stop - out_start))
+    v = np.zeros(n)
+    y = np.zeros(n)
+    for i in range(size):
+        for p in range(patterns.shape[0]):
+            v[:] = 0.0
+            y[:] = 0.0
+            step(wf[i], wr[i], tau[i], v, y, patterns[p])
+            out[i, p, :] = y[out_start:out_stop]
+    return out
+
+
+def responses(spec: NetworkSpec, population: np.ndarray) -> np.ndarray:
+    """Outputs ``(N, 4, n_outputs)`` of every network for the four XOR patterns."""
+    wf, wr = lateral_weights(spec, population)
+    tau = np.ascontiguousarray(population[..., TAU])
+    sl = spec.output_slice
+    return _respond(spec.step, wf, wr, tau, PATTERNS, sl.start, sl.stop)
+
+
+@register("xorsystem")
+class XorTask(Task):
+    """XOR with the thesis's fitness and both solution criteria of SPEC §6.1."""
+
+    def __init__(self, config: Config, spec: NetworkSpec) -> None:
+        super().__init__(config, spec)
+        assert isinstance(config.system, XorSystemConfig)
+        self.system: XorSystemConfig = config.system
+        self.stop_if_optimal = self.system.stopifoptimal
+
+    def evaluate(self, population: np.ndarray, draws: np.ndarray | None = None) -> Evaluation:
+        out = responses(self.spec, population)[..., 0]
+        mse = np.mean((out - TARGETS) ** 2, axis=1)
+        return Evaluation(fitness=1.0 / (mse + EPSILON), solved=mse == 0.0, extras={"mse": mse})
+
+    def _ensemble_solved(self, ev: Evaluation) -> bool:
+        return bool(np.mean(ev.extras["mse"]) <= self.system.mse)
+
+    def solution_index(self, evaluation: Evaluation) -> int | None:
+        if self.system.mseenabled:
+            return evaluation.fitness.size - 1 if self._ensemble_solved(evaluation) else None
+        return super().solution_index(evaluation)
+
+    def milestones(self, evaluation: Evaluation) -> dict[str, bool]:
+        marks = {"perfect_network": bool(evaluation.solved.any())}
+        if self.system.mseenabled:
+            marks["ensemble_mse"] = self._ensemble_solved(evaluation)
+        return marks
+
+    def metrics(self, evaluation: Evaluation) -> dict[str, float]:
+        mse = evaluation.extras["mse"]
+        return {"mean_mse": float(mse.mean()), "perfect_networks": float(np.sum(mse == 0.0))}
