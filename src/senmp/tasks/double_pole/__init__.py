@@ -1,10 +1,12 @@
 """Double pole balancing (SPEC §6.2, thesis §7.2): physics, the task and a Gymnasium env.
 
-Importing this package registers the Gymnasium environment ``senmp/DoublePole-v0``.
+Importing this package registers the task for ``<doublepolesystem>`` and the Gymnasium
+environment ``senmp/DoublePole-v0``.
 """
 
 from senmp.tasks.double_pole.env import ENV_ID, DoublePoleEnv, DoublePoleError, register_env
+from senmp.tasks.double_pole.task import DoublePoleTask
 
 register_env()
 
-__all__ = ["ENV_ID", "DoublePoleEnv", "DoublePoleError"]
+__all__ = ["ENV_ID", "DoublePoleEnv", "DoublePoleError", "DoublePoleTask"]

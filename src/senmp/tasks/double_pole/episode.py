@@ -1,0 +1,134 @@
+"""Whole double pole evaluations as single compiled calls.
+
+Each kernel takes ``step``, the network's compiled step ``step(wf, wr, tau, v, y, inputs)``
+(:attr:`senmp.model.NetworkSpec.step`), and runs network and physics together inside one
+``@njit`` loop: reading the cart, one network step, the bang-bang force, two RK4 steps, the
+failure test (SPEC §6.2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from senmp.tasks.double_pole.gruau import EPISODE_STEPS, damping_fitness, jiggle
+from senmp.tasks.double_pole.physics import FORCE_MAG, act, bang_bang, failed, scaled_inputs
+
+
+@njit(inline="always")
+def _force(y, out0, n_out, midpoint):
+    if n_out == 2:
+        return bang_bang(y[out0], y[out0 + 1])
+    return FORCE_MAG if y[out0] >= midpoint else -FORCE_MAG
+
+
+@njit
+def episode(step, wf, wr, tau, v, y, state, markov, max_steps, track_limit, half_length_1,
+            out0, n_out, midpoint, jiggles, record):
+    """Balance from ``state`` (changed in place) for at most ``max_steps`` actions.
+
+    Returns the number of balanced steps: actions after which neither the cart nor a pole has
+    failed. ``jiggles[t]`` receives the damping term of the state after balanced step t + 1 (for
+    ``t < jiggles.shape[0]``); ``record[t]`` the state before action t and its force (7 columns)
+    for ``t < record.shape[0]``, and the final state after the last action.
+    """
+    inputs = np.empty(6 if markov else 3)
+    n_jiggle = jiggles.shape[0]
+    n_record = record.shape[0]
+    for t in range(max_steps):
+        scaled_inputs(state, markov, inputs)
+        step(wf, wr, tau, v, y, inputs)
+        force = _force(y, out0, n_out, midpoint)
+        if t < n_record:
+            record[t, :6] = state
+            record[t, 6] = force
+        act(state, force, half_length_1)
+        if failed(state, track_limit):
+            if t + 1 < n_record:
+                record[t + 1, :6] = state
+                record[t + 1, 6] = np.nan
+            return t
+        if t < n_jiggle:
+            jiggles[t] = jiggle(state)
+    if max_steps < n_record:
+        record[max_steps, :6] = state
+        record[max_steps, 6] = np.nan
+    return max_steps
+
+
+@njit
+def thesis_population(step, wf, wr, tau, theta1, markov, max_steps, track_limit, half_length_1,
+                      out0, n_out, midpoint, reset, v, y):
+    """Balanced steps of every network ``(N,)`` from θ1 = ``theta1[i]``, the thesis protocol.
+
+    ``v``/``y`` ``(n,)`` are the neuron state; with ``reset`` they are zeroed before each
+    network, otherwise each network inherits what the previous one left.
+    """
+    size = wf.shape[0]
+    steps = np.empty(size, np.int64)
+    state = np.empty(6)
+    no_jiggles = np.empty(0)
+    no_record = np.empty((0, 7))
+    for i in range(size):
+        if reset:
+            v[:] = 0.0
+            y[:] = 0.0
+        state[:] = 0.0
+        state[2] = theta1[i]
+        steps[i] = episode(step, wf[i], wr[i], tau[i], v, y, state, markov, max_steps,
+                           track_limit, half_length_1, out0, n_out, midpoint, no_jiggles,
+                           no_record)
+    return steps
+
+
+@njit
+def gruau_population(step, wf, wr, tau, start_theta1, markov, track_limit, half_length_1,
+                     out0, n_out, midpoint, reset, v, y):
+    """Damping fitness and balanced steps of every network's 1,000-step episode from
+    θ1 = ``start_theta1`` (Gruau protocol)."""
+    size = wf.shape[0]
+    fitness = np.empty(size)
+    steps = np.empty(size, np.int64)
+    state = np.empty(6)
+    jiggles = np.empty(EPISODE_STEPS)
+    no_record = np.empty((0, 7))
+    for i in range(size):
+        if reset:
+            v[:] = 0.0
+            y[:] = 0.0
+        state[:] = 0.0
+        state[2] = start_theta1
+        steps[i] = episode(step, wf[i], wr[i], tau[i], v, y, state, markov, EPISODE_STEPS,
+                           track_limit, half_length_1, out0, n_out, midpoint, jiggles,
+                           no_record)
+        fitness[i] = damping_fitness(jiggles, steps[i])
+    return fitness, steps
+
+
+@njit
+def gruau_solution_test(step, wf, wr, tau, start_theta1, long_steps, starts, markov,
+                        track_limit, half_length_1, out0, n_out, midpoint):
+    """NEAT's solution test of one network: balanced steps of the long run from θ1 =
+    ``start_theta1`` and, if it lasted all ``long_steps``, how many of ``starts`` it balances
+    for 1,000 steps (−1 when the long run failed). The network is reset before every trial."""
+    n = tau.shape[0]
+    v = np.zeros(n)
+    y = np.zeros(n)
+    state = np.zeros(6)
+    state[2] = start_theta1
+    no_jiggles = np.empty(0)
+    no_record = np.empty((0, 7))
+    lasted = episode(step, wf, wr, tau, v, y, state, markov, long_steps, track_limit,
+                     half_length_1, out0, n_out, midpoint, no_jiggles, no_record)
+    if lasted < long_steps:
+        return lasted, -1
+    score = 0
+    for s in range(starts.shape[0]):
+        v[:] = 0.0
+        y[:] = 0.0
+        state[:] = starts[s]
+        if episode(step, wf, wr, tau, v, y, state, markov, EPISODE_STEPS, track_limit,
+                   half_length_1, out0, n_out, midpoint, no_jiggles,
+                   no_record) == EPISODE_STEPS:
+            score += 1
+    return lasted, score

@@ -1,0 +1,166 @@
+"""The ``<doublepolesystem>`` task: thesis protocol and Gruau protocol (SPEC §6.2).
+
+``protocol='thesis'``: each network starts with θ1 ~ U[−1°, 1°] (drawn per network through
+:meth:`DoublePoleTask.draw`), fitness = balanced steps up to ``time``, solved = ``time`` steps.
+
+``protocol='gruau'``: fitness = damping fitness of one 1,000-step episode from θ1 = 0.07 rad
+(deterministic). As in NEAT's ``pole2_epoch``, each generation's champion (highest fitness,
+lowest index on ties) takes the solution test: ``time`` (100,000) steps from the same start, then
+the 625 generalisation starts; it is a solution when it balances at least 200 of them for 1,000
+steps. The run then counts ``(g − 1)·N + champion + 1`` evaluations; the tests are not counted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from senmp.config.types import Config, DoublePoleSystemConfig
+from senmp.model.genome import TAU
+from senmp.model.network import NetworkSpec
+from senmp.model.weights import lateral_weights
+from senmp.tasks.base import Evaluation, Task, register
+from senmp.tasks.double_pole import episode as kernels
+from senmp.tasks.double_pole import gruau, physics
+
+_MIDPOINTS = {"tanh": 0.0, "linear": 0.0, "logistic": 0.5, "threshold": 0.5, "pulsed": 0.5}
+
+
+@dataclass(frozen=True)
+class Setup:
+    """What the kernels need to know about the system and the network."""
+
+    markov: bool
+    time: int
+    track_limit: float
+    half_length_1: float
+    protocol: str
+    reset: bool
+    out0: int
+    n_out: int
+    midpoint: float
+
+    @classmethod
+    def from_config(cls, config: Config, spec: NetworkSpec) -> Setup:
+        system = config.system
+        assert isinstance(system, DoublePoleSystemConfig)
+        out = spec.output_slice
+        output_layer = spec.config.layers[-1]
+        return cls(
+            markov=not system.nonmarkov, time=system.time, track_limit=system.tracklimit,
+            half_length_1=0.5 * system.polelength, protocol=system.protocol,
+            reset=config.senmp.resetactionpotential, out0=out.start, n_out=out.stop - out.start,
+            midpoint=_MIDPOINTS[output_layer.function],
+        )
+
+
+@register("doublepolesystem")
+class DoublePoleTask(Task):
+    """Double pole balancing with or without velocity information (DPV / DPNV)."""
+
+    def __init__(self, config: Config, spec: NetworkSpec) -> None:
+        super().__init__(config, spec)
+        self.setup = Setup.from_config(config, spec)
+        self.stop_if_optimal = config.system.stopifoptimal
+        # without the reset, each network inherits the neuron state of the previous one
+        self.parallel_safe = self.setup.reset
+        self._v = np.zeros(spec.n)
+        self._y = np.zeros(spec.n)
+
+    # -- the Task interface ------------------------------------------------------------------
+
+    def draw(self, count: int, rng: np.random.Generator) -> np.ndarray | None:
+        if self.setup.protocol == "gruau":
+            return None
+        return physics.draw_theta1(count, rng)
+
+    def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
+        wf, wr = lateral_weights(self.spec, population)
+        tau = np.ascontiguousarray(population[..., TAU])
+        if self.setup.protocol == "gruau":
+            return self._evaluate_gruau(wf, wr, tau)
+        if draws is None or len(draws) != len(population):
+            raise ValueError("the thesis protocol needs one start angle per network (draw())")
+        s = self.setup
+        steps = kernels.thesis_population(
+            self.spec.step, wf, wr, tau, np.asarray(draws, dtype=np.float64), s.markov, s.time,
+            s.track_limit, s.half_length_1, s.out0, s.n_out, s.midpoint, s.reset, self._v,
+            self._y,
+        )
+        return Evaluation(
+            fitness=steps.astype(np.float64), solved=steps >= s.time, extras={"steps": steps}
+        )
+
+    def _evaluate_gruau(self, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray) -> Evaluation:
+        s = self.setup
+        fitness, steps = kernels.gruau_population(
+            self.spec.step, wf, wr, tau, gruau.START_THETA1, s.markov, s.track_limit,
+            s.half_length_1, s.out0, s.n_out, s.midpoint, s.reset, self._v, self._y,
+        )
+        size = len(fitness)
+        long_steps = np.full(size, -1, np.int64)
+        score = np.full(size, -1, np.int64)
+        champ = int(np.argmax(fitness))
+        long_steps[champ], score[champ] = kernels.gruau_solution_test(
+            self.spec.step, wf[champ], wr[champ], tau[champ], gruau.START_THETA1, s.time,
+            gruau.GENERALISATION_STARTS, s.markov, s.track_limit, s.half_length_1, s.out0,
+            s.n_out, s.midpoint,
+        )
+        solved = score >= gruau.GENERALISATION_PASS
+        return Evaluation(
+            fitness=fitness, solved=solved,
+            extras={"steps": steps, "long_test_steps": long_steps, "generalisation": score},
+        )
+
+    def milestones(self, evaluation: Evaluation) -> dict[str, bool]:
+        steps = evaluation.extras["steps"]
+        if self.setup.protocol == "gruau":
+            return {"balanced_1000": bool(np.any(steps >= gruau.EPISODE_STEPS)),
+                    "solved": bool(evaluation.solved.any())}
+        return {"balanced_1000": bool(np.any(steps >= 1000)),
+                "solved": bool(evaluation.solved.any())}
+
+    def metrics(self, evaluation: Evaluation) -> dict[str, float]:
+        steps = evaluation.extras["steps"]
+        out = {"mean_steps": float(steps.mean()), "max_steps": float(steps.max())}
+        if self.setup.protocol == "gruau":
+            out["champion_generalisation"] = float(evaluation.extras["generalisation"].max())
+        return out
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        if self.setup.reset:
+            return {}
+        return {"action_potential": self._v.copy(), "output": self._y.copy()}
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        if not state:
+            return
+        if self.setup.reset:
+            raise ValueError("a double pole task with resetactionpotential='true' has no state")
+        self._v[:] = state["action_potential"]
+        self._y[:] = state["output"]
+
+    # -- for figures and analyses -------------------------------------------------------------
+
+    def trajectory(self, genome: np.ndarray, steps: int, theta1: float | None = None,
+                   start: np.ndarray | None = None) -> np.ndarray:
+        """States before each action and the force applied, ``(T + 1, 7)`` for T balanced
+        steps (at most ``steps``); the last row is the final state with force NaN. The network
+        starts from rest; the cart from ``start``, or from θ1 (default: the protocol's start,
+        0 under the thesis protocol)."""
+        s = self.setup
+        if start is None:
+            if theta1 is None:
+                theta1 = gruau.START_THETA1 if s.protocol == "gruau" else 0.0
+            start = physics.initial_state(theta1)
+        state = np.array(start, dtype=np.float64)
+        wf, wr = lateral_weights(self.spec, genome[None])
+        tau = np.ascontiguousarray(genome[:, TAU])
+        record = np.full((steps + 1, 7), np.nan)
+        v, y = np.zeros(self.spec.n), np.zeros(self.spec.n)
+        done = kernels.episode(
+            self.spec.step, wf[0], wr[0], tau, v, y, state, s.markov, steps, s.track_limit,
+            s.half_length_1, s.out0, s.n_out, s.midpoint, np.empty(0), record,
+        )
+        return record[: done + 1]
