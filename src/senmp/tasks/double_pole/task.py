@@ -59,6 +59,9 @@ class Setup:
 class DoublePoleTask(Task):
     """Double pole balancing with or without velocity information (DPV / DPNV)."""
 
+    #: episodes of up to 100,000 steps: worth spreading over processes
+    parallel_worthwhile = True
+
     def __init__(self, config: Config, spec: NetworkSpec) -> None:
         super().__init__(config, spec)
         self.setup = Setup.from_config(config, spec)
@@ -122,10 +125,11 @@ class DoublePoleTask(Task):
                 "solved": bool(evaluation.solved.any())}
 
     def metrics(self, evaluation: Evaluation) -> dict[str, float]:
-        steps = evaluation.extras["steps"]
-        out = {"mean_steps": float(steps.mean()), "max_steps": float(steps.max())}
+        out = {"solved_networks": float(evaluation.solved.sum())}
         if self.setup.protocol == "gruau":
-            out["champion_generalisation"] = float(evaluation.extras["generalisation"].max())
+            steps = evaluation.extras["steps"]
+            out.update(mean_steps=float(steps.mean()), max_steps=float(steps.max()),
+                       champion_generalisation=float(evaluation.extras["generalisation"].max()))
         return out
 
     def state_dict(self) -> dict[str, np.ndarray]:
