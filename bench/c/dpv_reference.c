@@ -89,10 +89,8 @@ static long episode(const double *wf, const double *wr, const double *tau, doubl
             y[k] = v[k];
             v[k] *= tau[k];
         }
-        for (int k = N_SENSORY; k < N_INPUT; k++) {
+        for (int k = N_SENSORY; k < N_INPUT; k++)
             y[k] = 1.0;
-            v[k] *= tau[k];
-        }
         /* slot 1: forward input -> hidden, output */
         add_block(wf, H0, O1, 0, N_INPUT, v, y);
         /* slot 2: hidden tanh */
