@@ -1,0 +1,173 @@
+"""Runs: same seed same run, records and checkpoints, resume equals an uninterrupted run."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import senmp
+from senmp.model import population_sha256
+from senmp.run import Run, load_run
+from senmp.run.records import RunDirectory
+
+REQUIRED = {"seed", "generations", "evaluations", "solved", "solved_generation",
+            "solved_evaluations", "best_fitness", "wall_seconds", "final_population_sha256"}
+
+
+@pytest.fixture
+def xor(thesis_file):
+    return senmp.load_config(thesis_file("xor")).with_epochs(40)
+
+
+def _strip(summary):
+    return {k: v for k, v in summary.items() if k != "wall_seconds"}
+
+
+class _StopAt:
+    """Raise KeyboardInterrupt after generation ``g`` (as Ctrl-C would)."""
+
+    def __init__(self, g):
+        self.g = g
+
+    def after_generation(self, run, result):
+        if result.generation == self.g:
+            raise KeyboardInterrupt
+
+
+def test_same_seed_same_run_different_seed_different_run(xor, tmp_path):
+    a = Run(xor, seed=7, out=tmp_path / "a").run()
+    b = Run(xor, seed=7, out=tmp_path / "b").run()
+    c = Run(xor, seed=8).run()
+    assert _strip(a) == _strip(b)
+    assert (tmp_path / "a/ensembles.f64").read_bytes() == (tmp_path / "b/ensembles.f64").read_bytes()
+    assert (tmp_path / "a/generations.csv").read_text() == (tmp_path / "b/generations.csv").read_text()
+    assert a["final_population_sha256"] != c["final_population_sha256"]
+
+
+def test_run_directory_contents(xor, tmp_path):
+    summary = Run(xor, seed=3, out=tmp_path / "r").run()
+    assert REQUIRED <= set(summary)
+    on_disk = json.loads((tmp_path / "r/summary.json").read_text())
+    assert on_disk == summary
+    rec = load_run(tmp_path / "r")
+    assert rec.config.senmp.seed == 3  # the config as run carries the seed
+    assert rec.ensembles.shape == (40, 24, 5, 6) and rec.fitness.shape == (40, 24)
+    assert rec.generations["generation"].tolist() == list(range(1, 41))
+    assert rec.generations["evaluations"].tolist() == [24 * g for g in range(1, 41)]
+    assert population_sha256(np.array(rec.ensembles[-1])) == summary["final_population_sha256"]
+    np.testing.assert_allclose(rec.generations["best_fitness"], rec.fitness.max(axis=1))
+    np.testing.assert_allclose(rec.generations["mean_fitness"], rec.fitness.mean(axis=1))
+    assert summary["best_fitness"] == pytest.approx(float(rec.fitness.max()))
+    assert summary["generations"] == 40 and summary["evaluations"] == 960
+    # XOR's file has stopifoptimal='false': it runs on after the ensemble MSE criterion
+    if summary["solved"]:
+        g = summary["solved_generation"]
+        assert summary["solved_evaluations"] == 24 * g
+        assert rec.generations["mean_mse"][g - 1] <= 0.1 < rec.generations["mean_mse"][: g - 1].min()
+
+
+def test_stop_if_optimal_counts_evaluations_to_the_solver(xor):
+    config = xor.with_system(stopifoptimal=True, mseenabled=False).with_epochs(200)
+    run = Run(config, seed=2)
+    summary = run.run()
+    assert summary["solved"]
+    g = summary["solved_generation"]
+    fit = senmp.evaluate(config, run.final_population)
+    first = int(np.flatnonzero(fit == fit.max())[0])
+    assert fit.max() == pytest.approx(1000.0)
+    assert summary["evaluations"] == summary["solved_evaluations"] == (g - 1) * 24 + first + 1
+    assert summary["generations"] == g
+
+
+def test_resume_after_ctrl_c_equals_uninterrupted_run(xor, tmp_path):
+    whole = Run(xor, seed=5, out=tmp_path / "whole").run()
+    run = Run(xor, seed=5, out=tmp_path / "cut", hooks=[_StopAt(17)])
+    with pytest.raises(KeyboardInterrupt):
+        run.run()
+    assert not (tmp_path / "cut/summary.json").exists()
+    resumed = Run.resume(tmp_path / "cut")
+    assert resumed.generation == 17
+    again = resumed.run()
+    assert _strip(again) == _strip(whole)
+    for name in ("ensembles.f64", "fitness.f64", "generations.csv"):
+        assert (tmp_path / "cut" / name).read_bytes() == (tmp_path / "whole" / name).read_bytes()
+
+
+def test_resume_after_crash_between_records_and_checkpoint(xor, tmp_path, monkeypatch):
+    whole = Run(xor, seed=6).run()
+    original = RunDirectory.write_checkpoint
+    calls = {"n": 0}
+
+    def crashing(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 23:
+            raise RuntimeError("power cut")
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(RunDirectory, "write_checkpoint", crashing)
+    with pytest.raises(RuntimeError):
+        Run(xor, seed=6, out=tmp_path / "c").run()
+    monkeypatch.setattr(RunDirectory, "write_checkpoint", original)
+    # generation 23 was appended to the records but never checkpointed
+    assert len(load_run(tmp_path / "c").generations["generation"]) == 23
+    resumed = Run.resume(tmp_path / "c")
+    assert resumed.generation == 22
+    assert len(load_run(tmp_path / "c").generations["generation"]) == 22
+    assert _strip(resumed.run()) == _strip(whole)
+    assert load_run(tmp_path / "c").ensembles.shape[0] == 40
+
+
+def test_resume_of_a_finished_run_does_nothing(xor, tmp_path):
+    summary = Run(xor, seed=1, out=tmp_path / "f").run()
+    again = Run.resume(tmp_path / "f")
+    assert again.finished
+    assert _strip(again.run()) == _strip(summary)
+
+
+def test_parallel_evaluation_equals_serial(xor):
+    serial = Run(xor.with_epochs(15), seed=4, workers=1).run()
+    parallel = Run(xor.with_epochs(15), seed=4, workers=2)
+    from senmp.run.evaluators import ProcessPoolEvaluator, make_evaluator
+
+    assert isinstance(make_evaluator(parallel.config, parallel.task, 2), ProcessPoolEvaluator)
+    assert _strip(parallel.run()) == _strip(serial)
+
+
+def test_existing_run_directory_is_not_overwritten(xor, tmp_path):
+    Run(xor.with_epochs(2), seed=1, out=tmp_path / "x").run()
+    with pytest.raises(senmp.errors.RunError, match="not empty"):
+        Run(xor, seed=1, out=tmp_path / "x")
+
+
+def test_cli_run_interrupt_and_resume(thesis_file, tmp_path):
+    """The console script end to end: a run killed by SIGINT resumes to the same summary."""
+    import signal
+    import time
+
+    out = tmp_path / "cli"
+    cmd = [sys.executable, "-m", "senmp.cli", "run", str(thesis_file("xor")), "--seed", "9",
+           "--out", str(out), "--quiet"]
+    ref = subprocess.run([*cmd[:-3], "--out", str(tmp_path / "ref"), "--quiet"],
+                         capture_output=True, text=True, check=True)
+    assert ref.stdout == ""
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        ckpt = out / "checkpoint.npz"
+        if ckpt.exists() and len((out / "generations.csv").read_text().splitlines()) > 30:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    if proc.returncode == 0:
+        pytest.skip("the run finished before it could be interrupted")
+    assert proc.returncode == 130 and "senmp resume" in err and "Traceback" not in err
+    subprocess.run([sys.executable, "-m", "senmp.cli", "resume", str(out), "--quiet"],
+                   check=True)
+    a = json.loads((out / "summary.json").read_text())
+    b = json.loads((tmp_path / "ref/summary.json").read_text())
+    assert _strip(a) == _strip(b)
