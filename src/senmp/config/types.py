@@ -85,6 +85,7 @@ ROBOT_ATTRS = (
     Attr("sonarcount", "int", 7, low=1, high=16),
     Attr("world", "str", None),
     Attr("collisionpenalty", "float", 0.2, low=0),
+    Attr("connect", "bool", False, doc="drive the robot server at host:port, not the simulator"),
 )
 
 
@@ -198,6 +199,7 @@ class RobotServerConfig:
     sonarcount: int
     world: str | None
     collisionpenalty: float
+    connect: bool = False
     enabletau = True
     enablefeedback = True
     stopifoptimal = False

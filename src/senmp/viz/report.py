@@ -7,7 +7,6 @@ from __future__ import annotations
 import base64
 import html
 import io
-import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -38,6 +37,8 @@ figure img { max-width: 100%; height: auto; border: 1px solid #eee; background: 
 figcaption { font-size: .9rem; color: #444; margin-top: .3rem; }
 pre { background: #f6f8fa; padding: .8rem; overflow-x: auto; font-size: .82rem; }
 nav a { margin-right: 1rem; }
+.grid { display: grid; grid-template-columns: repeat(auto-fit, minmax(520px, 1fr));
+        gap: 0 1.2rem; }
 .note { color: #6a4a00; background: #fff8e1; padding: .4rem .7rem; border-radius: 4px; }
 """
 
@@ -59,8 +60,11 @@ class ReportImage:
         raise SenmpError(f"report image '{self.caption}' is neither PNG nor GIF")
 
     def size(self) -> tuple[int, int]:
-        with Image.open(io.BytesIO(self.data)) as img:
-            return img.size
+        try:
+            with Image.open(io.BytesIO(self.data)) as img:
+                return img.size
+        except (OSError, SyntaxError) as exc:
+            raise SenmpError(f"report image '{self.caption}' cannot be decoded: {exc}") from exc
 
 
 @dataclass
@@ -73,6 +77,7 @@ class RunSection:
     summary: Mapping[str, object]
     images: list[ReportImage] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    last_generation: Mapping[str, object] = field(default_factory=dict)
 
 
 def _fmt(value: object) -> str:
@@ -100,13 +105,34 @@ def _table(rows: Mapping[str, object]) -> str:
 
 
 def _figure(img: ReportImage) -> str:
+    mime = img.mime
     width, height = img.size()
     b64 = base64.b64encode(img.data).decode("ascii")
     alt = html.escape(img.alt or img.caption, quote=True)
     return (
-        f'<figure><img src="data:{img.mime};base64,{b64}" width="{width}" height="{height}" '
+        f'<figure><img src="data:{mime};base64,{b64}" width="{width}" height="{height}" '
         f'alt="{alt}"><figcaption>{html.escape(img.caption)}</figcaption></figure>'
     )
+
+
+WIDE_PX = 1000
+
+
+def _figures(images: Sequence[ReportImage]) -> list[str]:
+    """Wide figures on their own line, narrower ones (curves, the animation) side by side."""
+    parts: list[str] = []
+    narrow: list[str] = []
+    for img in images:
+        if img.size()[0] >= WIDE_PX:
+            if narrow:
+                parts.append('<div class="grid">' + "".join(narrow) + "</div>")
+                narrow = []
+            parts.append(_figure(img))
+        else:
+            narrow.append(_figure(img))
+    if narrow:
+        parts.append('<div class="grid">' + "".join(narrow) + "</div>")
+    return parts
 
 
 def _anchor(i: int) -> str:
@@ -140,15 +166,18 @@ def render_html(
         parts.append(f"<nav>{links}</nav>")
     if comparison:
         parts.append(f"<section><h2>All {len(runs)} runs</h2>")
-        parts.extend(_figure(img) for img in comparison)
+        parts.extend(_figures(comparison))
         parts.append("</section>")
     for i, run in enumerate(runs):
         parts.append(f'<section id="{_anchor(i)}"><h2>{html.escape(run.name)}</h2>')
         parts.append(f"<p>Run directory: <code>{html.escape(run.source)}</code></p>")
         parts.extend(f'<p class="note">{html.escape(note)}</p>' for note in run.notes)
         parts.append("<h3>Summary</h3>")
-        parts.append(_table(run.summary))
-        parts.extend(_figure(img) for img in run.images)
+        parts.append(_table(run.summary) if run.summary else "<p>No summary yet.</p>")
+        if run.last_generation:
+            parts.append("<h3>Last recorded generation</h3>")
+            parts.append(_table(run.last_generation))
+        parts.extend(_figures(run.images))
         parts.append("<details><summary>Configuration as run</summary>")
         parts.append(f"<pre>{html.escape(run.config_xml)}</pre></details></section>")
     parts.append("</main></body></html>")
@@ -175,5 +204,82 @@ def summary_rows(summary: Mapping[str, object]) -> dict[str, object]:
     return rows
 
 
-def pretty_json(value: object) -> str:
-    return json.dumps(value, indent=2, sort_keys=True)
+def _last_row(columns: Mapping[str, object]) -> dict[str, object]:
+    row: dict[str, object] = {}
+    for key, values in columns.items():
+        if len(values):  # type: ignore[arg-type]
+            v = float(values[-1])  # type: ignore[index]
+            row[key.replace("_", " ")] = int(v) if v.is_integer() and abs(v) < 1e15 else v
+    return row
+
+
+def build_report(
+    run_dirs: Sequence[str | Path],
+    *,
+    out: str | Path | None = None,
+    generations: Sequence[int] | None = None,
+    frames: int = 60,
+    animation: bool = True,
+    animation_px: int = 480,
+) -> Path:
+    """Write the report of the runs to ``out`` (default ``RUN_DIR/report.html`` for one run,
+    ``./report.html`` for several) and return its path."""
+    import tempfile
+
+    from senmp.viz._mpl import png_bytes
+    from senmp.viz.runs import (
+        animate_run,
+        diameter_of_runs,
+        distribution_of_runs,
+        draw_figures,
+        fitness_of_runs,
+        load_runs,
+        mse_of_runs,
+        system_tag,
+    )
+
+    runs = load_runs(run_dirs)
+    target = Path(out) if out else (
+        runs[0].path / "report.html" if len(runs) == 1 else Path("report.html"))
+    sections = []
+    for record in runs:
+        images = [ReportImage(kind.caption, png_bytes(fig), alt=stem)
+                  for kind, stem, fig in draw_figures([record], generations)]
+        notes = []
+        if not record.summary:
+            notes.append("The run has not finished (no summary.json): figures show the "
+                         "generations recorded so far.")
+        if animation:
+            with tempfile.TemporaryDirectory() as tmp:
+                written = animate_run(record.path, out_stem=Path(tmp) / "migration",
+                                      frames=frames, size_px=animation_px, mp4=False)
+                images.append(ReportImage(
+                    f"Neuron migration over {len(record.fitness)} generations "
+                    f"({min(frames, len(record.fitness))} frames)",
+                    written["gif"].read_bytes(), alt="migration animation"))
+        config_path = record.path / "config.xml"
+        sections.append(RunSection(
+            name=record.path.name, source=str(record.path),
+            config_xml=config_path.read_text(encoding="utf-8"),
+            summary=summary_rows(record.summary), images=images, notes=notes,
+            last_generation=_last_row(record.generations),
+        ))
+    comparison: list[ReportImage] = []
+    if len(runs) > 1 and len({system_tag(r) for r in runs}) == 1:
+        for caption, draw in (("Mean fitness of every run and their average", fitness_of_runs),
+                              ("Mean squared error of every run", mse_of_runs),
+                              ("Mean diameter of every run", diameter_of_runs)):
+            fig = draw(runs)
+            if fig is not None:
+                comparison.append(ReportImage(caption, png_bytes(fig)))
+        try:
+            fig = distribution_of_runs(runs, generations)
+        except SenmpError:
+            fig = None  # different networks or generations: each run's section has its own
+        if fig is not None:
+            comparison.append(ReportImage("Neuron distributions of every run", png_bytes(fig)))
+    names = ", ".join(sorted({system_tag(r) for r in runs}))
+    title = "SENMP report" + (f": {runs[0].path.name}" if len(runs) == 1 else
+                              f": {len(runs)} runs")
+    return write_html(target, render_html(title, sections, comparison=comparison,
+                                          subtitle=f"system {names}"))
