@@ -60,6 +60,7 @@ class ReportImage:
         raise SenmpError(f"report image '{self.caption}' is neither PNG nor GIF")
 
     def size(self) -> tuple[int, int]:
+        self.mime  # noqa: B018 - raises for anything but PNG or GIF
         try:
             with Image.open(io.BytesIO(self.data)) as img:
                 return img.size

@@ -1,0 +1,116 @@
+"""``senmp plot``, ``senmp animate`` and ``senmp report``.
+
+Registered by ``senmp.cli`` through ``register(subparsers)``. Nothing here imports Matplotlib
+until a command runs, so the command line starts without the plotting extra and says how to
+install it when a plotting command is used.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from senmp.errors import SenmpError
+
+
+def _generations(text: str) -> list[int]:
+    from senmp.viz.runs import parse_generations
+
+    try:
+        return parse_generations(text)
+    except SenmpError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError("must be at least 1")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError("must be positive")
+    return value
+
+
+def _formats(text: str) -> list[str]:
+    formats = [f.strip().lower() for f in text.split(",") if f.strip()]
+    bad = [f for f in formats if f not in ("png", "svg", "pdf")]
+    if not formats or bad:
+        raise argparse.ArgumentTypeError(f"formats are png, svg, pdf, got '{text}'")
+    return formats
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from senmp.viz.runs import plot_runs
+
+    for path in plot_runs(args.run_dirs, generations=args.generations, out_dir=args.out,
+                          formats=args.format):
+        print(path)
+    return 0
+
+
+def cmd_animate(args: argparse.Namespace) -> int:
+    from senmp.viz.animation import mp4_encoder
+    from senmp.viz.runs import animate_run
+
+    written = animate_run(args.run_dir, out_stem=args.out, frames=args.frames, fps=args.fps,
+                          framing=args.framing, size_px=args.size, mp4=not args.no_mp4)
+    for path in written.values():
+        print(path)
+    if not args.no_mp4 and "mp4" not in written and mp4_encoder() is None:
+        print("senmp: no ffmpeg encoder found, wrote the GIF only "
+              "(pip install imageio-ffmpeg, or put ffmpeg on PATH)")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from senmp.viz.report import build_report
+
+    print(build_report(args.run_dirs, out=args.out, generations=args.generations,
+                       frames=args.frames, animation=not args.no_animation))
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plot", help="draw the figures of one or several runs (PNG and SVG)")
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
+    p.add_argument("--generations", type=_generations, metavar="LIST",
+                   help="generations of the neuron-distribution figure, e.g. 100,300,600,1000 "
+                        "(default: the thesis's choice that the run reached)")
+    p.add_argument("--out", metavar="DIR",
+                   help="output directory (default: RUN_DIR/figures; ./figures for several runs)")
+    p.add_argument("--format", type=_formats, default=["png", "svg"], metavar="LIST",
+                   help="file formats (default: png,svg)")
+    p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser("animate", help="the neuron migration of a run as GIF (and MP4)")
+    p.add_argument("run_dir", metavar="RUN_DIR")
+    p.add_argument("--out", metavar="STEM",
+                   help="output path without suffix (default: RUN_DIR/figures/migration)")
+    p.add_argument("--frames", type=_positive_int, default=120,
+                   help="generations shown, evenly spread (default: 120)")
+    p.add_argument("--fps", type=_positive_float, default=10.0, help="frames per second")
+    p.add_argument("--framing", choices=("follow", "fixed"), default="follow",
+                   help="follow: each frame fitted to its cloud; fixed: one frame for the run")
+    p.add_argument("--size", type=int, default=560, help="frame size in pixels, multiple of 16")
+    p.add_argument("--no-mp4", action="store_true", help="write the GIF only")
+    p.set_defaults(func=cmd_animate)
+
+    p = sub.add_parser("report", help="one self-contained HTML page of one or several runs")
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
+    p.add_argument("--out", metavar="FILE",
+                   help="HTML file (default: RUN_DIR/report.html; ./report.html for several)")
+    p.add_argument("--generations", type=_generations, metavar="LIST",
+                   help="generations of the neuron-distribution snapshots")
+    p.add_argument("--frames", type=_positive_int, default=60,
+                   help="frames of the embedded animation (default: 60)")
+    p.add_argument("--no-animation", action="store_true", help="leave the animation out")
+    p.set_defaults(func=cmd_report)
+
+
+def default_report_path(run_dirs: list[str | Path]) -> Path:
+    return Path(run_dirs[0]) / "report.html" if len(run_dirs) == 1 else Path("report.html")

@@ -1,0 +1,315 @@
+"""Figures drawn from run directories (``senmp.run.records``): what ``senmp plot``,
+``senmp animate`` and ``senmp report`` produce.
+
+Each figure kind is one function taking loaded runs and returning a Matplotlib figure, listed
+in ``FIGURES`` so that the command, the report and the tests go through the same table.
+Behaviour figures (double pole trajectory, robot trace) replay one genome of the run with the
+task's own public functions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from senmp.errors import SenmpError
+from senmp.model.genome import diameters
+from senmp.run.records import RunRecord, load_run
+from senmp.viz._mpl import Figure, save_figure
+from senmp.viz.animation import frame_generations, write_animation
+from senmp.viz.curves import Series, curves_figure, diameter_figure, fitness_figure
+from senmp.viz.distribution import neuron_distribution_figure
+
+THESIS_GENERATIONS = {
+    "xorsystem": (100, 300, 600, 1000),  # Fig. 16
+    "doublepolesystem": (100, 300, 600, 1000),
+    "robotserver": (10, 50, 100, 200),  # Figs. 32, 34
+}
+METRES_TO_NOMAD = 1 / 0.00254
+"""Nomad distance units (0.1 inch) per metre: the thesis's navigation fitness (SPEC §6.3)."""
+
+
+def load_runs(paths: Sequence[str | Path]) -> list[RunRecord]:
+    """Load run directories, each with at least one evaluated generation."""
+    if not paths:
+        raise SenmpError("no run directory given")
+    runs = []
+    for path in paths:
+        record = load_run(path)
+        if len(record.fitness) == 0 or len(record.ensembles) == 0:
+            raise SenmpError(f"{path}: the run has no evaluated generation yet")
+        runs.append(record)
+    return runs
+
+
+def run_label(record: RunRecord, index: int | None = None) -> str:
+    """A short name: the directory name, or D1, D2, … as the thesis labels its runs."""
+    return f"D{index + 1}" if index is not None else record.path.name
+
+
+def system_tag(record: RunRecord) -> str:
+    return record.config.system.tag
+
+
+def available(record: RunRecord) -> int:
+    """Number of evaluated generations recorded (generation g is ``ensembles[g − 1]``)."""
+    return min(len(record.ensembles), len(record.fitness))
+
+
+def parse_generations(text: str) -> list[int]:
+    """``'100,300,600,1000'`` → ``[100, 300, 600, 1000]`` (1-based, increasing, unique)."""
+    try:
+        gens = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise SenmpError(f"generations must be a comma list of integers, got '{text}'") from None
+    if not gens or min(gens) < 1:
+        raise SenmpError(f"generations are numbered from 1, got '{text}'")
+    return sorted(set(gens))
+
+
+def choose_generations(record: RunRecord, requested: Sequence[int] | None = None) -> list[int]:
+    """The generations to draw: the requested ones (all must exist), else the thesis's choice
+    for this system that the run reached, ending with the run's last generation."""
+    last = available(record)
+    if requested:
+        missing = [g for g in requested if not 1 <= g <= last]
+        if missing:
+            raise SenmpError(
+                f"{record.path}: generation {missing[0]} is not recorded (the run has "
+                f"generations 1–{last})"
+            )
+        return list(requested)
+    preferred = THESIS_GENERATIONS.get(system_tag(record), ())
+    gens = [g for g in preferred if g <= last]
+    if len(gens) < 2:
+        return frame_generations(last, 4)
+    if gens[-1] != last and len(gens) < len(preferred):
+        gens.append(last)
+    return gens
+
+
+def ensemble(record: RunRecord, generation: int) -> np.ndarray:
+    """The ensemble ``(N, n, 6)`` as evaluated in ``generation`` (1-based)."""
+    return np.array(record.ensembles[generation - 1], dtype=np.float64)
+
+
+# -- curves -----------------------------------------------------------------------------------
+def _series(record: RunRecord, label: str, column: str, best: str | None = None) -> Series:
+    cols = record.generations
+    if column not in cols:
+        raise SenmpError(f"{record.path}: generations.csv has no column '{column}'")
+    return Series(label, cols["generation"], cols[column],
+                  best=cols.get(best) if best else None)
+
+
+def _labels(runs: Sequence[RunRecord]) -> list[str]:
+    names = [r.path.name for r in runs]
+    return names if len(set(names)) == len(names) else [f"D{i + 1}" for i in range(len(runs))]
+
+
+def fitness_of_runs(runs: Sequence[RunRecord]) -> Figure:
+    """Mean (and best) fitness per generation (Figs. 15, 21, 26, 35)."""
+    tag = system_tag(runs[0])
+    series = [_series(r, lb, "mean_fitness", "best_fitness")
+              for r, lb in zip(runs, _labels(runs), strict=True)]
+    if tag == "robotserver":
+        fig = curves_figure(series, title="Fitness of the ensemble per generation",
+                            ylabel="fitness: distance per turn (m)", value_label="mean fitness",
+                            best_label="best fitness", show_cubic=len(runs) > 1)
+        ax = fig.axes[0]
+        right = ax.secondary_yaxis("right", functions=(lambda m: m * METRES_TO_NOMAD,
+                                                       lambda u: u / METRES_TO_NOMAD))
+        right.set_ylabel("Nomad units (0.1 inch)")
+        return fig
+    ylabel = {
+        "xorsystem": "fitness 1/(MSE + 0.001)",
+        "doublepolesystem": "fitness: balanced steps (0.02 s each)",
+    }.get(tag, "fitness")
+    return fitness_figure(series, ylabel=ylabel, log=tag == "xorsystem")
+
+
+def mse_of_runs(runs: Sequence[RunRecord]) -> Figure | None:
+    """Mean squared error of the ensemble per generation, the XOR curve of Fig. 15."""
+    if any("mean_mse" not in r.generations for r in runs):
+        return None
+    series = [_series(r, lb, "mean_mse") for r, lb in zip(runs, _labels(runs), strict=True)]
+    return curves_figure(series, title="Mean squared error of the ensemble per generation",
+                         ylabel="ensemble mean MSE (log scale)", value_label="mean MSE",
+                         log=True, show_best=False)
+
+
+def _diameter_series(record: RunRecord, label: str) -> Series:
+    d = diameters(np.asarray(record.ensembles[: available(record)]))  # (G, N)
+    gens = np.arange(1, d.shape[0] + 1)
+    mean = record.generations.get("mean_diameter")
+    if mean is None or len(mean) != len(gens):
+        mean = d.mean(axis=1)
+    return Series(label, gens, mean, low=d.min(axis=1), high=d.max(axis=1))
+
+
+def diameter_of_runs(runs: Sequence[RunRecord]) -> Figure:
+    """Mean network diameter per generation with the ensemble's min–max band (Fig. 14)."""
+    return diameter_figure([_diameter_series(r, lb)
+                            for r, lb in zip(runs, _labels(runs), strict=True)])
+
+
+def distribution_of_runs(
+    runs: Sequence[RunRecord], generations: Sequence[int] | None = None
+) -> Figure:
+    """Neuron distributions: one row per run, one column per generation (Figs. 16, 22, 27, 36)."""
+    kinds = runs[0].spec.layer_kind
+    for r in runs[1:]:
+        if not np.array_equal(r.spec.layer_kind, kinds):
+            raise SenmpError(f"{r.path}: its network differs from {runs[0].path}; draw the "
+                             f"neuron distributions of different networks separately")
+    gens = [choose_generations(r, generations) for r in runs]
+    rows = [[ensemble(r, g) for g in gs] for r, gs in zip(runs, gens, strict=True)]
+    labels = _labels(runs) if len(runs) > 1 else None
+    return neuron_distribution_figure(rows, gens, kinds, row_labels=labels,
+                                      title=f"Neuron distribution — {_describe(runs[0])}")
+
+
+def _describe(record: RunRecord) -> str:
+    names = {"xorsystem": "XOR", "doublepolesystem": "double pole", "robotserver": "navigation"}
+    return f"{names.get(system_tag(record), system_tag(record))}, {record.config.senmp.configs} " \
+           f"networks of {record.spec.n} neurons"
+
+
+# -- behaviour of a solution -------------------------------------------------------------------
+def best_network(record: RunRecord) -> tuple[int, int]:
+    """(generation, index) of the network to replay: the one that solved the run, else the
+    fittest network of the last generation."""
+    summary = record.summary or {}
+    n = record.config.senmp.configs
+    g, e = summary.get("solved_generation"), summary.get("solved_evaluations")
+    if g and e and 1 <= g <= available(record):
+        i = int(e) - (int(g) - 1) * n - 1
+        if 0 <= i < n:
+            return int(g), i
+    g = available(record)
+    return g, int(np.argmax(np.asarray(record.fitness[g - 1])))
+
+
+def double_pole_of_run(record: RunRecord, steps: int = 500) -> Figure | None:
+    """Cart position and pole angles of the run's solution over ``steps`` steps (Figs. 23, 28).
+
+    The network starts from rest and the cart with the long pole at 1° (the edge of the thesis
+    start range); under the Gruau protocol, from its fixed start.
+    """
+    if system_tag(record) != "doublepolesystem":
+        return None
+    from senmp.tasks.double_pole import physics
+    from senmp.tasks.double_pole.task import DoublePoleTask
+    from senmp.viz.trajectories import double_pole_figure
+
+    system = record.config.system
+    task = DoublePoleTask(record.config, record.spec)
+    g, i = best_network(record)
+    theta1 = None if system.protocol == "gruau" else physics.ONE_DEGREE
+    states = task.trajectory(ensemble(record, g)[i], steps, theta1=theta1)
+    variant = "DPNV" if system.nonmarkov else "DPV"
+    return double_pole_figure(
+        states[:, physics.X], states[:, physics.THETA1], states[:, physics.THETA2],
+        step_seconds=physics.RK4_STEP * physics.SUBSTEPS, track_limit=system.tracklimit,
+        angle_limit=physics.FAILURE_ANGLE,
+        title=f"{variant}: network {i} of generation {g}, {len(states) - 1} steps balanced",
+    )
+
+
+# -- the table of figure kinds ------------------------------------------------------------------
+@dataclass(frozen=True)
+class FigureKind:
+    stem: str
+    caption: str
+    draw: Callable[..., Figure | None]
+    per_run: bool = False  # drawn for each run separately (behaviour figures)
+    takes_generations: bool = False
+
+
+FIGURES: tuple[FigureKind, ...] = (
+    FigureKind("neuron_distribution", "Neuron distribution of the ensemble at chosen generations",
+               distribution_of_runs, takes_generations=True),
+    FigureKind("fitness", "Mean and best fitness of the ensemble per generation",
+               fitness_of_runs),
+    FigureKind("mse", "Mean squared error of the ensemble per generation", mse_of_runs),
+    FigureKind("diameter", "Mean network diameter per generation", diameter_of_runs),
+    FigureKind("double_pole_trajectory", "Cart position and pole angles of the solution",
+               double_pole_of_run, per_run=True),
+)
+
+
+def _navigation_kind() -> FigureKind | None:
+    try:
+        from senmp.viz.navigation import navigation_of_run
+    except ImportError:
+        return None
+    return FigureKind("navigation_trace", "Trace of the robot at chosen generations",
+                      navigation_of_run, per_run=True, takes_generations=True)
+
+
+def figure_kinds() -> tuple[FigureKind, ...]:
+    nav = _navigation_kind()
+    return FIGURES + ((nav,) if nav is not None else ())
+
+
+def draw_figures(
+    runs: Sequence[RunRecord], generations: Sequence[int] | None = None
+) -> list[tuple[FigureKind, str, Figure]]:
+    """Every figure that applies to these runs: ``(kind, stem, figure)``."""
+    out = []
+    labels = _labels(runs)
+    for kind in figure_kinds():
+        args = {"generations": generations} if kind.takes_generations else {}
+        if not kind.per_run:
+            fig = kind.draw(list(runs), **args)
+            if fig is not None:
+                out.append((kind, kind.stem, fig))
+            continue
+        for record, label in zip(runs, labels, strict=True):
+            fig = kind.draw(record, **args)
+            if fig is not None:
+                out.append((kind, f"{kind.stem}_{label}" if len(runs) > 1 else kind.stem, fig))
+    return out
+
+
+def plot_runs(
+    paths: Sequence[str | Path],
+    *,
+    generations: Sequence[int] | None = None,
+    out_dir: str | Path | None = None,
+    formats: Sequence[str] = ("png", "svg"),
+) -> list[Path]:
+    """Write every applicable figure of the runs to ``out_dir`` (default: ``RUN_DIR/figures``
+    for one run, ``./figures`` for several) and return the written files."""
+    runs = load_runs(paths)
+    out = Path(out_dir) if out_dir else (runs[0].path / "figures" if len(runs) == 1
+                                         else Path("figures"))
+    written: list[Path] = []
+    for _, stem, fig in draw_figures(runs, generations):
+        written += save_figure(fig, out, stem, formats)
+    return written
+
+
+def animate_run(
+    path: str | Path,
+    *,
+    out_stem: str | Path | None = None,
+    frames: int = 120,
+    fps: float = 10.0,
+    framing: str = "follow",
+    size_px: int = 560,
+    mp4: bool = True,
+) -> dict[str, Path]:
+    """The neuron migration of one run as ``migration.gif`` (and ``.mp4``), ``frames`` evenly
+    spread generations, in ``RUN_DIR/figures`` unless ``out_stem`` says otherwise."""
+    if frames < 1:
+        raise SenmpError(f"an animation needs at least one frame, got {frames}")
+    (record,) = load_runs([path])
+    gens = frame_generations(available(record), frames)
+    stem = Path(out_stem) if out_stem else record.path / "figures" / "migration"
+    return write_animation([ensemble(record, g) for g in gens], gens, record.spec.layer_kind,
+                           stem, fps=fps, framing=framing, size_px=size_px, mp4=mp4,
+                           title=f"Neuron migration — {_describe(record)}")
