@@ -179,6 +179,36 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from senmp.config import load_config
+    from senmp.run.evaluators import default_workers
+    from senmp.run.sweep import parse_seeds, sweep
+
+    config = load_config(args.file)
+    for mod in _extensions():
+        if hasattr(mod, "configure_run"):
+            config = mod.configure_run(args, config)
+    seeds = parse_seeds(args.seeds)
+    done = {"n": 0}
+
+    def progress(row: dict[str, Any]) -> None:
+        done["n"] += 1
+        if not args.quiet:
+            print(f"[{done['n']}/{len(seeds)}] seed {row['seed']}: solved={row['solved']} "
+                  f"generation={row['solved_generation']} "
+                  f"evaluations={row['solved_evaluations']}", file=sys.stderr)
+
+    result = sweep(config, seeds, args.out, workers=args.workers or default_workers(),
+                   epochs=args.epochs, progress=progress)
+    stats = result["statistics"]
+    print(f"{args.file}: {stats['solved']}/{stats['runs']} runs solved")
+    for key, value in stats.items():
+        if isinstance(value, dict) and value["n"]:
+            print(f"  {key:28s} mean {value['mean']:10.2f}  sd {value['sd']:10.2f}  "
+                  f"median {value['median']:10.1f}  (n={value['n']})")
+    return 0
+
+
 def _workers(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -212,16 +242,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_resume)
 
+    p = sub.add_parser("sweep", help="many seeded runs of one file, with statistics")
+    p.add_argument("file")
+    p.add_argument("--seeds", default="1-10", help="e.g. 1-100 or 1,5,9 (default 1-10)")
+    p.add_argument("--out", help="directory for seed-S/ runs, runs.csv and sweep.json")
+    p.add_argument("--epochs", type=int)
+    p.add_argument("--workers", type=_workers, default=None,
+                   help="runs at once (default: all cores)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_sweep)
+
     p = sub.add_parser("validate", help="check a file and print its resolved configuration")
     p.add_argument("file")
     p.set_defaults(func=cmd_validate)
 
-    run_parser = sub.choices["run"]
     for mod in _extensions():
         if hasattr(mod, "register"):
             mod.register(sub)
         if hasattr(mod, "add_run_arguments"):
-            mod.add_run_arguments(run_parser)
+            for name in ("run", "sweep"):
+                mod.add_run_arguments(sub.choices[name])
     return parser
 
 

@@ -43,8 +43,8 @@ def test_same_seed_same_run_different_seed_different_run(xor, tmp_path):
     b = Run(xor, seed=7, out=tmp_path / "b").run()
     c = Run(xor, seed=8).run()
     assert _strip(a) == _strip(b)
-    assert (tmp_path / "a/ensembles.f64").read_bytes() == (tmp_path / "b/ensembles.f64").read_bytes()
-    assert (tmp_path / "a/generations.csv").read_text() == (tmp_path / "b/generations.csv").read_text()
+    for name in ("ensembles.f64", "fitness.f64", "generations.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
     assert a["final_population_sha256"] != c["final_population_sha256"]
 
 
@@ -67,7 +67,8 @@ def test_run_directory_contents(xor, tmp_path):
     if summary["solved"]:
         g = summary["solved_generation"]
         assert summary["solved_evaluations"] == 24 * g
-        assert rec.generations["mean_mse"][g - 1] <= 0.1 < rec.generations["mean_mse"][: g - 1].min()
+        mse = rec.generations["mean_mse"]
+        assert mse[g - 1] <= 0.1 < mse[: g - 1].min()
 
 
 def test_stop_if_optimal_counts_evaluations_to_the_solver(xor):
@@ -171,3 +172,24 @@ def test_cli_run_interrupt_and_resume(thesis_file, tmp_path):
     a = json.loads((out / "summary.json").read_text())
     b = json.loads((tmp_path / "ref/summary.json").read_text())
     assert _strip(a) == _strip(b)
+
+
+def test_sweep_statistics(xor, tmp_path):
+    from senmp.run.sweep import parse_seeds, summarise, sweep
+
+    assert parse_seeds("1-3,7") == [1, 2, 3, 7]
+    with pytest.raises(senmp.errors.SenmpError):
+        parse_seeds("5-1")
+    result = sweep(xor.with_epochs(60), [1, 2, 3], tmp_path / "sw", workers=1)
+    rows = result["runs"]
+    assert [r["seed"] for r in rows] == [1, 2, 3]
+    single = Run(xor.with_epochs(60), seed=2).run()
+    assert _strip(rows[1]) == _strip(single)  # a sweep's run is the run of that seed
+    gens = [r["solved_generation"] for r in rows if r["solved"]]
+    stats = summarise(rows)
+    assert stats["solved"] == len(gens)
+    if len(gens) > 1:
+        assert stats["solved_generation"]["mean"] == pytest.approx(np.mean(gens))
+        assert stats["solved_generation"]["sd"] == pytest.approx(np.std(gens, ddof=1))
+    assert (tmp_path / "sw/runs.csv").read_text().count("\n") == 4
+    assert (tmp_path / "sw/seed-2/summary.json").exists()
