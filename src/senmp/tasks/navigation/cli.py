@@ -1,0 +1,91 @@
+"""Navigation's part of the ``senmp`` command: ``senmp robot-server`` and the ``--world`` and
+``--connect`` options of ``senmp run``."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+from pathlib import Path
+
+from senmp.config.types import Config, RobotServerConfig
+from senmp.errors import SenmpError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "robot-server", help="serve the simulated robot over TCP (docs/robot-protocol.md)",
+        description="Serve the simulated Nomad Super Scout over the senmp robot protocol: one "
+                    "JSON object per line. One client at a time; others are refused as busy.")
+    p.add_argument("--world", help="world name, .world file or ROS map .yaml "
+                                   "(default: corridor-turns)")
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1)")
+    p.add_argument("--port", type=int, default=7020, help="TCP port (default: 7020)")
+    p.add_argument("--idle-timeout", type=float, default=300.0, metavar="S",
+                   help="end a session after S seconds without a request (default: 300)")
+    p.add_argument("--read-timeout", type=float, default=10.0, metavar="S",
+                   help="end a session whose line takes longer than S seconds (default: 10)")
+    p.add_argument("--rays", type=int, default=5, help="rays per sonar cone (default: 5)")
+    p.add_argument("--quiet", action="store_true", help="no log of sessions")
+    p.set_defaults(func=cmd_robot_server)
+
+
+def cmd_robot_server(args: argparse.Namespace) -> int:
+    from senmp.tasks.navigation.server import RobotServer
+    from senmp.tasks.navigation.world import load_world
+
+    if not 0 <= args.port <= 65535:
+        raise SenmpError(f"--port {args.port} is not a TCP port (0..65535)")
+    if args.idle_timeout <= 0 or args.read_timeout <= 0:
+        raise SenmpError("--idle-timeout and --read-timeout must be positive")
+    if args.rays < 1:
+        raise SenmpError("--rays must be at least 1")
+    world = load_world(args.world)
+    try:
+        server = RobotServer(world, args.host, args.port, idle_timeout=args.idle_timeout,
+                             read_timeout=args.read_timeout, rays=args.rays)
+    except OSError as exc:
+        raise SenmpError(f"cannot listen on {args.host}:{args.port}: "
+                         f"{exc.strerror or exc}") from None
+    if not args.quiet:
+        logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s",
+                            stream=sys.stderr)
+    host, port = server.address
+    print(f"senmp robot server: world {world.name} on {host}:{port} (Ctrl-C stops)",
+          file=sys.stderr, flush=True)
+    signal.signal(signal.SIGTERM, lambda *_: server.close())
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        server.close()
+    return 0
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--world", help="navigation: world name, .world file or ROS map .yaml "
+                                        "for the embedded simulator")
+    parser.add_argument("--connect", action="store_true",
+                        help="navigation: drive the robot server at the file's <robotserver> "
+                             "host and port instead of the embedded simulator")
+
+
+def configure_run(args: argparse.Namespace, config: Config) -> Config:
+    world = getattr(args, "world", None)
+    connect = getattr(args, "connect", False)
+    if not (world or connect):
+        return config
+    if not isinstance(config.system, RobotServerConfig):
+        flag = "--world" if world else "--connect"
+        raise SenmpError(f"{flag} applies to navigation experiments (<robotserver>), not "
+                         f"<{config.system.tag}>")
+    if world and connect:
+        raise SenmpError("--world chooses the embedded simulator's world; with --connect the "
+                         "robot server's world is used (give --world to 'senmp robot-server')")
+    if connect:
+        return config.with_system(connect=True)
+    from senmp.tasks.navigation.world import load_world, shipped_worlds
+
+    load_world(world)  # a world that cannot be read fails here, before the run directory exists
+    name = world if world in shipped_worlds() else str(Path(world).resolve())
+    return config.with_system(world=name, connect=False)

@@ -1,0 +1,285 @@
+"""The robot server: the simulator behind the robot protocol, over TCP.
+
+One robot, one client at a time: a client that connects while another holds the robot is
+answered ``busy`` and disconnected. The robot stays where the last client left it. A session
+ends with ``bye``, when the client vanishes, when it stays silent for ``idle_timeout`` seconds,
+or when it takes more than ``read_timeout`` seconds to finish a line it started; the server
+then serves the next client. Malformed or unknown messages are answered with an error and the
+session carries on.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import socket
+import threading
+import time
+from typing import Any
+
+import numpy as np
+
+from senmp import __version__
+from senmp.tasks.navigation import protocol as P
+from senmp.tasks.navigation.robot import RobotError, RobotSpec
+from senmp.tasks.navigation.simulator import Simulator
+from senmp.tasks.navigation.world import World
+
+log = logging.getLogger("senmp.robot_server")
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 7020
+HARDWARE_MAXSPEED = 400.0  # Nomad units (≈ 1.0 m/s): the top speed a client may ask for
+
+
+class _Closed(Exception):
+    """The session is over (client gone, timed out or said bye)."""
+
+
+class RobotServer:
+    """Serve ``world``'s simulated robot on ``host:port`` (port 0: any free port)."""
+
+    def __init__(self, world: World, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, *,
+                 idle_timeout: float = 300.0, read_timeout: float = 10.0, rays: int = 5,
+                 max_speed: float = HARDWARE_MAXSPEED) -> None:
+        self.world = world
+        self.idle_timeout = idle_timeout
+        self.read_timeout = read_timeout
+        self.rays = rays
+        self.max_speed = max_speed
+        self._robot_lock = threading.Lock()
+        self._pose = np.array(world.start, dtype=np.float64)
+        self._onsets = 0
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self._listener = socket.create_server((host, port), reuse_port=False)
+        self._listener.settimeout(0.2)
+        self.sessions_served = 0
+
+    @property
+    def address(self) -> tuple[str, int]:
+        host, port = self._listener.getsockname()[:2]
+        return host, port
+
+    # -- lifecycle -----------------------------------------------------------------------------
+
+    def serve_forever(self) -> None:
+        """Accept clients until :meth:`close`."""
+        try:
+            while not self._stop.is_set():
+                try:
+                    conn, peer = self._listener.accept()
+                except TimeoutError:
+                    continue
+                except OSError:
+                    if self._stop.is_set():
+                        break
+                    raise
+                thread = threading.Thread(target=self._connection, args=(conn, peer),
+                                          daemon=True, name=f"robot-session-{peer[1]}")
+                thread.start()
+                self._threads = [t for t in self._threads if t.is_alive()] + [thread]
+        finally:
+            self._listener.close()
+
+    def start(self) -> threading.Thread:
+        """Serve in a background thread (for tests and notebooks)."""
+        thread = threading.Thread(target=self.serve_forever, daemon=True, name="robot-server")
+        thread.start()
+        return thread
+
+    def close(self) -> None:
+        self._stop.set()
+        with contextlib.suppress(OSError):
+            self._listener.close()
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+
+    # -- one connection ------------------------------------------------------------------------
+
+    def _connection(self, conn: socket.socket, peer: tuple) -> None:
+        with conn:
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            if not self._robot_lock.acquire(blocking=False):
+                log.info("refused %s: the robot is busy", peer)
+                with contextlib.suppress(OSError):
+                    conn.sendall(P.encode(P.error(P.BUSY, "the robot is serving another client; "
+                                                          "try again when it has finished")))
+                return
+            try:
+                log.info("session with %s", peer)
+                _Session(self, conn).run()
+            finally:
+                self.sessions_served += 1
+                self._robot_lock.release()
+                log.info("session with %s ended", peer)
+
+
+class _Session:
+    def __init__(self, server: RobotServer, conn: socket.socket) -> None:
+        self.server = server
+        self.conn = conn
+        self.buffer = b""
+        self.sim: Simulator | None = None
+
+    def run(self) -> None:
+        try:
+            while not self.server._stop.is_set():
+                line = self._readline()
+                if line is None:
+                    continue
+                reply, done = self._handle(line)
+                self._send(reply)
+                if done:
+                    break
+        except _Closed:
+            pass
+        finally:
+            if self.sim is not None:  # the robot stays where this client left it
+                self.server._pose[:] = self.sim.pose
+                self.server._onsets = self.sim.onsets
+
+    # -- lines ---------------------------------------------------------------------------------
+
+    def _send(self, message: dict[str, Any]) -> None:
+        try:
+            self.conn.sendall(P.encode(message))
+        except OSError:
+            raise _Closed from None
+
+    def _readline(self) -> bytes | None:
+        """The next line; None after answering an over-long one. Raises :class:`_Closed`."""
+        idle_since = time.monotonic()
+        line_started = idle_since if self.buffer else None
+        while b"\n" not in self.buffer:
+            if len(self.buffer) > P.MAX_LINE:
+                self._discard_long_line()
+                return None
+            now = time.monotonic()
+            if line_started is None:
+                left, kind, limit = (self.server.idle_timeout - (now - idle_since), "idle",
+                                     self.server.idle_timeout)
+            else:
+                left, kind, limit = (self.server.read_timeout - (now - line_started), "read",
+                                     self.server.read_timeout)
+            if left <= 0:
+                self._timeout(kind, limit)
+            self.conn.settimeout(min(left, 0.5))  # wake up now and then to notice close()
+            try:
+                chunk = self.conn.recv(65536)
+            except TimeoutError:
+                if self.server._stop.is_set():
+                    raise _Closed from None
+                continue
+            except OSError:
+                raise _Closed from None
+            if not chunk:
+                raise _Closed
+            if line_started is None:
+                line_started = time.monotonic()
+            self.buffer += chunk
+        line, self.buffer = self.buffer.split(b"\n", 1)
+        return line
+
+    def _discard_long_line(self) -> None:
+        self._send(P.error(P.MALFORMED, f"line longer than {P.MAX_LINE} bytes"))
+        self.conn.settimeout(self.server.read_timeout)
+        while b"\n" not in self.buffer:
+            try:
+                chunk = self.conn.recv(65536)
+            except OSError:
+                raise _Closed from None
+            if not chunk:
+                raise _Closed
+            self.buffer = chunk
+        self.buffer = self.buffer.split(b"\n", 1)[1]
+
+    def _timeout(self, what: str, seconds: float) -> None:
+        message = (f"idle timeout: no request for {seconds:g} s" if what == "idle" else
+                   f"read timeout: a line took longer than {seconds:g} s")
+        with contextlib.suppress(_Closed):
+            self._send(P.error(P.TIMEOUT, message + "; closing the session"))
+        raise _Closed
+
+    # -- messages ------------------------------------------------------------------------------
+
+    def _handle(self, line: bytes) -> tuple[dict[str, Any], bool]:
+        request: dict[str, Any] | None = None
+        try:
+            if not line.strip():
+                raise P.ProtocolError(P.MALFORMED, "empty line")
+            request = P.decode(line)
+            kind = request["type"]
+            if kind not in P.REQUESTS:
+                raise P.ProtocolError(P.UNKNOWN_TYPE, f"unknown message type {kind!r} (known: "
+                                                      f"{', '.join(P.REQUESTS)})")
+            if kind == "bye":
+                return self._reply(request, {"type": "bye"}), True
+            if kind == "hello":
+                return self._reply(request, self._hello(request)), False
+            if self.sim is None:
+                raise P.ProtocolError(P.NO_HELLO, f"send 'hello' before '{kind}'")
+            body = getattr(self, f"_{kind}")(request)
+            return self._reply(request, body), False
+        except P.ProtocolError as exc:
+            return P.error(exc.code, str(exc), request), False
+        except RobotError as exc:
+            return P.error(P.BAD_REQUEST, str(exc), request), False
+
+    @staticmethod
+    def _reply(request: dict[str, Any], body: dict[str, Any]) -> dict[str, Any]:
+        if "id" in request:
+            body["id"] = request["id"]
+        return body
+
+    def _readings(self) -> dict[str, Any]:
+        sim = self.sim
+        assert sim is not None
+        return {"pose": [float(v) for v in sim.pose],
+                "sonars": [float(d) for d in sim.distances],
+                "bumpers": [int(b) for b in sim.bumpers],
+                "touching": sim.touching, "onsets": sim.onsets}
+
+    def _hello(self, request: dict[str, Any]) -> dict[str, Any]:
+        version = request.get("version", P.VERSION)
+        if version != P.VERSION:
+            raise P.ProtocolError(P.BAD_VERSION, f"this server speaks version {P.VERSION}, "
+                                                 f"not {version!r}")
+        sonarcount = P.integer(request, "sonarcount", 7, 1, 16)
+        bumpers = P.integer(request, "bumpers", 2, 0, 4)
+        if bumpers not in (0, 2, 4):
+            raise P.ProtocolError(P.BAD_REQUEST, f"'bumpers' must be 0, 2 or 4, got {bumpers}")
+        maxspeed = P.number(request, "maxspeed", 200.0)
+        if maxspeed <= 0:
+            raise P.ProtocolError(P.BAD_REQUEST, f"'maxspeed' must be positive, got {maxspeed}")
+        spec = RobotSpec(sonarcount=sonarcount, bumpers=bumpers,
+                         maxspeed=min(maxspeed, self.server.max_speed), rays=self.server.rays)
+        if self.sim is not None:
+            self.server._pose[:] = self.sim.pose
+            self.server._onsets = self.sim.onsets
+        sim = Simulator(self.server.world, spec, pose=tuple(self.server._pose))
+        sim.flags[1] = self.server._onsets
+        self.sim = sim
+        return {"type": "hello", "protocol": P.PROTOCOL, "version": P.VERSION,
+                "server": f"senmp {__version__}", "robot": spec.describe(),
+                "world": self.server.world.describe(), "can_reset": True,
+                **self._readings()}
+
+    def _reset(self, request: dict[str, Any]) -> dict[str, Any]:
+        assert self.sim is not None
+        pose = P.pose_field(request)
+        self.sim.reset(pose)
+        return {"type": "reset", **self._readings()}
+
+    def _sense(self, request: dict[str, Any]) -> dict[str, Any]:
+        return {"type": "sense", **self._readings()}
+
+    def _pose(self, request: dict[str, Any]) -> dict[str, Any]:
+        return {"type": "pose", **self._readings()}
+
+    def _act(self, request: dict[str, Any]) -> dict[str, Any]:
+        assert self.sim is not None
+        left = P.number(request, "left")
+        right = P.number(request, "right")
+        new = self.sim.step(left, right)
+        return {"type": "act", "new_onsets": new, **self._readings()}

@@ -1,0 +1,222 @@
+"""The ``<robotserver>`` task: the ensemble drives one robot, network after network (§7.3.2).
+
+Every network takes the robot over for ``time`` control steps from the exact pose, and without
+``resetactionpotential`` the neuron state, that the previous network left — across generations
+too — so the task carries state: the robot and the neurons, exposed by :meth:`state_dict` for
+exact checkpoints. Fitness is eq. 7.1 in metres. With the embedded simulator a whole generation
+is one compiled call; with ``connect='true'`` the same loop runs in Python against the robot
+server at ``host:port``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from senmp.config.types import Config, RobotServerConfig
+from senmp.errors import RunError, SenmpError
+from senmp.model.genome import TAU
+from senmp.model.network import NetworkSpec
+from senmp.model.weights import lateral_weights
+from senmp.tasks.base import Evaluation, Task, register
+from senmp.tasks.navigation.robot import NOMAD_UNIT, RobotSpec
+from senmp.tasks.navigation.simulator import Simulator
+from senmp.tasks.navigation.turns import run_turns, turn_fitness, wheel_commands
+from senmp.tasks.navigation.world import World, load_world
+
+
+@dataclass
+class Turns:
+    """What the networks of one ensemble did, each in its turn (arrays over networks)."""
+
+    fitness: np.ndarray
+    distance: np.ndarray
+    onsets: np.ndarray
+    steps: np.ndarray
+    homed: np.ndarray
+    start_pose: np.ndarray  # (N, 3) where each network took over
+    node_outputs: np.ndarray | None = None  # (N, time, n)
+    action_potentials: np.ndarray | None = None
+    trace: np.ndarray | None = None  # (N, time + 1, 2)
+
+
+def robot_of(config: Config, spec: NetworkSpec) -> RobotSpec:
+    system = config.system
+    if not isinstance(system, RobotServerConfig):
+        raise SenmpError(f"<{system.tag}> is not a navigation system")
+    return RobotSpec.from_config(system, outputs=spec.n_outputs)
+
+
+def make_robot(config: Config, spec: NetworkSpec, world: World | None = None) -> Any:
+    """The embedded simulator in the configured world, or the robot server with ``connect``."""
+    system = config.system
+    assert isinstance(system, RobotServerConfig)
+    robot = robot_of(config, spec)
+    if system.connect:
+        from senmp.tasks.navigation.client import RemoteRobot
+
+        return RemoteRobot(system.host, system.port, robot)
+    return Simulator(world if world is not None else load_world(system.world), robot)
+
+
+@register("robotserver")
+class NavigationTask(Task):
+    """Robot navigation (SPEC §6.3)."""
+
+    stop_if_optimal = False
+    parallel_safe = False  # each network starts where the previous one stopped
+
+    def __init__(self, config: Config, spec: NetworkSpec, robot: Any = None) -> None:
+        super().__init__(config, spec)
+        system = config.system
+        assert isinstance(system, RobotServerConfig)
+        self.system = system
+        self.robot = robot if robot is not None else make_robot(config, spec)
+        self.reset_potentials = config.senmp.resetactionpotential
+        self.log_outputs = config.senmp.enablenodeoutputlog
+        self.log_potentials = config.senmp.enablenodeactionpotentiallog
+        self.v = np.zeros(spec.n)
+        self.y = np.zeros(spec.n)
+
+    @property
+    def world(self) -> Any:
+        return self.robot.world
+
+    # -- driving ---------------------------------------------------------------------------------
+
+    def drive(self, population: np.ndarray, trace: bool = False) -> Turns:
+        """Let every network of ``population`` drive its turn, in order."""
+        population = np.ascontiguousarray(population, dtype=np.float64)
+        wf, wr = lateral_weights(self.spec, population)
+        tau = np.ascontiguousarray(population[..., TAU])
+        size, steps, n = population.shape[0], self.system.time, self.spec.n
+        node_y = np.full((size, steps, n), np.nan) if self.log_outputs else np.zeros((0, 0, 0))
+        node_v = np.full((size, steps, n), np.nan) if self.log_potentials else np.zeros((0, 0, 0))
+        path = np.full((size, steps + 1, 2), np.nan) if trace else np.zeros((0, 0, 0))
+        out = Turns(fitness=np.zeros(size), distance=np.zeros(size),
+                    onsets=np.zeros(size, dtype=np.int64), steps=np.zeros(size, dtype=np.int64),
+                    homed=np.zeros(size, dtype=np.int64), start_pose=np.zeros((size, 3)))
+        if isinstance(self.robot, Simulator):
+            self._drive_compiled(wf, wr, tau, node_y, node_v, path, out)
+        else:
+            drive_python(self.spec.step, wf, wr, tau, self.v, self.y, self.robot, self.system,
+                         self.reset_potentials, self.spec.output_slice, node_y, node_v, path, out)
+        out.node_outputs = node_y if self.log_outputs else None
+        out.action_potentials = node_v if self.log_potentials else None
+        out.trace = path if trace else None
+        return out
+
+    def _drive_compiled(self, wf, wr, tau, node_y, node_v, path, out: Turns) -> None:
+        sim: Simulator = self.robot
+        goal = np.array(sim.world.goal, dtype=np.float64) if sim.world.goal else np.zeros(0)
+        start = np.array(sim.world.start, dtype=np.float64)
+        out_slice = self.spec.output_slice
+        run_turns(self.spec.step, wf, wr, tau, self.v, self.y, self.reset_potentials,
+                  self.system.time, self.system.collideanddie, self.system.collisionpenalty,
+                  sim.pose, sim.flags, sim.bumpers, sim.cull, sim.local, sim.nloc, sim.segs,
+                  sim.reach, sim.angles, sim.offsets, sim.max_range,
+                  sim.robot.closehighmeasurements, sim.sectors, sim.robot.max_wheel_speed,
+                  out_slice.start, out_slice.stop - out_slice.start, goal, start,
+                  node_y, node_v, path, out.fitness, out.distance, out.onsets, out.steps,
+                  out.homed, out.start_pose)
+        sim.distances[:] = sim.sonar_distances()
+
+    # -- the Task interface ------------------------------------------------------------------------
+
+    def evaluate(self, population: np.ndarray, draws: np.ndarray | None = None) -> Evaluation:
+        turns = self.drive(population)
+        extras = {"distance": turns.distance, "onsets": turns.onsets.astype(np.float64),
+                  "steps": turns.steps.astype(np.float64), "homed": turns.homed.astype(np.float64),
+                  "start_pose": turns.start_pose}
+        if turns.node_outputs is not None:
+            extras["node_outputs"] = turns.node_outputs
+        if turns.action_potentials is not None:
+            extras["action_potentials"] = turns.action_potentials
+        return Evaluation(fitness=turns.fitness, solved=np.zeros(turns.fitness.size, dtype=bool),
+                          extras=extras)
+
+    def metrics(self, evaluation: Evaluation) -> dict[str, float]:
+        ex = evaluation.extras
+        onsets = ex["onsets"]
+        first = ex["start_pose"][0]
+        return {
+            "mean_fitness_nomad": float(evaluation.fitness.mean() / NOMAD_UNIT),
+            "mean_distance": float(ex["distance"].mean()),
+            "mean_onsets": float(onsets.mean()),
+            "collision_free": float(np.mean(onsets == 0)),
+            "reached_goal": float(ex["homed"].sum()),
+            "start_x": float(first[0]), "start_y": float(first[1]),
+            "start_heading": float(first[2]),
+        }
+
+    def state_dict(self) -> dict[str, Any]:
+        state: dict[str, Any] = {f"robot_{k}": v for k, v in self.robot.state_dict().items()}
+        state.update(v=self.v.copy(), y=self.y.copy(), world=self.world.fingerprint,
+                     world_name=self.world.name)
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if not state:
+            return
+        self._load_neurons(state)
+        self.robot.load_state_dict({k[6:]: v for k, v in state.items() if k.startswith("robot_")})
+
+    def continue_from(self, state: dict[str, Any]) -> None:
+        """Start from the state an earlier run left (``senmp run --from``): its neuron state,
+        and its robot pose when the world is the same one; in a new world the robot starts at
+        that world's start pose."""
+        if not state:
+            return
+        self._load_neurons(state)
+        if state.get("world") == self.world.fingerprint:
+            self.robot.load_state_dict({k[6:]: v for k, v in state.items()
+                                        if k.startswith("robot_")})
+
+    def _load_neurons(self, state: dict[str, Any]) -> None:
+        v, y = np.asarray(state["v"], dtype=np.float64), np.asarray(state["y"], dtype=np.float64)
+        if v.shape != self.v.shape or y.shape != self.y.shape:
+            raise RunError(f"the saved neuron state has {v.size} neurons, this network "
+                           f"{self.v.size}")
+        self.v[:] = v
+        self.y[:] = y
+
+
+def drive_python(step, wf, wr, tau, v, y, robot, system: RobotServerConfig, reset: bool,
+                 out_slice: slice, node_y, node_v, path, out: Turns) -> None:
+    """The turn loop of :func:`~.turns.run_turns` in Python, for any robot with the simulator's
+    interface (the robot server's client among them)."""
+    top = robot.robot.max_wheel_speed
+    n_out = out_slice.stop - out_slice.start
+    for i in range(wf.shape[0]):
+        if reset:
+            v[:] = 0.0
+            y[:] = 0.0
+        start = robot.pose.copy()
+        out.start_pose[i] = start
+        if path.shape[0]:
+            path[i, 0] = start[:2]
+        count = 0
+        done = 0
+        for t in range(system.time):
+            step(wf[i], wr[i], tau[i], v, y, robot.inputs())
+            if node_y.shape[0]:
+                node_y[i, t] = y
+            if node_v.shape[0]:
+                node_v[i, t] = v
+            left, right = wheel_commands(y, out_slice.start, n_out, top)
+            new = robot.step(left, right)
+            count += new
+            done = t + 1
+            if path.shape[0]:
+                path[i, t + 1] = robot.pose[:2]
+            if system.collideanddie and new > 0:
+                break
+        s = float(np.hypot(*(robot.pose[:2] - start[:2])))
+        out.distance[i], out.onsets[i], out.steps[i] = s, count, done
+        out.fitness[i] = turn_fitness(s, count, system.collisionpenalty)
+        out.homed[i] = 0
+        if robot.world.in_goal(robot.pose[0], robot.pose[1]):
+            robot.reset(robot.world.start)
+            out.homed[i] = 1

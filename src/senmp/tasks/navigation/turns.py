@@ -1,0 +1,129 @@
+"""A whole generation of navigation turns as one compiled call (SPEC §6.3, thesis §7.3.2).
+
+Each network of the ensemble in turn takes over the robot where the previous one left it (and,
+without ``resetactionpotential``, its neuron state) and drives for ``time`` control steps:
+read the sonars and bumpers, one network step, wheel speeds from the outputs, 0.1 s of motion.
+Its fitness is eq. 7.1, ``s / (1 + p_c·c)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from senmp.tasks.navigation.geometry import (
+    contact_scan,
+    drive,
+    ensure_local,
+    normalise,
+    sonar_scan,
+)
+from senmp.tasks.navigation.robot import CONTROL_PERIOD, RADIUS, WHEEL_BASE
+
+
+def turn_fitness(distance: float | np.ndarray, onsets: int | np.ndarray,
+                 penalty: float) -> float | np.ndarray:
+    """Eq. 7.1: the straight-line distance from take-over to hand-over, divided by
+    ``1 + p_c·c`` for ``c`` contact onsets."""
+    return distance / (1.0 + penalty * onsets)
+
+
+@njit(cache=True)
+def wheel_commands(y, out0, n_out, top_speed):
+    """Left and right wheel speeds (m/s) from the output neurons (thesis §7.3.2)."""
+    if n_out == 2:
+        left = y[out0]
+        right = y[out0 + 1]
+    else:
+        left = y[out0] - y[out0 + 1]
+        right = y[out0 + 2] - y[out0 + 3]
+    left = min(1.0, max(-1.0, left))
+    right = min(1.0, max(-1.0, right))
+    return left * top_speed, right * top_speed
+
+
+@njit(cache=True)
+def send_home(pose, start, flags, bumpers, cull, local, nloc, segs, reach, sectors):
+    """Put the robot back at the start pose (a turn ended in the goal region)."""
+    pose[0] = start[0]
+    pose[1] = start[1]
+    pose[2] = start[2]
+    cull[2] = 0.0
+    ensure_local(pose[0], pose[1], segs, reach, cull, local, nloc)
+    bumpers[:] = 0.0
+    touching = contact_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], RADIUS, sectors,
+                            bumpers)
+    flags[0] = 1 if touching else 0
+
+
+@njit
+def run_turns(step, wf, wr, tau, v, y, reset, steps, die, penalty,
+              pose, flags, bumpers, cull, local, nloc, segs, reach, angles, offsets, max_range,
+              close_high, sectors, top_speed, out0, n_out, goal, start,
+              log_y, log_v, trace,
+              fitness, distance, onsets, taken, homed, start_pose):
+    """Drive every network of the ensemble in order; results into the ``(N,)`` output arrays.
+
+    ``start_pose`` ``(N, 3)`` receives the pose at each take-over. ``step`` is the network's
+    compiled step. ``pose``, ``flags`` (touching, onset count),
+    ``bumpers`` (last reading), ``v`` and ``y`` carry over from network to network and are left
+    as the last network handed over. ``goal`` is ``[x0, y0, x1, y1]`` or empty. Logs
+    ``(N, steps, n)`` and the trace ``(N, steps + 1, 2)`` are written when non-empty; steps
+    after a ``collideanddie`` end stay as they were.
+    """
+    size = wf.shape[0]
+    n_s = angles.shape[0]
+    n_b = sectors.shape[0]
+    inputs = np.zeros(n_s + n_b)
+    dist = np.zeros(n_s)
+    want_y = log_y.shape[0] > 0
+    want_v = log_v.shape[0] > 0
+    want_trace = trace.shape[0] > 0
+    for i in range(size):
+        if reset:
+            v[:] = 0.0
+            y[:] = 0.0
+        x0 = pose[0]
+        y0 = pose[1]
+        start_pose[i, 0] = x0
+        start_pose[i, 1] = y0
+        start_pose[i, 2] = pose[2]
+        if want_trace:
+            trace[i, 0, 0] = x0
+            trace[i, 0, 1] = y0
+        count = 0
+        done = 0
+        for t in range(steps):
+            ensure_local(pose[0], pose[1], segs, reach, cull, local, nloc)
+            sonar_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], angles, offsets, RADIUS,
+                       max_range, dist)
+            normalise(dist, max_range, close_high, inputs, 0)
+            for k in range(n_b):
+                inputs[n_s + k] = bumpers[k]
+            step(wf[i], wr[i], tau[i], v, y, inputs)
+            if want_y:
+                log_y[i, t, :] = y
+            if want_v:
+                log_v[i, t, :] = v
+            left, right = wheel_commands(y, out0, n_out, top_speed)
+            new = drive(pose, left, right, CONTROL_PERIOD, WHEEL_BASE, RADIUS, reach, segs, cull,
+                        local, nloc, sectors, bumpers, flags)
+            count += new
+            done = t + 1
+            if want_trace:
+                trace[i, t + 1, 0] = pose[0]
+                trace[i, t + 1, 1] = pose[1]
+            if die and new > 0:
+                break
+        s = math.hypot(pose[0] - x0, pose[1] - y0)
+        distance[i] = s
+        onsets[i] = count
+        taken[i] = done
+        fitness[i] = s / (1.0 + penalty * count)
+        homed[i] = 0
+        if goal.shape[0] == 4:
+            if goal[0] <= pose[0] <= goal[2] and goal[1] <= pose[1] <= goal[3]:
+                send_home(pose, start, flags, bumpers, cull, local, nloc, segs, reach, sectors)
+                homed[i] = 1
