@@ -209,11 +209,22 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
-def _workers(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError("must be at least 1")
-    return value
+def _at_least(low: int) -> Any:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{value} is too small (at least {low})")
+        return value
+
+    return parse
+
+
+_positive = _at_least(1)
+_workers = _positive
+_seed = _at_least(0)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -226,9 +237,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="run an experiment file")
     p.add_argument("file", help="experiment XML (thesis Appendix A format)")
-    p.add_argument("--seed", type=int, help="seed (default: the file's, else fresh entropy)")
+    p.add_argument("--seed", type=_seed, help="seed (default: the file's, else fresh entropy)")
     p.add_argument("--out", help="run directory (default: runs/<file>-seed<S>-<time>)")
-    p.add_argument("--epochs", type=int, help="maximum generations (overrides the file)")
+    p.add_argument("--epochs", type=_positive, help="maximum generations (overrides the file)")
     p.add_argument("--workers", type=_workers, default=None,
                    help="evaluation processes (default: all cores where the task gains)")
     p.add_argument("--from", dest="from_run", metavar="RUN_DIR",
@@ -246,7 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file")
     p.add_argument("--seeds", default="1-10", help="e.g. 1-100 or 1,5,9 (default 1-10)")
     p.add_argument("--out", help="directory for seed-S/ runs, runs.csv and sweep.json")
-    p.add_argument("--epochs", type=int)
+    p.add_argument("--epochs", type=_positive)
     p.add_argument("--workers", type=_workers, default=None,
                    help="runs at once (default: all cores)")
     p.add_argument("--quiet", action="store_true")
