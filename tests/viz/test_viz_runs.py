@@ -167,3 +167,49 @@ def test_report_of_two_runs_renders_in_chromium(xor_runs, dpv_run, chromium, tmp
     assert all(i["naturalWidth"] > 0 and i["width"] > 0 for i in load.images)
     px = image_pixels(load.screenshot)
     assert px.std() > 10
+
+
+@pytest.fixture(scope="module")
+def nav_run(tmp_path_factory) -> Path:
+    # short turns keep the run small: 4 generations of 48 networks, 40 control steps each
+    return make_run(tmp_path_factory.mktemp("nav") / "nav", "navigation.xml", 6, 4, time=40)
+
+
+def test_join_turns_breaks_the_line_where_the_robot_is_put_back() -> None:
+    from senmp.viz.navigation import join_turns
+
+    nan = np.nan
+    paths = np.array([
+        [[0, 0], [1, 0], [2, 0], [nan, nan]],
+        [[2, 0], [2, 1], [nan, nan], [nan, nan]],  # ended early (collide and die)
+        [[0, 0], [0, 1], [0, 2], [0, 3]],  # put back at the start
+    ], dtype=float)
+    pos, hand = join_turns(paths, np.array([2, 1, 3]))
+    assert hand.tolist() == [0, 3, 6]
+    np.testing.assert_array_equal(pos[:5], [[0, 0], [1, 0], [2, 0], [2, 0], [2, 1]])
+    assert np.isnan(pos[5]).all()
+    np.testing.assert_array_equal(pos[6:], paths[2])
+
+
+def test_navigation_trace_replays_the_recorded_generation(nav_run, tmp_path) -> None:
+    from senmp.viz.navigation import navigation_of_run, replay_generation
+
+    record = load_run(nav_run)
+    trace, turns, task = replay_generation(record, 1)
+    # generation 1 starts at the world's start with neurons at rest: the replay is exact
+    np.testing.assert_allclose(turns.fitness, record.fitness[0], rtol=1e-12, atol=1e-12)
+    x0, y0, x1, y1 = task.world.bounds
+    pos = trace.positions[np.isfinite(trace.positions).all(axis=1)]
+    assert pos.shape[0] >= 48 and (pos[:, 0] >= x0).all() and (pos[:, 0] <= x1).all()
+    assert (pos[:, 1] >= y0).all() and (pos[:, 1] <= y1).all()
+    assert len(trace.handovers) == 48
+    fig = navigation_of_run(record, [1, 4])
+    panels = [ax for ax in fig.axes if ax.get_title().startswith("GEN")]
+    assert [ax.get_title().split("\n")[0] for ax in panels] == ["GEN 1", "GEN 4"]
+    assert all(ax.get_aspect() == 1.0 and ax.get_xlabel() == "x (m)" for ax in panels)
+    assert main(["plot", str(nav_run), "--out", str(tmp_path), "--generations", "2,4"]) == 0
+    for stem in ("neuron_distribution", "fitness", "diameter", "navigation_trace"):
+        assert_sensible_image(tmp_path / f"{stem}.png", min_size=(600, 300))
+        assert_valid_svg(tmp_path / f"{stem}.svg")
+    fit = vr.fitness_of_runs([record])
+    assert "(m)" in fit.axes[0].get_ylabel()

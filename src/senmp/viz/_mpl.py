@@ -22,9 +22,10 @@ __all__ = ["Figure", "new_figure", "png_bytes", "rgb_array", "save_figure"]
 DPI = 120
 
 
-def new_figure(width: float, height: float) -> Figure:
-    """A figure of ``width`` × ``height`` inches with an Agg canvas attached."""
-    fig = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
+def new_figure(width: float, height: float, *, constrained: bool = True) -> Figure:
+    """A figure of ``width`` × ``height`` inches with an Agg canvas attached; constrained
+    layout unless the caller places its axes itself (animation frames, for speed)."""
+    fig = Figure(figsize=(width, height), dpi=DPI, layout="constrained" if constrained else None)
     FigureCanvasAgg(fig)
     return fig
 

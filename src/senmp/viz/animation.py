@@ -50,6 +50,7 @@ def render_frames(
     framing: str = "follow",
     size_px: int = 560,
     title: str = "Neuron migration",
+    show_sigma: bool = True,
 ) -> Iterator[np.ndarray]:
     """RGB frames ``(size_px, size_px, 3)`` uint8, one per ensemble.
 
@@ -63,18 +64,20 @@ def render_frames(
         raise SenmpError("an animation needs one generation number per ensemble, at least one")
     if size_px % 16 or size_px < 160:
         raise SenmpError(f"frame size must be a multiple of 16 and >= 160 px, got {size_px}")
-    fixed = plane_limits(ensembles) if framing == "fixed" else None
+    fixed = plane_limits(ensembles, sigma=show_sigma) if framing == "fixed" else None
     dpi = 80
     for pop, gen in zip(ensembles, generations, strict=True):
         pop = np.asarray(pop, dtype=np.float64)
-        fig = new_figure(size_px / dpi, size_px / dpi)
+        fig = new_figure(size_px / dpi, size_px / dpi, constrained=False)
         fig.set_dpi(dpi)
-        ax = fig.add_subplot()
-        st = draw_neuron_distribution(ax, pop, layer_kind, limits=fixed)
+        ax = fig.add_axes((0.12, 0.16, 0.8, 0.72))
+        st = draw_neuron_distribution(ax, pop, layer_kind, limits=fixed, show_sigma=show_sigma)
         d = float(diameters(pop).mean())
         ax.set_title(f"{title}\nGEN {gen}    mean diameter d = {d:.3g}", fontsize=10)
-        fig.legend(handles=legend_handles(layer_kind, bool(np.any(st.feedback_radius > 0))),
-                   loc="outside lower center", ncol=2, fontsize=7, frameon=False)
+        fig.legend(handles=legend_handles(layer_kind, bool(np.any(st.feedback_radius > 0)),
+                                          show_sigma),
+                   loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=2, fontsize=7,
+                   frameon=False)
         frame = rgb_array(fig)
         if frame.shape[:2] != (size_px, size_px):  # pragma: no cover - guards a Matplotlib change
             frame = np.asarray(Image.fromarray(frame).resize((size_px, size_px)))
@@ -125,6 +128,7 @@ def write_animation(
     size_px: int = 560,
     mp4: bool = True,
     title: str = "Neuron migration",
+    show_sigma: bool = True,
 ) -> dict[str, Path]:
     """Write ``out_stem.gif`` and, when asked and an encoder exists, ``out_stem.mp4``; frames are
     rendered once and streamed to both. Returns the written paths keyed by format."""
@@ -133,7 +137,7 @@ def write_animation(
     stem = Path(out_stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     frames = render_frames(ensembles, generations, layer_kind, framing=framing,
-                           size_px=size_px, title=title)
+                           size_px=size_px, title=title, show_sigma=show_sigma)
     gif = _GifWriter()
     written: dict[str, Path] = {}
     with warnings.catch_warnings():

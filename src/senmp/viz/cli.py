@@ -106,8 +106,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="HTML file (default: RUN_DIR/report.html; ./report.html for several)")
     p.add_argument("--generations", type=_generations, metavar="LIST",
                    help="generations of the neuron-distribution snapshots")
-    p.add_argument("--frames", type=_positive_int, default=60,
-                   help="frames of the embedded animation (default: 60)")
+    p.add_argument("--frames", type=_positive_int, default=48,
+                   help="frames of the embedded animation (default: 48)")
     p.add_argument("--no-animation", action="store_true", help="leave the animation out")
     p.set_defaults(func=cmd_report)
 

@@ -34,16 +34,18 @@ LABEL_CLUSTERS_UP_TO = 12
 
 
 def plane_limits(
-    populations: Sequence[np.ndarray], margin: float = 0.06
+    populations: Sequence[np.ndarray], margin: float = 0.06, *, sigma: bool = True
 ) -> tuple[tuple[float, float], tuple[float, float]]:
-    """Square limits holding every neuron and every σ circle of the given ensembles."""
+    """Square limits holding every neuron and every circle drawn (the σ circles, or only the
+    feedback circles when ``sigma`` is false) of the given ensembles."""
     lo = np.array([np.inf, np.inf])
     hi = -lo
     for pop in populations:
         st = cluster_stats(pop)
         pts = pop[:, :, [X, Y]].reshape(-1, 2)
-        lo = np.minimum(lo, np.minimum(pts.min(axis=0), (st.centre - st.sigma[:, None]).min(0)))
-        hi = np.maximum(hi, np.maximum(pts.max(axis=0), (st.centre + st.sigma[:, None]).max(0)))
+        r = (st.sigma if sigma else st.feedback_radius)[:, None]
+        lo = np.minimum(lo, np.minimum(pts.min(axis=0), (st.centre - r).min(0)))
+        hi = np.maximum(hi, np.maximum(pts.max(axis=0), (st.centre + r).max(0)))
     centre = (lo + hi) / 2
     half = max(float((hi - lo).max()) / 2, 1e-9) * (1 + margin)
     return (centre[0] - half, centre[0] + half), (centre[1] - half, centre[1] + half)
@@ -68,10 +70,13 @@ def draw_neuron_distribution(
     label_clusters: bool | None = None,
     stats: ClusterStats | None = None,
     dot_size: float | None = None,
+    show_sigma: bool = True,
 ) -> ClusterStats:
     """Draw one ensemble ``(N, n, 6)`` on ``ax``; ``layer_kind`` is ``NetworkSpec.layer_kind``.
 
-    Returns the cluster statistics drawn, so callers and tests can check what was shown.
+    ``show_sigma=False`` leaves out the σ circles and phase lines, as the thesis does for its
+    large navigation networks (Fig. 36). Returns the cluster statistics drawn, so callers and
+    tests can check what was shown.
     """
     pop = np.asarray(population, dtype=np.float64)
     kinds = _check_kinds(pop, layer_kind)
@@ -86,15 +91,16 @@ def draw_neuron_distribution(
         ax.scatter(pts[:, 0], pts[:, 1], s=size, c=KIND_COLOURS[kind], linewidths=0,
                    alpha=0.85, zorder=2, rasterized=pts.shape[0] > 4000)
 
-    ax.add_collection(PatchCollection(
-        [Circle(tuple(c), r) for c, r in zip(st.centre, st.sigma, strict=True)],
-        facecolor="none", edgecolor=SIGMA_COLOUR, linewidth=0.9, zorder=3,
-    ))
-    direction = np.stack([np.cos(st.phase), np.sin(st.phase)], axis=1) * st.sigma[:, None]
-    ax.add_collection(LineCollection(
-        np.stack([st.centre - direction, st.centre + direction], axis=1),
-        colors=SIGMA_COLOUR, linewidths=1.1, zorder=3,
-    ))
+    if show_sigma:
+        ax.add_collection(PatchCollection(
+            [Circle(tuple(c), r) for c, r in zip(st.centre, st.sigma, strict=True)],
+            facecolor="none", edgecolor=SIGMA_COLOUR, linewidth=0.9, zorder=3,
+        ))
+        direction = np.stack([np.cos(st.phase), np.sin(st.phase)], axis=1) * st.sigma[:, None]
+        ax.add_collection(LineCollection(
+            np.stack([st.centre - direction, st.centre + direction], axis=1),
+            colors=SIGMA_COLOUR, linewidths=1.1, zorder=3,
+        ))
     radius = st.feedback_radius
     for sign, colour in ((1, FEEDBACK_POSITIVE), (-1, FEEDBACK_NEGATIVE)):
         pick = (np.sign(st.feedback) == sign) & (radius > 0)
@@ -110,7 +116,7 @@ def draw_neuron_distribution(
             ax.annotate(str(k), (cx, cy), xytext=(3, 3), textcoords="offset points",
                         fontsize=7, color="#000000", zorder=5)
 
-    (x0, x1), (y0, y1) = limits if limits is not None else plane_limits([pop])
+    (x0, x1), (y0, y1) = limits if limits is not None else plane_limits([pop], sigma=show_sigma)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal", adjustable="box")
@@ -122,16 +128,19 @@ def draw_neuron_distribution(
     return st
 
 
-def legend_handles(layer_kind: np.ndarray, feedback: bool = True) -> list[Line2D]:
+def legend_handles(
+    layer_kind: np.ndarray, feedback: bool = True, sigma: bool = True
+) -> list[Line2D]:
     """Legend entries for the neuron kinds present and the cluster glyphs."""
     present = set(np.asarray(layer_kind).tolist())
     handles = [
         Line2D([], [], marker="o", linestyle="none", color=KIND_COLOURS[k], label=KIND_LABELS[k])
         for k in (0, 1, 2, 3) if k in present
     ]
-    handles.append(Line2D([], [], marker="o", markersize=9, linestyle="none",
-                          markerfacecolor="none", color=SIGMA_COLOUR,
-                          label="cluster mean σ (circle), mean θ (line)"))
+    if sigma:
+        handles.append(Line2D([], [], marker="o", markersize=9, linestyle="none",
+                              markerfacecolor="none", color=SIGMA_COLOUR,
+                              label="cluster mean σ (circle), mean θ (line)"))
     if feedback:
         handles.append(Line2D([], [], marker="o", markersize=7, linestyle="none",
                               markerfacecolor="none", color=FEEDBACK_POSITIVE,
@@ -150,6 +159,7 @@ def neuron_distribution_figure(
     row_labels: Sequence[str] | None = None,
     title: str = "Neuron distribution of the ensemble",
     panel_inches: float = 2.9,
+    show_sigma: bool = True,
 ) -> Figure:
     """A grid of neuron distributions: one row per run, one column per generation.
 
@@ -172,13 +182,15 @@ def neuron_distribution_figure(
                 continue
             gen = gens[r][c] if gens is not None else generations[c]
             label = f"{row_labels[r]} / " if row_labels else ""
-            st = draw_neuron_distribution(ax, row[c], layer_kind, title=f"{label}GEN {gen}")
+            st = draw_neuron_distribution(ax, row[c], layer_kind, title=f"{label}GEN {gen}",
+                                          show_sigma=show_sigma)
             feedback_seen |= bool(np.any(st.feedback_radius > 0))
             if c:
                 ax.set_ylabel("")
             if r < n_rows - 1:
                 ax.set_xlabel("")
     fig.suptitle(title, fontsize=11)
-    fig.legend(handles=legend_handles(layer_kind, feedback_seen), loc="outside lower center",
+    fig.legend(handles=legend_handles(layer_kind, feedback_seen, show_sigma),
+               loc="outside lower center",
                ncol=3, fontsize=8, frameon=False)
     return fig

@@ -219,9 +219,9 @@ def build_report(
     *,
     out: str | Path | None = None,
     generations: Sequence[int] | None = None,
-    frames: int = 60,
+    frames: int = 48,
     animation: bool = True,
-    animation_px: int = 480,
+    animation_px: int = 400,
 ) -> Path:
     """Write the report of the runs to ``out`` (default ``RUN_DIR/report.html`` for one run,
     ``./report.html`` for several) and return its path."""

@@ -28,8 +28,6 @@ THESIS_GENERATIONS = {
     "doublepolesystem": (100, 300, 600, 1000),
     "robotserver": (10, 50, 100, 200),  # Figs. 32, 34
 }
-METRES_TO_NOMAD = 1 / 0.00254
-"""Nomad distance units (0.1 inch) per metre: the thesis's navigation fitness (SPEC §6.3)."""
 
 
 def load_runs(paths: Sequence[str | Path]) -> list[RunRecord]:
@@ -116,12 +114,14 @@ def fitness_of_runs(runs: Sequence[RunRecord]) -> Figure:
     series = [_series(r, lb, "mean_fitness", "best_fitness")
               for r, lb in zip(runs, _labels(runs), strict=True)]
     if tag == "robotserver":
+        from senmp.tasks.navigation.robot import NOMAD_UNIT
+
         fig = curves_figure(series, title="Fitness of the ensemble per generation",
                             ylabel="fitness: distance per turn (m)", value_label="mean fitness",
                             best_label="best fitness", show_cubic=len(runs) > 1)
         ax = fig.axes[0]
-        right = ax.secondary_yaxis("right", functions=(lambda m: m * METRES_TO_NOMAD,
-                                                       lambda u: u / METRES_TO_NOMAD))
+        right = ax.secondary_yaxis("right", functions=(lambda m: m / NOMAD_UNIT,
+                                                       lambda u: u * NOMAD_UNIT))
         right.set_ylabel("Nomad units (0.1 inch)")
         return fig
     ylabel = {
@@ -168,8 +168,18 @@ def distribution_of_runs(
     gens = [choose_generations(r, generations) for r in runs]
     rows = [[ensemble(r, g) for g in gs] for r, gs in zip(runs, gens, strict=True)]
     labels = _labels(runs) if len(runs) > 1 else None
-    return neuron_distribution_figure(rows, gens, kinds, row_labels=labels,
-                                      title=f"Neuron distribution — {_describe(runs[0])}")
+    sigma = show_sigma(runs[0])
+    title = f"Neuron distribution — {_describe(runs[0])}"
+    if not sigma:
+        title += " (σ and θ left out, as in Fig. 36)"
+    return neuron_distribution_figure(rows, gens, kinds, row_labels=labels, title=title,
+                                      show_sigma=sigma)
+
+
+def show_sigma(record: RunRecord) -> bool:
+    """Whether the σ circles and phase lines are drawn: not for navigation networks, whose
+    dozens of clusters they would bury (the thesis leaves them out of Fig. 36)."""
+    return system_tag(record) != "robotserver"
 
 
 def _describe(record: RunRecord) -> str:
@@ -312,4 +322,5 @@ def animate_run(
     stem = Path(out_stem) if out_stem else record.path / "figures" / "migration"
     return write_animation([ensemble(record, g) for g in gens], gens, record.spec.layer_kind,
                            stem, fps=fps, framing=framing, size_px=size_px, mp4=mp4,
-                           title=f"Neuron migration — {_describe(record)}")
+                           title=f"Neuron migration — {_describe(record)}",
+                           show_sigma=show_sigma(record))

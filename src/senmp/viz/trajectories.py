@@ -117,11 +117,17 @@ def navigation_trace_figure(
         raise SenmpError(f"world walls must be segments (M, 2, 2), got {walls.shape}")
     lo, hi = world.bounds()
     pad = 0.04 * float((hi - lo).max())
-    aspect = (hi[1] - lo[1] + 2 * pad) / max(hi[0] - lo[0] + 2 * pad, 1e-9)
-    cols = len(traces)
-    fig = new_figure(panel_inches * cols + 0.4, panel_inches * float(np.clip(aspect, 0.4, 2.5))
-                     + 1.0)
-    axes = fig.subplots(1, cols, squeeze=False)[0]
+    aspect = float(np.clip((hi[1] - lo[1] + 2 * pad) / max(hi[0] - lo[0] + 2 * pad, 1e-9),
+                           0.25, 2.5))
+    # wide worlds (long corridors) two panels a row, others up to four
+    cols = min(len(traces), 2 if aspect < 0.6 else 4)
+    rows = -(-len(traces) // cols)
+    width = panel_inches * (1.5 if aspect < 0.6 else 1.0)
+    fig = new_figure(width * cols + 0.4, width * aspect * rows + 0.5 * rows + 1.0)
+    grid = fig.subplots(rows, cols, squeeze=False)
+    for ax in grid.flat[len(traces):]:
+        ax.set_axis_off()
+    axes = list(grid.flat[: len(traces)])
     for ax, trace, gen in zip(axes, traces, generations, strict=True):
         pos = np.asarray(trace.positions, dtype=np.float64)
         if pos.ndim != 2 or pos.shape[1] < 2:

@@ -1,0 +1,104 @@
+"""The robot's trace over its world at chosen generations (thesis Figs. 32–34), replayed from a
+run directory with the navigation task's own simulator.
+
+For generation g the ensemble recorded for g drives again, network after network, from the
+robot pose recorded at the start of that generation (``start_x``, ``start_y``,
+``start_heading`` in ``generations.csv``). The neuron state handed over between generations
+(``resetactionpotential='false'``) is not recorded per generation, so the replay starts the
+first network at rest; the panel title gives the replayed and the recorded mean fitness side by
+side, so any difference this makes is visible.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from senmp.run.records import RunRecord
+from senmp.viz._mpl import Figure
+from senmp.viz.runs import choose_generations, ensemble, system_tag
+from senmp.viz.trajectories import Trace, WorldOutline, navigation_trace_figure
+
+
+def world_outline(world) -> WorldOutline:  # world: senmp.tasks.navigation.World
+    """What the figure draws of a navigation world: walls, start and goal region."""
+    walls = np.asarray(world.segments, dtype=np.float64).reshape(-1, 2, 2)
+    goal = None
+    if world.goal is not None:
+        x0, y0, x1, y1 = world.goal
+        goal = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=np.float64)
+    return WorldOutline(walls=walls, start=(float(world.start[0]), float(world.start[1])),
+                        goal=goal)
+
+
+def join_turns(paths: np.ndarray, steps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One polyline from the per-network traces ``(N, T + 1, 2)`` (NaN after a turn ends):
+    positions and the index where each network takes over. A jump between turns (the robot put
+    back at the start after reaching the goal) is broken with a NaN row."""
+    pieces: list[np.ndarray] = []
+    handovers: list[int] = []
+    length = 0
+    for path, count in zip(paths, steps, strict=True):
+        p = path[: int(count) + 1]
+        p = p[np.isfinite(p).all(axis=1)]
+        if p.size == 0:
+            continue
+        if pieces and np.hypot(*(pieces[-1][-1] - p[0])) > 1e-6:
+            pieces.append(np.full((1, 2), np.nan))
+            length += 1
+        handovers.append(length)
+        pieces.append(p)
+        length += len(p)
+    if not pieces:
+        return np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
+    return np.concatenate(pieces), np.asarray(handovers, dtype=np.int64)
+
+
+def replay_generation(record: RunRecord, generation: int, task=None):  # -> (Trace, Turns)
+    """Drive the ensemble of ``generation`` again from its recorded start pose."""
+    from senmp.tasks.navigation import NavigationTask, Simulator, load_world
+    from senmp.tasks.navigation.task import robot_of
+
+    if task is None:
+        world = load_world(record.config.system.world)
+        robot = Simulator(world, robot_of(record.config, record.spec))
+        task = NavigationTask(record.config, record.spec, robot=robot)
+    cols = record.generations
+    if all(k in cols for k in ("start_x", "start_y", "start_heading")):
+        i = generation - 1
+        pose = (float(cols["start_x"][i]), float(cols["start_y"][i]),
+                float(cols["start_heading"][i]))
+    else:
+        pose = None
+    task.robot.reset(pose)
+    task.v[:] = 0.0
+    task.y[:] = 0.0
+    turns = task.drive(ensemble(record, generation), trace=True)
+    positions, handovers = join_turns(turns.trace, turns.steps)
+    return Trace(positions=positions, handovers=handovers), turns, task
+
+
+def navigation_of_run(
+    record: RunRecord, generations: Sequence[int] | None = None
+) -> Figure | None:
+    """Robot traces at the chosen generations (default 10, 50, 100, 200 as in Fig. 32)."""
+    if system_tag(record) != "robotserver":
+        return None
+    gens = choose_generations(record, generations)
+    traces, titles, task = [], [], None
+    recorded = record.generations.get("mean_fitness")
+    for g in gens:
+        trace, turns, task = replay_generation(record, g, task)
+        traces.append(trace)
+        note = f", recorded {recorded[g - 1]:.2f} m" if recorded is not None else ""
+        titles.append(f"mean {turns.fitness.mean():.2f} m per turn{note}; "
+                      f"{int(turns.onsets.sum())} contact onsets")
+    fig = navigation_trace_figure(world_outline(task.world), traces, gens,
+                                  title=f"Trace of the robot in {task.world.name}: the "
+                                        f"{record.config.senmp.configs} networks of each "
+                                        f"generation in turn")
+    panels = [ax for ax in fig.axes if ax.get_title().startswith("GEN")]
+    for ax, g, extra in zip(panels, gens, titles, strict=True):
+        ax.set_title(f"GEN {g}\n{extra}", fontsize=8)
+    return fig
