@@ -25,15 +25,20 @@ DEG = math.pi / 180
 FAR = 50.0
 
 
+ENCLOSURE = ((-FAR, -FAR, FAR, -FAR), (FAR, -FAR, FAR, FAR), (FAR, FAR, -FAR, FAR),
+             (-FAR, FAR, -FAR, -FAR))  # a 100 m square, far beyond sonar range
+
+
 def world_of(*segments: tuple[float, float, float, float],
              start: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> World:
-    return World(name="test", segments=np.array(segments, dtype=np.float64), start=start)
+    """The given walls inside the enclosure (worlds are closed)."""
+    segs = np.array([*segments, *ENCLOSURE], dtype=np.float64)
+    return World(name="test", segments=segs, start=start)
 
 
 def open_world() -> World:
-    """A 100 m square: nothing within sonar range of the origin."""
-    return world_of((-FAR, -FAR, FAR, -FAR), (FAR, -FAR, FAR, FAR), (FAR, FAR, -FAR, FAR),
-                    (-FAR, FAR, -FAR, -FAR))
+    """Nothing within sonar range of the origin."""
+    return world_of()
 
 
 def wall_x(d: float) -> tuple[float, float, float, float]:
@@ -114,7 +119,7 @@ class TestSonarReadings:
 
     def test_short_segment_missed_by_every_ray(self):
         # a 0.1 m stub at 2 m, 1 m to the left: no ray of the front sonar meets it
-        sim = Simulator(world_of(*open_world().segments, (2.0, 1.0, 2.0, 1.1)))
+        sim = Simulator(world_of((2.0, 1.0, 2.0, 1.1)))
         assert sim.distances[3] == 3.5
 
     def test_out_of_range_saturates(self):
@@ -243,7 +248,7 @@ class TestCollisions:
     def test_never_inside_a_wall(self):
         """A random drive through a box-strewn room never lets the disc overlap a wall."""
         rng = np.random.default_rng(3)
-        segs = [*open_world().segments]
+        segs = []
         for cx, cy in rng.uniform(-4, 4, size=(25, 2)):
             if math.hypot(cx, cy) > 1.0:
                 h = 0.2
@@ -262,6 +267,8 @@ class TestCollisions:
         sim = Simulator(world_of(wall_x(2.0)))
         with pytest.raises(RobotError, match="inside a wall"):
             sim.reset((1.9, 0.0, 0.0))
+        with pytest.raises(RobotError, match="outside the world"):
+            sim.reset((FAR + 1.0, 0.0, 0.0))
 
     def test_state_round_trip(self):
         sim = Simulator(world_of(wall_x(2.0)))

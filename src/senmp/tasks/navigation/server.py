@@ -179,6 +179,9 @@ class _Session:
                 line_started = time.monotonic()
             self.buffer += chunk
         line, self.buffer = self.buffer.split(b"\n", 1)
+        if len(line) >= P.MAX_LINE:
+            self._send(P.error(P.MALFORMED, f"line longer than {P.MAX_LINE} bytes"))
+            return None
         return line
 
     def _discard_long_line(self) -> None:

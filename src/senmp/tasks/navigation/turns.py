@@ -13,6 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
+from senmp.model.kernel import network_step
 from senmp.tasks.navigation.geometry import (
     contact_scan,
     drive,
@@ -58,8 +59,8 @@ def send_home(pose, start, flags, bumpers, cull, local, nloc, segs, reach, secto
     flags[0] = 1 if touching else 0
 
 
-@njit
-def run_turns(step, wf, wr, tau, v, y, reset, steps, die, penalty,
+@njit(cache=True)
+def run_turns(program, wf, wr, tau, v, y, reset, steps, die, penalty,
               pose, flags, bumpers, cull, local, nloc, segs, reach, angles, offsets, max_range,
               close_high, sectors, top_speed, out0, n_out, goal, start,
               log_y, log_v, trace,
@@ -102,7 +103,7 @@ def run_turns(step, wf, wr, tau, v, y, reset, steps, die, penalty,
             normalise(dist, max_range, close_high, inputs, 0)
             for k in range(n_b):
                 inputs[n_s + k] = bumpers[k]
-            step(wf[i], wr[i], tau[i], v, y, inputs)
+            network_step(program, wf[i], wr[i], tau[i], v, y, inputs)
             if want_y:
                 log_y[i, t, :] = y
             if want_v:

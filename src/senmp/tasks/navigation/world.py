@@ -115,6 +115,10 @@ def pose_error(world: World, x: float, y: float) -> str | None:
             where = f" (the wall of line {int(world.segment_lines[nearest])})"
         return (f"pose ({x:g}, {y:g}) is inside a wall: the robot's {RADIUS:g} m radius "
                 f"reaches a wall {dist[nearest]:.3f} m away{where}")
+    escape = _escaping_heading(world.segments, x, y, rays=72)
+    if escape is not None:
+        return (f"pose ({x:g}, {y:g}) is outside the world: a ray at {escape:.0f} degrees "
+                "meets no wall")
     return None
 
 
@@ -331,19 +335,17 @@ def check_world(world: World, start_line: int | None = None,
         if not occ.is_free(x, y):
             raise WorldError(path, start_line, f"the start pose ({x:g}, {y:g}) is on a wall or "
                                                f"unknown cell of the map {occ.source}")
-    problem = pose_error(world, x, y)
-    if problem is not None:
-        raise WorldError(path, start_line, f"the start {problem}")
-    escape = _escaping_heading(world)
+    dist = segment_distance(x, y, world.segments)
+    if dist.min() < RADIUS:
+        raise WorldError(path, start_line, f"the start {pose_error(world, x, y)}")
+    escape = _escaping_heading(world.segments, x, y)
     if escape is not None:
         raise WorldError(path, start_line, f"the world is not closed: from the start pose a ray "
                                            f"at {escape:.0f} degrees meets no wall")
 
 
-def _escaping_heading(world: World, rays: int = 360) -> float | None:
-    """A heading (degrees) in which a ray from the start meets no wall, or None."""
-    x, y, _ = world.start
-    s = world.segments
+def _escaping_heading(s: np.ndarray, x: float, y: float, rays: int = 360) -> float | None:
+    """A heading (degrees) in which a ray from ``(x, y)`` meets no segment, or None."""
     ex, ey = s[:, 2] - s[:, 0], s[:, 3] - s[:, 1]
     wx, wy = s[:, 0] - x, s[:, 1] - y
     for k in range(rays):
