@@ -50,12 +50,12 @@ def test_return_is_the_turn_fitness(tmp_path):
 def test_collide_and_die_terminates(tmp_path):
     env = NavigationEnv(world=corridor(tmp_path), time=500, collideanddie=True)
     env.reset(options={"pose": (10.0, 1.0, 0.0)})
-    for step in range(1, 500):
+    steps, terminated, truncated = 0, False, False
+    while not (terminated or truncated):
         _, _, terminated, truncated, _ = env.step(np.array([0.5, 0.5]))
-        if terminated:
-            break
+        steps += 1
     assert terminated and not truncated
-    assert step == math.ceil(1.8 / (0.5 * 0.0508))
+    assert steps == math.ceil(1.8 / (0.5 * 0.0508))
 
 
 def test_bad_settings_and_poses(tmp_path):
