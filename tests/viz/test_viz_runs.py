@@ -133,6 +133,21 @@ def test_animate_command_writes_one_frame_per_generation(xor_runs, tmp_path) -> 
     assert not stem.with_suffix(".mp4").exists()
 
 
+def test_report_of_an_unfinished_run_says_so(xor_runs, tmp_path) -> None:
+    import shutil
+
+    from senmp.viz.report import build_report
+
+    run = tmp_path / "running"
+    shutil.copytree(xor_runs[1], run)
+    (run / "summary.json").unlink()
+    page = build_report([run], animation=False).read_text()
+    assert (run / "report.html").exists()
+    assert "has not finished" in page and "No summary yet." in page
+    assert page.count("<img ") == 4  # distribution, fitness, mse, diameter
+    assert "<th>generation</th><td>16</td>" in page
+
+
 def test_commands_report_bad_input_in_one_line(tmp_path, capsys) -> None:
     assert main(["plot", str(tmp_path / "missing")]) != 0
     err = capsys.readouterr().err.strip()
@@ -142,7 +157,8 @@ def test_commands_report_bad_input_in_one_line(tmp_path, capsys) -> None:
 
 
 @pytest.mark.browser
-def test_report_of_two_runs_renders_in_chromium(xor_runs, dpv_run, chromium, tmp_path) -> None:
+def test_report_of_two_runs_renders_in_chromium(xor_runs, dpv_run, nav_run, chromium,
+                                                tmp_path) -> None:
     page = tmp_path / "report.html"
     assert main(["report", *map(str, xor_runs), "--out", str(page), "--frames", "5"]) == 0
     text = page.read_text()
@@ -159,11 +175,14 @@ def test_report_of_two_runs_renders_in_chromium(xor_runs, dpv_run, chromium, tmp
     (tmp_path / "report.png").write_bytes(load.screenshot)
     assert shot.shape[0] > 3000  # the whole page, not one viewport
 
-    dp_page = tmp_path / "dp.html"
-    assert main(["report", str(dpv_run), "--out", str(dp_page), "--frames", "3"]) == 0
-    load = load_in_chromium(chromium, dp_page)
-    assert load.console_errors == [] and load.page_errors == []
-    assert "double_pole_trajectory" in [i["alt"] for i in load.images]
+    # runs of different systems: one section each, no comparison figures
+    mixed = tmp_path / "mixed.html"
+    assert main(["report", str(dpv_run), str(nav_run), "--out", str(mixed), "--frames", "3"]) == 0
+    load = load_in_chromium(chromium, mixed)
+    assert load.console_errors == [] and load.page_errors == [] and load.outside_requests == []
+    alts = [i["alt"] for i in load.images]
+    assert "double_pole_trajectory" in alts and "navigation_trace" in alts
+    assert alts.count("migration animation") == 2 and "mse" not in alts
     assert all(i["naturalWidth"] > 0 and i["width"] > 0 for i in load.images)
     px = image_pixels(load.screenshot)
     assert px.std() > 10

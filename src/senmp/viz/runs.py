@@ -132,13 +132,18 @@ def fitness_of_runs(runs: Sequence[RunRecord]) -> Figure:
 
 
 def mse_of_runs(runs: Sequence[RunRecord]) -> Figure | None:
-    """Mean squared error of the ensemble per generation, the XOR curve of Fig. 15."""
+    """Mean squared error of the ensemble per generation, the XOR curve of Fig. 15, drawn as
+    MSE + ε on a log scale as the thesis does (its footnote: "MSE is used interchangeably with
+    MSE + ε"), so a perfect ensemble sits at ε instead of leaving the plot."""
     if any("mean_mse" not in r.generations for r in runs):
         return None
-    series = [_series(r, lb, "mean_mse") for r, lb in zip(runs, _labels(runs), strict=True)]
+    from senmp.tasks.xor import EPSILON
+
+    series = [Series(lb, r.generations["generation"], r.generations["mean_mse"] + EPSILON)
+              for r, lb in zip(runs, _labels(runs), strict=True)]
     return curves_figure(series, title="Mean squared error of the ensemble per generation",
-                         ylabel="ensemble mean MSE (log scale)", value_label="mean MSE",
-                         log=True, show_best=False)
+                         ylabel=f"ensemble mean MSE + ε (ε = {EPSILON:g}, log scale)",
+                         value_label="mean MSE + ε", log=True, show_best=False)
 
 
 def _diameter_series(record: RunRecord, label: str) -> Series:
