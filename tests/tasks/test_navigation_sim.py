@@ -206,6 +206,21 @@ class TestCollisions:
             sim.step(0.3, 0.3)
         assert sim.onsets == 2
 
+    def test_a_contact_ends_one_centimetre_clear(self):
+        """Backing off less than 1 cm and pushing again is the same contact; more is a new one."""
+        sim = Simulator(world_of(wall_x(2.0), start=(1.76, 0.0, 0.0)))
+        sim.step(0.5, 0.5)
+        assert sim.onsets == 1
+        for _ in range(5):
+            sim.step(-0.08, -0.08)  # 8 mm back
+            assert sim.touching
+            sim.step(0.5, 0.5)
+        assert sim.onsets == 1
+        sim.step(-0.12, -0.12)  # 12 mm back: released
+        assert not sim.touching
+        sim.step(0.5, 0.5)
+        assert sim.onsets == 2
+
     def test_oblique_slides_along_the_wall(self):
         """Heading 45° into x = 2: the motion into the wall stops, the motion along it stays."""
         sim = Simulator(world_of(wall_x(2.0), start=(0.0, 0.0, 45 * DEG)))

@@ -66,6 +66,13 @@ class RobotClient:
         """Send ``message``, return whatever reply line comes back (errors included)."""
         try:
             self.sock.sendall(P.encode(message))
+        except OSError as exc:  # the server may have said why it closed (e.g. busy): read it
+            try:
+                return P.decode(self._readline())
+            except (OSError, RobotServerError, P.ProtocolError):
+                raise RobotServerError(f"lost the robot server {self.host}:{self.port}: "
+                                       f"{exc.strerror or exc}") from None
+        try:
             return P.decode(self._readline())
         except P.ProtocolError as exc:
             raise RobotServerError(f"robot server {self.host}:{self.port} sent a malformed "
@@ -122,12 +129,21 @@ class RemoteRobot:
     def __init__(self, host: str, port: int, robot: RobotSpec | None = None, *,
                  timeout: float = 30.0, wait: float = 10.0) -> None:
         self.robot = robot if robot is not None else RobotSpec()
-        self.client = RobotClient(host, port, timeout=timeout, wait=wait)
-        reply = self.client.request({
-            "type": "hello", "version": P.VERSION, "client": f"senmp {__version__}",
-            "sonarcount": self.robot.sonarcount, "bumpers": self.robot.bumpers,
-            "maxspeed": self.robot.maxspeed,
-        })
+        hello = {"type": "hello", "version": P.VERSION, "client": f"senmp {__version__}",
+                 "sonarcount": self.robot.sonarcount, "bumpers": self.robot.bumpers,
+                 "maxspeed": self.robot.maxspeed}
+        deadline = time.monotonic() + wait
+        while True:  # a busy server is asked again until ``wait`` runs out
+            self.client = RobotClient(host, port, timeout=timeout,
+                                      wait=max(0.0, deadline - time.monotonic()))
+            try:
+                reply = self.client.request(hello)
+                break
+            except RobotServerError as exc:
+                self.client.sock.close()
+                if "busy" not in str(exc) or time.monotonic() >= deadline:
+                    raise
+                time.sleep(0.5)
         self.description = reply
         world = reply.get("world") or {}
         try:

@@ -8,6 +8,10 @@ large map costs no more per step than a small one.
 The robot is a disc. A motion step is split into sub-steps of at most :data:`MAX_SUBSTEP`; a
 sub-step that would bring the disc into a wall is pushed back out along the wall's normal, which
 stops the motion into the wall and keeps the motion along it (SPEC §6.3).
+
+A contact begins (an *onset*, counted by eq. 7.1) when the disc touches a wall, and ends only
+when the disc is :data:`RELEASE` clear of every wall again (**D**): scraping along a wall with
+sub-millimetre separations is one contact, not dozens.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from numba import njit
 
 MAX_SUBSTEP = 0.05  # m; well below the robot's radius, so no wall can be crossed in one
 CONTACT_TOL = 1e-6  # m; a disc this close to a wall touches it
+RELEASE = 0.01  # m; a contact ends once the disc is this far clear of every wall (**D**)
 CULL_MARGIN = 0.5  # m
 PUSH_SKIN = 1e-12  # m; pushed-out discs sit this far outside the wall
 TWO_PI = 2.0 * math.pi
@@ -177,9 +182,9 @@ def drive(pose, left, right, dt, wheel_base, radius, reach, segs, cull, local, n
     """Advance the robot ``pose = [x, y, heading]`` by ``dt`` seconds at wheel speeds
     ``left``, ``right`` (m/s), exact arcs per sub-step, walls stopping the motion into them.
 
-    ``bumpers`` ends holding every bumper pressed during the period; ``flags[0]`` is 1 while
-    touching, ``flags[1]`` counts contact onsets (untouched → touching, per sub-step).
-    Returns the number of onsets in this period.
+    ``bumpers`` ends holding every bumper pressed during the period; ``flags[0]`` is 1 while in
+    contact (from touching until :data:`RELEASE` clear), ``flags[1]`` counts contact onsets
+    (checked per sub-step). Returns the number of onsets in this period.
     """
     v = 0.5 * (left + right)
     w = (right - left) / wheel_base
@@ -203,9 +208,14 @@ def drive(pose, left, right, dt, wheel_base, radius, reach, segs, cull, local, n
         pose[0] = nx
         pose[1] = ny
         touching = contact_scan(nx, ny, pose[2], segs, local, nloc[0], radius, sectors, bumpers)
-        if touching and flags[0] == 0:
-            onsets += 1
-        flags[0] = 1 if touching else 0
+        if touching:
+            if flags[0] == 0:
+                onsets += 1
+            flags[0] = 1
+        elif flags[0] == 1:
+            clear, _ = min_distance(nx, ny, segs, local, nloc[0])
+            if clear > radius + RELEASE:
+                flags[0] = 0
     flags[1] += onsets
     return onsets
 

@@ -29,8 +29,9 @@ class Simulator:
     """A simulated Nomad Super Scout (SPEC §6.3) in ``world``.
 
     ``pose`` is ``[x, y, heading]`` (m, m, rad); ``onsets`` counts contact onsets since the
-    simulator was made; ``bumpers`` is the last bumper reading (pressed at any time during the
-    last control period, or now after a reset).
+    simulator was made; ``touching`` holds from a contact's onset until the robot is 1 cm clear
+    (:data:`~.geometry.RELEASE`); ``bumpers`` is the last bumper reading (pressed at any time
+    during the last control period, or now after a reset).
     """
 
     def __init__(self, world: World, robot: RobotSpec | None = None,

@@ -217,6 +217,7 @@ def drive_python(step, wf, wr, tau, v, y, robot, system: RobotServerConfig, rese
         out.distance[i], out.onsets[i], out.steps[i] = s, count, done
         out.fitness[i] = turn_fitness(s, count, system.collisionpenalty)
         out.homed[i] = 0
-        if robot.world.in_goal(robot.pose[0], robot.pose[1]):
+        if getattr(robot, "can_reset", True) and robot.world.in_goal(robot.pose[0],
+                                                                      robot.pose[1]):
             robot.reset(robot.world.start)
             out.homed[i] = 1
