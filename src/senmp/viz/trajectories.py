@@ -54,10 +54,11 @@ def double_pole_figure(
         ax.plot(steps, values, color="#1f4e9c", linewidth=1.1, label=label)
         ax.axhline(0.0, color="#999999", linewidth=0.6)
         if limit is not None:
-            ax.axhline(limit, color="#d7191c", linestyle="--", linewidth=0.8,
-                       label=f"failure limit ±{limit:.3g}")
-            ax.axhline(-limit, color="#d7191c", linestyle="--", linewidth=0.8)
             span = max(float(np.abs(values).max()) * 1.15, 1e-6)
+            off = " (beyond the axis)" if span < limit else ""
+            ax.axhline(limit, color="#d7191c", linestyle="--", linewidth=0.8,
+                       label=f"failure limit ±{limit:.3g}{off}")
+            ax.axhline(-limit, color="#d7191c", linestyle="--", linewidth=0.8)
             ax.set_ylim(-min(span, limit * 1.05), min(span, limit * 1.05))
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
