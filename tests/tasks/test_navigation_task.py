@@ -285,3 +285,43 @@ class TestRun:
         a, b = load_run(tmp_path / "a"), load_run(tmp_path / "b")
         assert np.array_equal(a.fitness, b.fitness)
         assert np.array_equal(a.generations["start_x"], b.generations["start_x"])
+
+
+class TestCommandLine:
+    def test_world_option_and_relative_world_files(self, tmp_path, capsys):
+        from senmp.cli import main
+
+        exp = tmp_path / "exp" / "nav.xml"
+        exp.parent.mkdir()
+        text = THESIS.read_text().replace("configs='48'", "configs='4'")
+        exp.write_text(text.replace("time='200'", "time='20' world='lab.world'"))
+        (exp.parent / "lab.world").write_text("start 1 1 0\npolygon 0 0 4 0 4 3 0 3\n")
+        assert main(["run", str(exp), "--epochs", "1", "--out", str(tmp_path / "a"),
+                     "--quiet"]) == 0
+        saved = (tmp_path / "a" / "config.xml").read_text()
+        assert f"world='{(exp.parent / 'lab.world').resolve()}'" in saved
+        assert main(["run", str(exp), "--epochs", "1", "--world", "corridor-rooms",
+                     "--out", str(tmp_path / "b"), "--quiet"]) == 0
+        assert "world='corridor-rooms'" in (tmp_path / "b" / "config.xml").read_text()
+
+    def test_options_on_other_systems(self, tmp_path, capsys):
+        from senmp.cli import main
+
+        xor = THESIS.parent / "xor.xml"
+        for flag in (["--world", "corridor-turns"], ["--connect"]):
+            assert main(["run", str(xor), *flag, "--out", str(tmp_path / "x"), "--quiet"]) != 0
+            assert "applies to navigation experiments" in capsys.readouterr().err
+        assert not (tmp_path / "x").exists()
+
+    def test_bad_worlds_are_one_line_errors(self, tmp_path, capsys):
+        from senmp.cli import main
+
+        bad = tmp_path / "bad.world"
+        bad.write_text("start 3.9 1 0\npolygon 0 0 4 0 4 3 0 3\n")
+        for args in (["--world", str(bad)], ["--world", "nowhere"],
+                     ["--world", "corridor-turns", "--connect"]):
+            code = main(["run", str(THESIS), *args, "--out", str(tmp_path / "r"), "--quiet"])
+            err = capsys.readouterr().err
+            assert code in (1, 2)
+            assert err.count("\n") == 1 and "Traceback" not in err
+        assert not (tmp_path / "r").exists()

@@ -74,7 +74,7 @@ def configure_run(args: argparse.Namespace, config: Config) -> Config:
     world = getattr(args, "world", None)
     connect = getattr(args, "connect", False)
     if not (world or connect):
-        return config
+        return _anchor_world(config)
     if not isinstance(config.system, RobotServerConfig):
         flag = "--world" if world else "--connect"
         raise SenmpError(f"{flag} applies to navigation experiments (<robotserver>), not "
@@ -89,3 +89,20 @@ def configure_run(args: argparse.Namespace, config: Config) -> Config:
     load_world(world)  # a world that cannot be read fails here, before the run directory exists
     name = world if world in shipped_worlds() else str(Path(world).resolve())
     return config.with_system(world=name, connect=False)
+
+
+def _anchor_world(config: Config) -> Config:
+    """A world file named in the experiment file, relative to that file, as an absolute path
+    (so that the run directory's copy of the configuration finds it too)."""
+    system = config.system
+    if not isinstance(system, RobotServerConfig) or not system.world or system.connect:
+        return config
+    from senmp.tasks.navigation.world import shipped_worlds
+
+    if system.world in shipped_worlds() or Path(system.world).is_absolute():
+        return config
+    base = Path(config.source).parent if config.source else Path.cwd()
+    candidate = base / system.world
+    if candidate.exists():
+        return config.with_system(world=str(candidate.resolve()))
+    return config

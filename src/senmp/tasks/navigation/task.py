@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from senmp.config.types import Config, RobotServerConfig
-from senmp.errors import RunError, SenmpError
+from senmp.errors import ConfigError, RunError, SenmpError
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
@@ -24,7 +24,8 @@ from senmp.tasks.base import Evaluation, Task, register
 from senmp.tasks.navigation.robot import NOMAD_UNIT, RobotSpec
 from senmp.tasks.navigation.simulator import Simulator
 from senmp.tasks.navigation.turns import run_turns, turn_fitness, wheel_commands
-from senmp.tasks.navigation.world import World, load_world
+from senmp.tasks.navigation.rosmap import MapError
+from senmp.tasks.navigation.world import World, WorldError, load_world
 
 
 @dataclass
@@ -58,7 +59,13 @@ def make_robot(config: Config, spec: NetworkSpec, world: World | None = None) ->
         from senmp.tasks.navigation.client import RemoteRobot
 
         return RemoteRobot(system.host, system.port, robot)
-    return Simulator(world if world is not None else load_world(system.world), robot)
+    if world is None:
+        try:
+            world = load_world(system.world)
+        except (WorldError, MapError) as exc:
+            raise ConfigError(config.source or "<config>", None, str(exc), element="robotserver",
+                              attribute="world") from None
+    return Simulator(world, robot)
 
 
 @register("robotserver")

@@ -50,10 +50,10 @@ class WorldError(SenmpError):
 
     def __init__(self, path: str | Path | None, line: int | None, message: str) -> None:
         self.path, self.line = path, line
-        where = str(path) if path is not None else "<world>"
-        if line is not None:
+        where = str(path) if path is not None else None
+        if where is not None and line is not None:
             where = f"{where}:{line}"
-        super().__init__(f"{where}: {message}")
+        super().__init__(f"{where}: {message}" if where else message)
 
 
 @dataclass(frozen=True)
