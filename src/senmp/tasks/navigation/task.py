@@ -22,9 +22,9 @@ from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
 from senmp.tasks.base import Evaluation, Task, register
 from senmp.tasks.navigation.robot import NOMAD_UNIT, RobotSpec
+from senmp.tasks.navigation.rosmap import MapError
 from senmp.tasks.navigation.simulator import Simulator
 from senmp.tasks.navigation.turns import run_turns, turn_fitness, wheel_commands
-from senmp.tasks.navigation.rosmap import MapError
 from senmp.tasks.navigation.world import World, WorldError, load_world
 
 
