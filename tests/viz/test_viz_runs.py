@@ -18,6 +18,7 @@ from senmp.errors import SenmpError
 from senmp.model.genome import diameters
 from senmp.run import Run, load_run
 from senmp.viz import runs as vr
+from senmp.viz.generations import parse_generations
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "thesis"
 
@@ -48,9 +49,9 @@ def test_default_generations_follow_the_thesis_or_spread_over_a_short_run(xor_ru
     assert vr.choose_generations(record, [2, 5]) == [2, 5]
     with pytest.raises(SenmpError, match=r"generation 25 is not recorded .*1–24"):
         vr.choose_generations(record, [5, 25])
-    assert vr.parse_generations("600, 100,300,1000,100") == [100, 300, 600, 1000]
+    assert parse_generations("600, 100,300,1000,100") == [100, 300, 600, 1000]
     with pytest.raises(SenmpError):
-        vr.parse_generations("100,x")
+        parse_generations("100,x")
 
 
 def test_distribution_draws_the_recorded_ensembles(xor_runs) -> None:

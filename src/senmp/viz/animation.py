@@ -22,6 +22,7 @@ FRAMINGS = ("follow", "fixed")
 def mp4_encoder() -> str | None:
     """Path of the ffmpeg executable imageio would use, or None when there is none."""
     try:
+        import imageio  # noqa: F401 - the writer itself
         import imageio_ffmpeg
     except ImportError:
         return None
@@ -29,17 +30,6 @@ def mp4_encoder() -> str | None:
         return str(imageio_ffmpeg.get_ffmpeg_exe())
     except RuntimeError:
         return None
-
-
-def frame_generations(available: int, max_frames: int) -> list[int]:
-    """Up to ``max_frames`` generations (1-based) evenly spread over ``1..available``, first and
-    last included."""
-    if available < 1:
-        raise SenmpError("the run has no evaluated generation to animate")
-    count = max(1, min(max_frames, available))
-    if count == 1:
-        return [available]
-    return sorted(set(np.rint(np.linspace(1, available, count)).astype(int).tolist()))
 
 
 def render_frames(

@@ -11,11 +11,10 @@ import argparse
 from pathlib import Path
 
 from senmp.errors import SenmpError
+from senmp.viz.generations import parse_generations
 
 
 def _generations(text: str) -> list[int]:
-    from senmp.viz.runs import parse_generations
-
     try:
         return parse_generations(text)
     except SenmpError as exc:

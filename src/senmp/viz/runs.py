@@ -19,15 +19,10 @@ from senmp.errors import SenmpError
 from senmp.model.genome import diameters
 from senmp.run.records import RunRecord, load_run
 from senmp.viz._mpl import Figure, save_figure
-from senmp.viz.animation import frame_generations, write_animation
+from senmp.viz.animation import write_animation
 from senmp.viz.curves import Series, curves_figure, diameter_figure, fitness_figure
 from senmp.viz.distribution import neuron_distribution_figure
-
-THESIS_GENERATIONS = {
-    "xorsystem": (100, 300, 600, 1000),  # Fig. 16
-    "doublepolesystem": (100, 300, 600, 1000),
-    "robotserver": (10, 50, 100, 200),  # Figs. 32, 34
-}
+from senmp.viz.generations import THESIS_GENERATIONS, frame_generations
 
 
 def load_runs(paths: Sequence[str | Path]) -> list[RunRecord]:
@@ -55,17 +50,6 @@ def system_tag(record: RunRecord) -> str:
 def available(record: RunRecord) -> int:
     """Number of evaluated generations recorded (generation g is ``ensembles[g − 1]``)."""
     return min(len(record.ensembles), len(record.fitness))
-
-
-def parse_generations(text: str) -> list[int]:
-    """``'100,300,600,1000'`` → ``[100, 300, 600, 1000]`` (1-based, increasing, unique)."""
-    try:
-        gens = [int(part) for part in text.split(",") if part.strip()]
-    except ValueError:
-        raise SenmpError(f"generations must be a comma list of integers, got '{text}'") from None
-    if not gens or min(gens) < 1:
-        raise SenmpError(f"generations are numbered from 1, got '{text}'")
-    return sorted(set(gens))
 
 
 def choose_generations(record: RunRecord, requested: Sequence[int] | None = None) -> list[int]:

@@ -1,0 +1,35 @@
+"""Which generations a figure or an animation shows (pure Python and NumPy, no plotting)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from senmp.errors import SenmpError
+
+THESIS_GENERATIONS = {
+    "xorsystem": (100, 300, 600, 1000),  # Fig. 16
+    "doublepolesystem": (100, 300, 600, 1000),
+    "robotserver": (10, 50, 100, 200),  # Figs. 32, 34
+}
+
+
+def parse_generations(text: str) -> list[int]:
+    """``'100,300,600,1000'`` → ``[100, 300, 600, 1000]`` (1-based, increasing, unique)."""
+    try:
+        gens = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise SenmpError(f"generations must be a comma list of integers, got '{text}'") from None
+    if not gens or min(gens) < 1:
+        raise SenmpError(f"generations are numbered from 1, got '{text}'")
+    return sorted(set(gens))
+
+
+def frame_generations(available: int, max_frames: int) -> list[int]:
+    """Up to ``max_frames`` generations (1-based) evenly spread over ``1..available``, first and
+    last included."""
+    if available < 1:
+        raise SenmpError("the run has no evaluated generation to animate")
+    count = max(1, min(max_frames, available))
+    if count == 1:
+        return [available]
+    return sorted(set(np.rint(np.linspace(1, available, count)).astype(int).tolist()))
