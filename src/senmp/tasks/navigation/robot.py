@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from senmp.config.types import RobotServerConfig
 from senmp.errors import SenmpError
 
 DIAMETER = 0.40
@@ -107,15 +108,12 @@ class RobotSpec:
                              f"{self.outputs}")
 
     @classmethod
-    def from_config(cls, system: object, outputs: int = 2, rays: int = DEFAULT_RAYS) -> RobotSpec:
-        """The robot of a ``<robotserver>`` configuration (``RobotServerConfig``)."""
-        return cls(
-            sonarcount=system.sonarcount, bumpers=system.bumpers,  # type: ignore[attr-defined]
-            maxspeed=system.maxspeed,  # type: ignore[attr-defined]
-            sonarrange=system.sonarrange,  # type: ignore[attr-defined]
-            closehighmeasurements=system.closehighmeasurements,  # type: ignore[attr-defined]
-            rays=rays, outputs=outputs,
-        )
+    def from_config(cls, system: RobotServerConfig, outputs: int = 2,
+                    rays: int = DEFAULT_RAYS) -> RobotSpec:
+        """The robot of a ``<robotserver>`` configuration."""
+        return cls(sonarcount=system.sonarcount, bumpers=system.bumpers, maxspeed=system.maxspeed,
+                   sonarrange=system.sonarrange,
+                   closehighmeasurements=system.closehighmeasurements, rays=rays, outputs=outputs)
 
     @property
     def max_wheel_speed(self) -> float:
