@@ -1,0 +1,99 @@
+"""``senmp bench double-pole``: seeded benchmark runs of the double pole presets."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from senmp.errors import SenmpError
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError("must be at least 1")
+    return value
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    from senmp.bench.double_pole import PRESETS
+
+    bench = subparsers.add_parser("bench", help="benchmarks (seeded repeated runs)")
+    sub = bench.add_subparsers(dest="benchmark", required=True, metavar="BENCHMARK")
+    p = sub.add_parser(
+        "double-pole", help="double pole balancing: SENMP and peers on the same physics",
+        description="K seeded runs of a double pole preset, SENMP and optionally neat-python "
+                    "and CMA-ES on the same physics, protocol and evaluation counting. Presets: "
+                    + "; ".join(f"{k}: {v.description}" for k, v in PRESETS.items()),
+    )
+    p.add_argument("--preset", default="dpv",
+                   help="preset name, a comma list, or 'all' (default: dpv)")
+    p.add_argument("--runs", type=_positive, default=10, help="SENMP runs (default 10)")
+    p.add_argument("--seed0", type=int, default=1, help="first seed (default 1)")
+    p.add_argument("--workers", type=_positive, default=1,
+                   help="evaluation processes per SENMP run (default 1)")
+    p.add_argument("--epochs", type=_positive, help="maximum generations (default: the file's)")
+    p.add_argument("--peers", default="", help="comma list of peers: neat, cma (default none)")
+    p.add_argument("--peer-runs", type=_positive, default=10, help="runs per peer (default 10)")
+    p.add_argument("--peer-max-evaluations", type=_positive, default=100_000,
+                   help="evaluation budget of a peer run (default 100000)")
+    p.add_argument("--cma-hidden", type=int,
+                   help="CMA-ES network: hidden units (default 2 with velocities, 3 without)")
+    p.add_argument("--cma-sigma0", type=float, default=1.0, help="CMA-ES initial step size")
+    p.add_argument("--cma-popsize", type=_positive, help="CMA-ES population (default: cma's)")
+    p.add_argument("--neat-pop-size", type=_positive,
+                   help="neat-python population (default: the NEAT paper's, 150 or 1000)")
+    p.add_argument("--examples", type=Path, help="directory of the thesis files")
+    p.add_argument("--out", type=Path, default=Path("bench/results/double-pole"),
+                   help="results directory; one subdirectory per preset")
+    p.add_argument("--no-save", action="store_true", help="print only, write no files")
+    p.add_argument("--quiet", action="store_true", help="no line per run")
+    p.set_defaults(func=cmd_double_pole)
+
+
+def cmd_double_pole(args: argparse.Namespace) -> int:
+    from senmp.bench.double_pole import PRESETS, PeerOptions, format_table, run_benchmark
+
+    names = list(PRESETS) if args.preset == "all" else args.preset.split(",")
+    unknown = [n for n in names if n not in PRESETS]
+    if unknown:
+        raise SenmpError(f"unknown preset {unknown[0]!r} (known: {', '.join(PRESETS)}, all)")
+    peers = [p for p in args.peers.split(",") if p]
+    for peer in peers:
+        if peer not in ("neat", "cma"):
+            raise SenmpError(f"unknown peer {peer!r} (known: neat, cma)")
+    options = PeerOptions(runs=args.peer_runs, max_evaluations=args.peer_max_evaluations,
+                          cma_hidden=args.cma_hidden, cma_sigma0=args.cma_sigma0,
+                          cma_popsize=args.cma_popsize, neat_pop_size=args.neat_pop_size)
+    if (options.cma_hidden is not None and options.cma_hidden < 0) or not options.cma_sigma0 > 0:
+        raise SenmpError("--cma-hidden must be >= 0 and --cma-sigma0 > 0")
+
+    def report(r):  # type: ignore[no-untyped-def]
+        if not args.quiet:
+            state = "solved" if r.solved else "unsolved"
+            print(f"{r.preset} {r.method} seed {r.seed}: {state}, {r.evaluations:,} evaluations, "
+                  f"{r.generations} generations, {r.wall_seconds:.2f} s", flush=True)
+
+    try:
+        for name in names:
+            out = None if args.no_save else args.out / name
+            summary = run_benchmark(
+                PRESETS[name], runs=args.runs, seed0=args.seed0, workers=args.workers,
+                peers=peers, peer_options=options, epochs=args.epochs, examples=args.examples,
+                out=out, report=report)
+            print(format_table(summary))
+            if out is not None:
+                print(f"results: {out}/runs.csv, {out}/summary.json")
+            print()
+    except ModuleNotFoundError as exc:
+        if exc.name in ("neat", "cma"):
+            raise SenmpError(f"{exc} (pip install 'senmp[bench]')") from None
+        raise
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    from senmp.cli import main
+
+    sys.exit(main(["bench", *sys.argv[1:]]))

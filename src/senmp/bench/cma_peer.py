@@ -1,0 +1,89 @@
+"""CMA-ES (the ``cma`` package) on a fixed-topology recurrent network, after Igel (2003).
+
+The network: ``hidden`` tanh units and one tanh output unit, fully recurrent (every unit sees
+every unit's previous value, itself included), every unit fed by all sensory inputs and a bias;
+the output unit's sign gives the bang-bang force. Its weights are the search vector:
+``(hidden + 1) · (inputs + 1 + hidden + 1)`` of them, starting from 0 with step size
+``sigma0`` and the package's default population size. Samples come from a generator seeded by
+the run seed (the ``randn`` option), never from NumPy's global state.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from senmp.bench.peers import DenseBatch, PeerProblem
+from senmp.config.types import Config
+
+try:
+    import cma
+except ImportError as exc:  # pragma: no cover - depends on the optional extra
+    raise ModuleNotFoundError(
+        "the CMA-ES peer needs the 'bench' extra: pip install 'senmp[bench]'",
+        name="cma") from exc
+
+DEFAULT_HIDDEN = 2
+DEFAULT_SIGMA0 = 1.0
+
+
+def weight_count(n_inputs: int, hidden: int) -> int:
+    units = hidden + 1
+    return units * (n_inputs + 1 + units)
+
+
+def batch_from_vectors(x: np.ndarray, n_inputs: int, hidden: int) -> DenseBatch:
+    """Networks of the search vectors ``x`` ``(N, D)``: per unit (output first) its input
+    weights, its bias, then its recurrent weights."""
+    units = hidden + 1
+    size = x.shape[0]
+    per_unit = x.reshape(size, units, n_inputs + 1 + units)
+    w = np.empty((size, units, n_inputs + units))
+    w[:, :, :n_inputs] = per_unit[:, :, :n_inputs]
+    w[:, :, n_inputs:] = per_unit[:, :, n_inputs + 1 :]
+    bias_gain = np.empty((size, 2, units))
+    bias_gain[:, 0] = per_unit[:, :, n_inputs]
+    bias_gain[:, 1] = 1.0
+    return DenseBatch(np.ascontiguousarray(w), bias_gain, np.ones((size, units)))
+
+
+def run_cma(config: Config, seed: int, *, max_evaluations: int, hidden: int = DEFAULT_HIDDEN,
+            sigma0: float = DEFAULT_SIGMA0, popsize: int | None = None) -> dict[str, Any]:
+    """One seeded CMA-ES run on ``config``'s system; the run's summary."""
+    problem = PeerProblem(config, "tanh")
+    problem.seed = seed
+    dim = weight_count(problem.n_inputs, hidden)
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(0,))))
+    opts: dict[str, Any] = {
+        "randn": lambda *shape: rng.standard_normal(shape), "seed": np.nan, "verbose": -9,
+        "maxfevals": max_evaluations, "tolfun": 0.0, "tolfunhist": 0.0, "tolflatfitness": 10**9,
+        "tolx": 0.0, "tolstagnation": 10**9,
+    }
+    if popsize is not None:
+        opts["popsize"] = popsize
+    es = cma.CMAEvolutionStrategy(np.zeros(dim), sigma0, opts)
+    evaluations, generation, solved_at, best = 0, 0, None, 0.0
+    started = time.perf_counter()
+    while solved_at is None and evaluations < max_evaluations:
+        generation += 1
+        xs = es.ask()
+        ev = problem.evaluate(batch_from_vectors(np.array(xs), problem.n_inputs, hidden),
+                              generation)
+        best = max(best, float(ev.fitness.max()))
+        hits = np.flatnonzero(ev.solved)
+        if hits.size:
+            solved_at = evaluations + int(hits[0]) + 1
+        evaluations += len(xs)
+        es.tell(xs, list(-ev.fitness))
+    wall = time.perf_counter() - started
+    return {
+        "solved": solved_at is not None,
+        "evaluations": solved_at if solved_at is not None else evaluations,
+        "generations": generation,
+        "wall_seconds": wall,
+        "population_size": es.popsize,
+        "best_fitness": best,
+        "network": f"{hidden} hidden + 1 output, fully recurrent, {dim} weights",
+    }

@@ -1,0 +1,302 @@
+"""Seeded repeated runs of the double pole experiments, SENMP and peers side by side.
+
+Each preset is a thesis file (``examples/thesis/dpv.xml`` or ``dpnv.xml``) with at most a few
+attributes changed. Every method runs on the same physics, protocol and evaluation counting
+(:mod:`senmp.bench.peers`): a run solved by network i (0-based) of generation g costs
+(g − 1)·N + i + 1 evaluations. Per run the benchmark records whether it solved, its
+evaluations, generations and wall time; the summary gives mean, sd, median and the success
+rate, next to the thesis's figures.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from senmp.config import Config, load_config
+from senmp.errors import SenmpError
+
+PEER_UNITS = {"neat-python": "sigmoid", "cma-es": "tanh"}
+
+
+@dataclass(frozen=True)
+class Preset:
+    """One benchmark configuration: a thesis file and the attributes changed in it."""
+
+    name: str
+    file: str
+    description: str
+    system: dict[str, Any] = field(default_factory=dict)
+    senmp: dict[str, Any] = field(default_factory=dict)
+    thesis: tuple[float, float] | None = None
+    """(mean, sd) evaluations reported in the thesis."""
+    reference: float | None = None
+    """Mean evaluations of an independent implementation of the specification (SPEC §8)."""
+    neat: str = "dpv"
+    """Which of the NEAT paper's parameter sets the neat-python peer uses."""
+
+    def config(self, examples: Path) -> Config:
+        path = examples / self.file
+        if not path.exists():
+            raise SenmpError(f"{path}: thesis file not found (pass --examples DIR)")
+        config = load_config(path)
+        if self.system:
+            config = config.with_system(**self.system)
+        if self.senmp:
+            config = config.with_senmp(**self.senmp)
+        return config
+
+
+PRESETS: dict[str, Preset] = {p.name: p for p in (
+    Preset("dpv", "dpv.xml", "DPV, thesis file (Table 2)", thesis=(4519, 1911), reference=2473),
+    Preset("dpv-track1.2", "dpv.xml", "DPV, track limit ±1.2 m", system={"tracklimit": 1.2},
+           reference=2332),
+    Preset("dpv-ea", "dpv.xml", "DPV, standard EA instead of factored sampling",
+           senmp={"method": "ea"}, reference=2068),
+    Preset("dpnv-nophi", "dpnv.xml", "DPNV, θ normalised only (Table 3)",
+           senmp={"normalizefeedback": False}, thesis=(21552, 13070), reference=21348,
+           neat="dpnv"),
+    Preset("dpnv", "dpnv.xml", "DPNV, θ and φ normalised, thesis file (Table 4)",
+           thesis=(5946, 2102), reference=8692, neat="dpnv"),
+    Preset("dpnv-track1.2", "dpnv.xml", "DPNV (thesis file), track limit ±1.2 m",
+           system={"tracklimit": 1.2}, neat="dpnv"),
+    Preset("dpv-gruau", "dpv.xml", "DPV, Gruau protocol", system={"protocol": "gruau"}),
+    Preset("dpnv-gruau", "dpnv.xml", "DPNV (thesis file), Gruau protocol",
+           system={"protocol": "gruau"}, neat="dpnv"),
+)}
+
+
+def default_examples() -> Path:
+    """``examples/thesis`` of the source tree, else of the working directory."""
+    here = Path(__file__).resolve().parents[3] / "examples" / "thesis"
+    return here if here.is_dir() else Path("examples") / "thesis"
+
+
+@dataclass
+class RunRecord:
+    """One seeded run of one method."""
+
+    preset: str
+    method: str
+    seed: int
+    solved: bool
+    evaluations: int
+    generations: int
+    wall_seconds: float
+    population_size: int
+    best_fitness: float
+    network: str = ""
+
+
+FIELDS = tuple(RunRecord.__dataclass_fields__)
+
+
+# -- the methods ------------------------------------------------------------------------------
+
+
+def warm_up(config: Config) -> None:
+    """Compile the episode kernels for ``config`` so that no run's wall time includes it."""
+    from senmp.model import initial_population
+    from senmp.tasks import make_task
+
+    task = make_task(config)
+    pop = initial_population(2, task.spec.n, np.random.default_rng(0))
+    task.evaluate(pop, task.draw(2, np.random.default_rng(0)))
+
+
+def warm_up_peer(config: Config, unit: str) -> None:
+    """Compile the peer kernels of ``unit`` for ``config``."""
+    from senmp.bench.peers import DenseBatch, PeerProblem
+
+    problem = PeerProblem(config, unit)
+    n = problem.n_inputs
+    problem.evaluate(DenseBatch(np.zeros((2, 1, n + 1)), np.zeros((2, 2, 1)), np.ones((2, 1))), 1)
+
+
+def run_senmp(config: Config, seed: int, workers: int | None = 1) -> dict[str, Any]:
+    from senmp.run import Run
+
+    summary = Run(config, seed=seed, workers=workers).run()
+    solved = bool(summary["solved"])
+    return {
+        "solved": solved,
+        "evaluations": summary["solved_evaluations"] if solved else summary["evaluations"],
+        "generations": summary["solved_generation"] if solved else summary["generations"],
+        "wall_seconds": summary["wall_seconds"],
+        "population_size": summary["population_size"],
+        "best_fitness": summary["best_fitness"],
+        "network": f"{config.senmp.configs} networks of the thesis file",
+    }
+
+
+@dataclass
+class PeerOptions:
+    runs: int = 10
+    max_evaluations: int = 100_000
+    cma_hidden: int | None = None
+    """Hidden units of the CMA-ES network; default 2 with velocities, 3 without."""
+    cma_sigma0: float = 1.0
+    cma_popsize: int | None = None
+    neat_pop_size: int | None = None
+
+
+def peer_runners(names: Iterable[str], preset: Preset, options: PeerOptions
+                 ) -> dict[str, Callable[[Config, int], dict[str, Any]]]:
+    """Run functions of the requested peers (``neat``, ``cma``)."""
+    runners: dict[str, Callable[[Config, int], dict[str, Any]]] = {}
+    for name in names:
+        if name == "neat":
+            from senmp.bench.neat_peer import run_neat
+
+            def neat_run(config: Config, seed: int) -> dict[str, Any]:
+                return run_neat(config, seed, preset.neat, max_evaluations=options.max_evaluations,
+                                pop_size=options.neat_pop_size)
+
+            runners["neat-python"] = neat_run
+        elif name == "cma":
+            from senmp.bench.cma_peer import run_cma
+
+            def cma_run(config: Config, seed: int) -> dict[str, Any]:
+                hidden = options.cma_hidden
+                if hidden is None:
+                    hidden = 3 if getattr(config.system, "nonmarkov", False) else 2
+                return run_cma(config, seed, max_evaluations=options.max_evaluations,
+                               hidden=hidden, sigma0=options.cma_sigma0,
+                               popsize=options.cma_popsize)
+
+            runners["cma-es"] = cma_run
+        else:
+            raise SenmpError(f"unknown peer {name!r} (known: neat, cma)")
+    return runners
+
+
+# -- statistics and output --------------------------------------------------------------------
+
+
+def _stats(values: list[float]) -> dict[str, float | None]:
+    if not values:
+        return {"mean": None, "sd": None, "median": None, "min": None, "max": None}
+    a = np.asarray(values, dtype=np.float64)
+    return {"mean": float(a.mean()), "sd": float(a.std(ddof=1)) if a.size > 1 else 0.0,
+            "median": float(np.median(a)), "min": float(a.min()), "max": float(a.max())}
+
+
+def summarise(records: list[RunRecord], preset: Preset) -> dict[str, Any]:
+    """Per method: runs, solved, success rate; evaluations and generations of the solved runs;
+    wall time of all runs; the thesis's and the reference figures."""
+    out: dict[str, Any] = {"preset": preset.name, "description": preset.description,
+                           "thesis": preset.thesis, "reference": preset.reference,
+                           "methods": {}}
+    for method in dict.fromkeys(r.method for r in records):
+        rs = [r for r in records if r.method == method]
+        solved = [r for r in rs if r.solved]
+        ev = _stats([r.evaluations for r in solved])
+        entry = {
+            "runs": len(rs), "solved": len(solved), "success_rate": len(solved) / len(rs),
+            "evaluations": ev, "generations": _stats([r.generations for r in solved]),
+            "wall_seconds": _stats([r.wall_seconds for r in rs]),
+            "population_size": sorted({r.population_size for r in rs}),
+            "network": rs[0].network,
+        }
+        if preset.thesis and ev["mean"] is not None:
+            entry["over_thesis"] = ev["mean"] / preset.thesis[0]
+        out["methods"][method] = entry
+    return out
+
+
+def _fmt(x: float | None, digits: int = 0) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "–"
+    return f"{x:,.{digits}f}"
+
+
+def format_table(summary: dict[str, Any]) -> str:
+    """A Markdown table of the summary."""
+    head = ("| method | solved | evaluations mean ± sd | median | generations mean | "
+            "wall s/run mean | population |")
+    lines = [f"**{summary['preset']}** — {summary['description']}", "", head,
+             "|---|---|---|---|---|---|---|"]
+    for method, m in summary["methods"].items():
+        ev, gen, wall = m["evaluations"], m["generations"], m["wall_seconds"]
+        pops = ",".join(str(p) for p in m["population_size"])
+        lines.append(f"| {method} | {m['solved']}/{m['runs']} | {_fmt(ev['mean'])} ± "
+                     f"{_fmt(ev['sd'])} | {_fmt(ev['median'])} | {_fmt(gen['mean'], 1)} | "
+                     f"{_fmt(wall['mean'], 2)} | {pops} |")
+    if summary["thesis"]:
+        mean, sd = summary["thesis"]
+        lines.append(f"| thesis (SENMP) | – | {mean:,.0f} ± {sd:,.0f} | – | – | – | 48 |")
+    if summary["reference"]:
+        lines.append(f"| SPEC §8 reference | – | {summary['reference']:,.0f} | – | – | – | 48 |")
+    senmp = summary["methods"].get("senmp", {})
+    if "over_thesis" in senmp:
+        lines += ["", f"SENMP mean / thesis mean = {senmp['over_thesis']:.2f} (target ≤ 1.25)"]
+    return "\n".join(lines)
+
+
+class ResultWriter:
+    """``runs.csv`` (a row per finished run, written as it finishes) and ``summary.json``."""
+
+    def __init__(self, out: Path | None) -> None:
+        self.out = out
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            with open(out / "runs.csv", "w", newline="") as fh:
+                csv.writer(fh).writerow(FIELDS)
+
+    def add(self, record: RunRecord) -> None:
+        if self.out is not None:
+            with open(self.out / "runs.csv", "a", newline="") as fh:
+                csv.writer(fh).writerow([getattr(record, f) for f in FIELDS])
+
+    def finish(self, records: list[RunRecord], summary: dict[str, Any], meta: dict[str, Any]
+               ) -> None:
+        if self.out is not None:
+            doc = {"meta": meta, "summary": summary, "runs": [asdict(r) for r in records]}
+            (self.out / "summary.json").write_text(json.dumps(doc, indent=2) + "\n")
+            (self.out / "table.md").write_text(format_table(summary) + "\n")
+
+
+def run_benchmark(
+    preset: Preset, *, runs: int, seed0: int = 1, workers: int | None = 1,
+    peers: Iterable[str] = (), peer_options: PeerOptions | None = None,
+    epochs: int | None = None, examples: Path | None = None, out: Path | None = None,
+    report: Callable[[RunRecord], None] | None = None,
+) -> dict[str, Any]:
+    """``runs`` seeded SENMP runs (seeds ``seed0 …``) of ``preset`` and the peers' runs (same
+    seeds); writes the results to ``out`` if given and returns the summary."""
+    config = preset.config(examples or default_examples())
+    if epochs is not None:
+        config = config.with_epochs(epochs)
+    peer_options = peer_options or PeerOptions()
+    methods: dict[str, tuple[Callable[[Config, int], dict[str, Any]], int]] = {
+        "senmp": (lambda c, s: run_senmp(c, s, workers), runs)}
+    for name, fn in peer_runners(peers, preset, peer_options).items():
+        methods[name] = (fn, peer_options.runs)
+    writer = ResultWriter(out)
+    records: list[RunRecord] = []
+    started = time.strftime("%Y-%m-%d %H:%M:%S")
+    warm_up(config)
+    for method, (fn, count) in methods.items():
+        if method in PEER_UNITS:
+            warm_up_peer(config, PEER_UNITS[method])
+        for seed in range(seed0, seed0 + count):
+            result = fn(config, seed)
+            record = RunRecord(preset=preset.name, method=method, seed=seed, **result)
+            records.append(record)
+            writer.add(record)
+            if report is not None:
+                report(record)
+    summary = summarise(records, preset)
+    meta = {"started": started, "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
+            "runs": runs, "seed0": seed0, "workers": workers, "epochs": config.epochs,
+            "peer_options": asdict(peer_options), "preset": asdict(preset)}
+    writer.finish(records, summary, meta)
+    return summary
