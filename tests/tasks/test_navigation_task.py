@@ -158,22 +158,27 @@ def reference_turns(cfg, population, sim: Simulator, v, y):
 
 
 class TestAgainstReference:
-    @pytest.mark.parametrize("world", ["corridor-turns", "corridor-rooms"])
+    @pytest.mark.parametrize("world", ["corridor-turns", "corridor-obstacles", "corridor-rooms"])
     @pytest.mark.parametrize("reset", [False, True])
     def test_random_ensembles_match_the_reference(self, world, reset):
+        """Compiled generations against the Python loop over the simulator, bit for bit —
+        onsets included, so the compiled kernel's contact rules are the simulator's."""
         cfg = with_senmp(config(world=world), resetactionpotential=reset)
         spec = NetworkSpec.from_config(cfg.network)
         task = make_task(cfg, spec)
         rng = np.random.default_rng(11)
         sim = Simulator(load_world(world), RobotSpec())
         v, y = np.zeros(spec.n), np.zeros(spec.n)
+        onsets = 0
         for _ in range(3):  # three generations, state carried across them
-            pop = initial_population(4, spec.n, rng, lambda_=0.05)
+            pop = initial_population(8, spec.n, rng, lambda_=0.05)
             ev = task.evaluate(pop)
             expected = reference_turns(cfg, pop, sim, v, y)
             assert np.array_equal(ev.fitness, expected)
             assert np.array_equal(task.robot.pose, sim.pose)
             assert np.array_equal(task.v, v) and np.array_equal(task.y, y)
+            onsets += int(ev.extras["onsets"].sum())
+        assert onsets == sim.onsets and onsets > 0
 
 
 class TestHandOver:

@@ -120,7 +120,7 @@ class NavigationTask(Task):
         goal = np.array(sim.world.goal, dtype=np.float64) if sim.world.goal else np.zeros(0)
         start = np.array(sim.world.start, dtype=np.float64)
         out_slice = self.spec.output_slice
-        run_turns(self.spec.program, wf, wr, tau, self.v, self.y, self.reset_potentials,
+        run_turns(self.spec.step, wf, wr, tau, self.v, self.y, self.reset_potentials,
                   self.system.time, self.system.collideanddie, self.system.collisionpenalty,
                   sim.pose, sim.flags, sim.bumpers, sim.cull, sim.local, sim.nloc, sim.segs,
                   sim.reach, sim.angles, sim.offsets, sim.max_range,

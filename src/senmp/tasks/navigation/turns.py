@@ -4,6 +4,10 @@ Each network of the ensemble in turn takes over the robot where the previous one
 without ``resetactionpotential``, its neuron state) and drives for ``time`` control steps:
 read the sonars and bumpers, one network step, wheel speeds from the outputs, 0.1 s of motion.
 Its fitness is eq. 7.1, ``s / (1 + p_c·c)``.
+
+The kernels that call into :mod:`.geometry` are not cached on disk: Numba's cache only notices
+changes to the file of the cached function itself, and a stale copy of the geometry compiled
+into them would silently change the physics.
 """
 
 from __future__ import annotations
@@ -13,7 +17,6 @@ import math
 import numpy as np
 from numba import njit
 
-from senmp.model.kernel import network_step
 from senmp.tasks.navigation.geometry import (
     contact_scan,
     drive,
@@ -45,7 +48,7 @@ def wheel_commands(y, out0, n_out, top_speed):
     return left * top_speed, right * top_speed
 
 
-@njit(cache=True)
+@njit
 def send_home(pose, start, flags, bumpers, cull, local, nloc, segs, reach, sectors):
     """Put the robot back at the start pose (a turn ended in the goal region)."""
     pose[0] = start[0]
@@ -59,8 +62,8 @@ def send_home(pose, start, flags, bumpers, cull, local, nloc, segs, reach, secto
     flags[0] = 1 if touching else 0
 
 
-@njit(cache=True)
-def run_turns(program, wf, wr, tau, v, y, reset, steps, die, penalty,
+@njit
+def run_turns(step, wf, wr, tau, v, y, reset, steps, die, penalty,
               pose, flags, bumpers, cull, local, nloc, segs, reach, angles, offsets, max_range,
               close_high, sectors, top_speed, out0, n_out, goal, start,
               log_y, log_v, trace,
@@ -68,9 +71,9 @@ def run_turns(program, wf, wr, tau, v, y, reset, steps, die, penalty,
     """Drive every network of the ensemble in order; results into the ``(N,)`` output arrays.
 
     ``start_pose`` ``(N, 3)`` receives the pose at each take-over. ``step`` is the network's
-    compiled step. ``pose``, ``flags`` (touching, onset count),
-    ``bumpers`` (last reading), ``v`` and ``y`` carry over from network to network and are left
-    as the last network handed over. ``goal`` is ``[x0, y0, x1, y1]`` or empty. Logs
+    compiled step (:attr:`senmp.model.NetworkSpec.step`). ``pose``, ``flags`` (in contact,
+    onset count), ``bumpers`` (last reading), ``v`` and ``y`` carry over from network to network
+    and are left as the last network handed over. ``goal`` is ``[x0, y0, x1, y1]`` or empty. Logs
     ``(N, steps, n)`` and the trace ``(N, steps + 1, 2)`` are written when non-empty; steps
     after a ``collideanddie`` end stay as they were.
     """
@@ -103,7 +106,7 @@ def run_turns(program, wf, wr, tau, v, y, reset, steps, die, penalty,
             normalise(dist, max_range, close_high, inputs, 0)
             for k in range(n_b):
                 inputs[n_s + k] = bumpers[k]
-            network_step(program, wf[i], wr[i], tau[i], v, y, inputs)
+            step(wf[i], wr[i], tau[i], v, y, inputs)
             if want_y:
                 log_y[i, t, :] = y
             if want_v:
