@@ -72,6 +72,8 @@ def cmd_double_pole(args: argparse.Namespace) -> int:
     def report(r):  # type: ignore[no-untyped-def]
         if not args.quiet:
             state = "solved" if r.solved else "unsolved"
+            if r.error:
+                state = f"stopped by an error ({r.error})"
             print(f"{r.preset} {r.method} seed {r.seed}: {state}, {r.evaluations:,} evaluations, "
                   f"{r.generations} generations, {r.wall_seconds:.2f} s", flush=True)
 

@@ -94,6 +94,8 @@ class RunRecord:
     population_size: int
     best_fitness: float
     network: str = ""
+    error: str = ""
+    """Why a peer run stopped early (an exception in the peer's library), else empty."""
 
 
 FIELDS = tuple(RunRecord.__dataclass_fields__)
@@ -198,6 +200,7 @@ def summarise(records: list[RunRecord], preset: Preset) -> dict[str, Any]:
     for method in dict.fromkeys(r.method for r in records):
         rs = [r for r in records if r.method == method]
         solved = [r for r in rs if r.solved]
+        errors = [r.error for r in rs if r.error]
         ev = _stats([r.evaluations for r in solved])
         entry = {
             "runs": len(rs), "solved": len(solved), "success_rate": len(solved) / len(rs),
@@ -205,6 +208,7 @@ def summarise(records: list[RunRecord], preset: Preset) -> dict[str, Any]:
             "wall_seconds": _stats([r.wall_seconds for r in rs]),
             "population_size": sorted({r.population_size for r in rs}),
             "network": rs[0].network,
+            "errors": errors,
         }
         if preset.thesis and ev["mean"] is not None:
             entry["over_thesis"] = ev["mean"] / preset.thesis[0]
@@ -288,7 +292,14 @@ def run_benchmark(
         if method in PEER_UNITS:
             warm_up_peer(config, PEER_UNITS[method])
         for seed in range(seed0, seed0 + count):
-            result = fn(config, seed)
+            try:
+                result = fn(config, seed)
+            except RuntimeError as exc:  # a peer library giving up; SENMP errors propagate
+                if method == "senmp":
+                    raise
+                result = {"solved": False, "evaluations": 0, "generations": 0,
+                          "wall_seconds": 0.0, "population_size": 0, "best_fitness": 0.0,
+                          "error": f"{type(exc).__name__}: {exc}"}
             record = RunRecord(preset=preset.name, method=method, seed=seed, **result)
             records.append(record)
             writer.add(record)

@@ -1,14 +1,15 @@
 """neat-python on the double pole task, configured after the NEAT paper.
 
 Stanley & Miikkulainen (2002), double pole experiments: population 150 (with velocities) or
-1,000 (without); compatibility c1 = c2 = 1.0 with c3 = 0.4 and δt = 3.0 (c3 = 3.0, δt = 4.0
-for the large population); 80 % weight mutation, 10 % of it a fresh value; add-node 0.03,
-add-link 0.05 (0.3 for the large population); weight perturbations of NEAT's power 2.5
-(uniform ±2.5, here a Gaussian of the same spread); stagnation after 15 generations; the champion
-of each species kept; steepened sigmoid 1/(1 + e^(−4.9x)) — here neat-python's 5x sigmoid with a
-fixed gain of 0.98; the start genome connects every input to the single output, no hidden unit.
-neat-python differs from the original in details (node biases instead of a bias input, no
-interspecies mating, every offspring from crossover) — those are its own choices.
+1,000 (without); compatibility c1 = c2 = 1.0, c3 = 0.4, δt = 3.0 (the paper's c3 = 3.0,
+δt = 4.0 for the large population break neat-python's speciation, see ``PAPER``); 80 % weight
+mutation, 10 % of it a fresh value; perturbations of NEAT's power 2.5 (uniform ±2.5, here a
+Gaussian of the same spread); add-node 0.03, add-link 0.05 (0.3 for the large population);
+stagnation after 15 generations; the champion of each species kept; the steepened sigmoid
+1/(1 + e^(−4.9x)) — neat-python's 5x sigmoid with a fixed gain of 0.98; the start genome
+connects every input to the single output, no hidden unit. neat-python differs from the
+original in details (node biases instead of a bias input, no interspecies mating, every
+offspring from crossover) — those are its own choices.
 
 Networks are converted from neat-python's ``RecurrentNetwork`` (the same pruning and edges) to
 dense arrays and evaluated by :mod:`senmp.bench.peers`. neat-python draws from Python's
@@ -36,8 +37,13 @@ except ImportError as exc:  # pragma: no cover - depends on the optional extra
 
 PAPER = {
     "dpv": {"pop_size": 150, "c3": 0.4, "threshold": 3.0, "conn_add": 0.05},
-    "dpnv": {"pop_size": 1000, "c3": 3.0, "threshold": 4.0, "conn_add": 0.3},
+    "dpnv": {"pop_size": 1000, "c3": 0.4, "threshold": 3.0, "conn_add": 0.3},
 }
+"""The paper's settings per experiment. One deliberate difference: for the population of 1,000
+the paper raises c3 to 3.0 and δt to 4.0; with neat-python's distance (which also counts node
+bias differences) those split the population into more than 500 species within a few
+generations, after which neat-python cannot give each species its two offspring and stops.
+The small-population values c3 = 0.4, δt = 3.0 are used for both."""
 WEIGHT_POWER = 1.44
 """Standard deviation of a weight perturbation: that of NEAT's uniform ±2.5 (``weight_mut_power``
 of its double pole parameter files), 2.5/√3."""
