@@ -133,6 +133,14 @@ class TestProtocol:
         assert [c.read()["type"] for _ in range(3)] == ["hello", "act", "pose"]
 
 
+def test_binds_to_loopback_by_default():
+    srv = RobotServer(load_world("corridor-turns"), port=0)
+    try:
+        assert srv.address[0] == "127.0.0.1"
+    finally:
+        srv.close()
+
+
 class TestResilience:
     def test_client_vanishing_mid_step(self, server):
         c = Line(server.address)
