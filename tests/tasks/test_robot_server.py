@@ -216,7 +216,10 @@ def small_config(port: int, connect: bool):
 
 
 class TestRunThroughTheServer:
-    def test_same_fitness_as_the_embedded_simulator(self, server):
+    def test_same_fitness_as_the_embedded_simulator(self):
+        # its own server: compiling the embedded kernel takes longer than the fixture's timeout
+        server = RobotServer(load_world("corridor-turns"), port=0, idle_timeout=120)
+        server.start()
         port = server.address[1]
         remote_cfg, local_cfg = small_config(port, True), small_config(port, False)
         spec = NetworkSpec.from_config(local_cfg.network)
@@ -230,6 +233,7 @@ class TestRunThroughTheServer:
             assert np.array_equal(a.extras["onsets"], b.extras["onsets"])
         assert np.array_equal(remote.robot.pose, local.robot.pose)
         remote.robot.close()
+        server.close()
 
 
 def _wait_for(port: int, proc: subprocess.Popen, seconds: float = 60.0) -> None:
