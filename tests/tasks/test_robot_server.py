@@ -220,20 +220,22 @@ class TestRunThroughTheServer:
         # its own server: compiling the embedded kernel takes longer than the fixture's timeout
         server = RobotServer(load_world("corridor-turns"), port=0, idle_timeout=120)
         server.start()
-        port = server.address[1]
-        remote_cfg, local_cfg = small_config(port, True), small_config(port, False)
-        spec = NetworkSpec.from_config(local_cfg.network)
-        remote, local = make_task(remote_cfg, spec), make_task(local_cfg, spec)
-        assert isinstance(remote.robot, RemoteRobot)
-        rng = np.random.default_rng(4)
-        for _ in range(2):
-            pop = initial_population(4, spec.n, rng, lambda_=0.05)
-            a, b = remote.evaluate(pop), local.evaluate(pop)
-            assert np.array_equal(a.fitness, b.fitness)
-            assert np.array_equal(a.extras["onsets"], b.extras["onsets"])
-        assert np.array_equal(remote.robot.pose, local.robot.pose)
-        remote.robot.close()
-        server.close()
+        try:
+            port = server.address[1]
+            remote_cfg, local_cfg = small_config(port, True), small_config(port, False)
+            spec = NetworkSpec.from_config(local_cfg.network)
+            remote, local = make_task(remote_cfg, spec), make_task(local_cfg, spec)
+            assert isinstance(remote.robot, RemoteRobot)
+            rng = np.random.default_rng(4)
+            for _ in range(2):
+                pop = initial_population(4, spec.n, rng, lambda_=0.05)
+                a, b = remote.evaluate(pop), local.evaluate(pop)
+                assert np.array_equal(a.fitness, b.fitness)
+                assert np.array_equal(a.extras["onsets"], b.extras["onsets"])
+            assert np.array_equal(remote.robot.pose, local.robot.pose)
+            remote.robot.close()
+        finally:
+            server.close()
 
 
 def _wait_for(port: int, proc: subprocess.Popen, seconds: float = 60.0) -> None:
