@@ -185,7 +185,8 @@ class Run:
             self.search.tell(fitness)
         st["wall_seconds"] = wall0 + time.perf_counter() - started
         if self.directory is not None:
-            logs = {k: ev.extras[k] for k in LOGS if k in ev.extras}
+            keys = (*LOGS, *self.task.recorded_extras)
+            logs = {k: ev.extras[k] for k in keys if k in ev.extras}
             self.directory.append(row, population, fitness, logs)
             search_state = self.search.state_dict()
             if st["finished"]:

@@ -37,6 +37,11 @@ os.umask(_UMASK)
 LOGS = {"node_outputs": "node_outputs.f64", "action_potentials": "action_potentials.f64"}
 
 
+def log_file(name: str) -> str:
+    """File of a per-generation log: the node logs by their thesis names, others by key."""
+    return LOGS.get(name, f"{name}.f64")
+
+
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` so that readers see the old file or the new one, never half.
 
@@ -93,8 +98,8 @@ class RunDirectory:
         self._append_raw(FITNESS, fitness)
         shapes = {ENSEMBLES: list(population.shape), FITNESS: list(fitness.shape)}
         for key, arr in (logs or {}).items():
-            self._append_raw(LOGS[key], arr)
-            shapes[LOGS[key]] = list(arr.shape)
+            self._append_raw(log_file(key), arr)
+            shapes[log_file(key)] = list(np.shape(arr))
         rec = self.path / RECORDS
         if not rec.exists():
             atomic_write_text(rec, json.dumps({"dtype": "float64", "order": "C",
@@ -121,7 +126,8 @@ class RunDirectory:
             if len(lines) > generations + 1:
                 atomic_write_text(csv_path, "".join(lines[: generations + 1]))
         if generations == 0:
-            for name in (GENERATIONS, RECORDS, ENSEMBLES, FITNESS, *LOGS.values()):
+            logged = json.loads(rec.read_text())["block_shapes"] if rec.exists() else {}
+            for name in (GENERATIONS, RECORDS, ENSEMBLES, FITNESS, *LOGS.values(), *logged):
                 (self.path / name).unlink(missing_ok=True)
 
     # -- checkpoint and summary --------------------------------------------------------------
@@ -185,8 +191,9 @@ class RunRecord:
     fitness: np.ndarray
 
     def log(self, name: str) -> np.ndarray | None:
-        """A node log (``node_outputs`` or ``action_potentials``) as ``(G, ...)``, if recorded."""
-        return _read_blocks(self.path, LOGS[name], len(self.fitness))
+        """A per-generation log as ``(G, ...)``, if recorded: the node logs
+        (``node_outputs``, ``action_potentials``) or an extra the task records."""
+        return _read_blocks(self.path, log_file(name), len(self.fitness))
 
 
 def _read_blocks(path: Path, name: str, generations: int) -> np.ndarray | None:

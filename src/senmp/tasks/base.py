@@ -46,6 +46,9 @@ class Task:
     parallel_safe: bool = True
     #: evaluation is costly enough that all cores are used unless told otherwise
     parallel_worthwhile: bool = False
+    #: keys of ``Evaluation.extras`` the run records every generation (``RunRecord.log(key)``);
+    #: the node logs ``node_outputs``/``action_potentials`` are recorded whenever present
+    recorded_extras: tuple[str, ...] = ()
 
     def __init__(self, config: Config, spec: NetworkSpec) -> None:
         self.config = config
