@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from senmp.config import loads_config
+from senmp.errors import RunError
 from senmp.model.genome import FEEDBACK, PHASE, SIGMA, TAU, X, Y, initial_population
 from senmp.model.kernel import network_step
 from senmp.model.network import NetworkSpec
@@ -17,6 +18,7 @@ from senmp.run import Run
 from senmp.tasks.base import make_task
 from senmp.tasks.navigation import NavigationTask, Simulator, load_world
 from senmp.tasks.navigation.robot import WHEEL_BASE, RobotSpec
+from senmp.tasks.navigation.task import robot_state
 
 THESIS = Path(__file__).parents[2] / "examples" / "thesis" / "navigation.xml"
 SPEED = 200 * 0.00254  # maxspeed='200'
@@ -268,6 +270,58 @@ class TestLogs:
         assert log.shape == (2, 4, 100, record.spec.n)
         assert "collision_free" in record.generations
 
+    def test_take_over_state_is_recorded_every_generation(self, tmp_path):
+        """The neuron and robot state each generation took over is in the run directory, and
+        driving a generation's ensemble again from it repeats the generation exactly and leaves
+        the state the next generation took over."""
+        cfg = config().with_epochs(5)
+        Run(cfg, seed=4, out=tmp_path / "run").run()
+        from senmp.run import load_run
+
+        record = load_run(tmp_path / "run")
+        n = record.spec.n
+        v, y, robot = (record.log(k) for k in ("start_v", "start_y", "start_robot"))
+        assert v.shape == (5, n) and y.shape == (5, n) and robot.shape == (5, 4 + 2)
+        world = load_world(None)
+        assert np.array_equal(v[0], np.zeros(n)) and np.array_equal(y[0], np.zeros(n))
+        assert np.array_equal(robot[0], [*world.start, 0, 0, 0])
+        cols = record.generations
+        np.testing.assert_array_equal(robot[:, :3], np.c_[cols["start_x"], cols["start_y"],
+                                                          cols["start_heading"]])
+        spec = NetworkSpec.from_config(cfg.network)
+        task = make_task(cfg, spec)
+        differs = False
+        for g in range(1, 5):
+            task.take_over(v[g], y[g], robot[g])
+            fitness = task.evaluate(np.array(record.ensembles[g])).fitness
+            assert np.array_equal(fitness, record.fitness[g])
+            if g < 4:
+                assert np.array_equal(task.v, v[g + 1]) and np.array_equal(task.y, y[g + 1])
+                assert np.array_equal(task.robot.pose, robot[g + 1, :3])
+            task.take_over(np.zeros(n), np.zeros(n), robot[g])  # the same pose, neurons at rest
+            differs |= not np.array_equal(task.evaluate(np.array(record.ensembles[g])).fitness,
+                                          record.fitness[g])
+        assert differs  # the inherited neuron state matters, so the test can tell
+
+    def test_take_over_restores_contact_and_bumpers(self):
+        """A robot state recorded against a wall: touching (no new onset while it stays) and
+        the bumper reading the first network step sees."""
+        cfg = config()
+        spec = NetworkSpec.from_config(cfg.network)
+        task = make_task(cfg, spec)
+        task.robot.reset((5.0, 1.0, math.radians(60)))
+        for _ in range(20):  # into the corridor's north wall, a little left of straight ahead
+            task.robot.step(SPEED, SPEED)
+        state = robot_state(task.robot)
+        assert state[1] == pytest.approx(1.8)
+        assert state[3] == 1.0 and state[4:].tolist() == [0.0, 1.0]  # front-left bumper
+        other = make_task(cfg, spec)
+        other.take_over(np.zeros(spec.n), np.zeros(spec.n), state)
+        assert other.robot.touching and np.array_equal(other.robot.bumpers, [0.0, 1.0])
+        assert np.array_equal(other.robot.inputs(), task.robot.inputs())
+        with pytest.raises(RunError, match="has 5 values.*needs 6"):
+            other.take_over(np.zeros(spec.n), np.zeros(spec.n), state[:5])
+
 
 class TestRun:
     def test_resume_is_exact(self, tmp_path):
@@ -290,6 +344,8 @@ class TestRun:
         a, b = load_run(tmp_path / "a"), load_run(tmp_path / "b")
         assert np.array_equal(a.fitness, b.fitness)
         assert np.array_equal(a.generations["start_x"], b.generations["start_x"])
+        for key in ("start_v", "start_y", "start_robot"):
+            assert np.array_equal(a.log(key), b.log(key))
 
 
 class TestCommandLine:

@@ -1,12 +1,14 @@
 """The robot's trace over its world at chosen generations (thesis Figs. 32–34), replayed from a
 run directory with the navigation task's own simulator.
 
-For generation g the ensemble recorded for g drives again, network after network, from the
-robot pose recorded at the start of that generation (``start_x``, ``start_y``,
-``start_heading`` in ``generations.csv``). The neuron state handed over between generations
-(``resetactionpotential='false'``) is not recorded per generation, so the replay starts the
-first network at rest; the panel title gives the replayed and the recorded mean fitness side by
-side, so any difference this makes is visible.
+For generation g the ensemble recorded for g drives again, network after network, from the state
+the run recorded at the start of that generation: the neuron state handed over between
+generations (``resetactionpotential='false'``) and the robot's pose, contact state and bumper
+reading (the logs ``start_v``, ``start_y``, ``start_robot``), so the replay repeats the recorded
+turns exactly. Runs recorded before those logs existed have only the start pose
+(``start_x``, ``start_y``, ``start_heading`` in ``generations.csv``): their replay starts the
+neurons at rest and is approximate after generation 1; the panel title gives the replayed and
+the recorded mean fitness side by side, so any difference this makes is visible.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from senmp.run.records import RunRecord
 from senmp.viz._mpl import Figure
 from senmp.viz.runs import choose_generations, ensemble, system_tag
 from senmp.viz.trajectories import Trace, WorldOutline, navigation_trace_figure
+
+TAKE_OVER_LOGS = ("start_v", "start_y", "start_robot")  # NavigationTask.recorded_extras
 
 
 def world_outline(world) -> WorldOutline:  # world: senmp.tasks.navigation.World
@@ -55,8 +59,10 @@ def join_turns(paths: np.ndarray, steps: np.ndarray) -> tuple[np.ndarray, np.nda
     return np.concatenate(pieces), np.asarray(handovers, dtype=np.int64)
 
 
-def replay_generation(record: RunRecord, generation: int, task=None):  # -> (Trace, Turns)
-    """Drive the ensemble of ``generation`` again from its recorded start pose."""
+def replay_generation(record: RunRecord, generation: int, task=None):  # -> (Trace, Turns, task)
+    """Drive the ensemble of ``generation`` again from the state recorded at its start: exactly
+    when the run recorded the take-over state, else from the recorded pose with the neurons at
+    rest (:func:`replay_is_exact` tells which)."""
     from senmp.tasks.navigation import NavigationTask, Simulator, load_world
     from senmp.tasks.navigation.task import robot_of
 
@@ -64,19 +70,28 @@ def replay_generation(record: RunRecord, generation: int, task=None):  # -> (Tra
         world = load_world(record.config.system.world)
         robot = Simulator(world, robot_of(record.config, record.spec))
         task = NavigationTask(record.config, record.spec, robot=robot)
-    cols = record.generations
-    if all(k in cols for k in ("start_x", "start_y", "start_heading")):
-        i = generation - 1
-        pose = (float(cols["start_x"][i]), float(cols["start_y"][i]),
-                float(cols["start_heading"][i]))
+    i = generation - 1
+    if replay_is_exact(record, generation):
+        task.take_over(*(np.array(record.log(k)[i]) for k in TAKE_OVER_LOGS))
     else:
-        pose = None
-    task.robot.reset(pose)
-    task.v[:] = 0.0
-    task.y[:] = 0.0
+        cols = record.generations
+        if all(k in cols for k in ("start_x", "start_y", "start_heading")):
+            pose = (float(cols["start_x"][i]), float(cols["start_y"][i]),
+                    float(cols["start_heading"][i]))
+        else:
+            pose = None
+        task.robot.reset(pose)
+        task.v[:] = 0.0
+        task.y[:] = 0.0
     turns = task.drive(ensemble(record, generation), trace=True)
     positions, handovers = join_turns(turns.trace, turns.steps)
     return Trace(positions=positions, handovers=handovers), turns, task
+
+
+def replay_is_exact(record: RunRecord, generation: int) -> bool:
+    """Whether the run recorded the state ``generation`` took over (so its replay is exact)."""
+    logs = [record.log(k) for k in TAKE_OVER_LOGS]
+    return all(log is not None and log.shape[0] >= generation for log in logs)
 
 
 def navigation_of_run(
@@ -91,7 +106,12 @@ def navigation_of_run(
     for g in gens:
         trace, turns, task = replay_generation(record, g, task)
         traces.append(trace)
-        note = f", recorded {recorded[g - 1]:.2f} m" if recorded is not None else ""
+        if replay_is_exact(record, g):
+            note = ""
+        elif recorded is not None:
+            note = f" (neurons from rest; recorded {recorded[g - 1]:.2f} m)"
+        else:
+            note = " (neurons from rest)"
         titles.append(f"mean {turns.fitness.mean():.2f} m per turn{note}; "
                       f"{int(turns.onsets.sum())} contact onsets")
     fig = navigation_trace_figure(world_outline(task.world), traces, gens,

@@ -74,6 +74,9 @@ class NavigationTask(Task):
 
     stop_if_optimal = False
     parallel_safe = False  # each network starts where the previous one stopped
+    #: recorded every generation, so that a generation can be driven again exactly: the neuron
+    #: state (``v``, ``y``) and the robot state (:func:`robot_state`) it took over
+    recorded_extras = ("start_v", "start_y", "start_robot")
 
     def __init__(self, config: Config, spec: NetworkSpec, robot: Any = None) -> None:
         super().__init__(config, spec)
@@ -133,10 +136,12 @@ class NavigationTask(Task):
     # -- the Task interface ------------------------------------------------------------------------
 
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None = None) -> Evaluation:
+        start_v, start_y, start_robot = self.v.copy(), self.y.copy(), robot_state(self.robot)
         turns = self.drive(population)
         extras = {"distance": turns.distance, "onsets": turns.onsets.astype(np.float64),
                   "steps": turns.steps.astype(np.float64), "homed": turns.homed.astype(np.float64),
-                  "start_pose": turns.start_pose}
+                  "start_pose": turns.start_pose, "start_v": start_v, "start_y": start_y,
+                  "start_robot": start_robot}
         if turns.node_outputs is not None:
             extras["node_outputs"] = turns.node_outputs
         if turns.action_potentials is not None:
@@ -157,6 +162,12 @@ class NavigationTask(Task):
             "start_x": float(first[0]), "start_y": float(first[1]),
             "start_heading": float(first[2]),
         }
+
+    def take_over(self, v: np.ndarray, y: np.ndarray, robot: np.ndarray) -> None:
+        """Put the neurons and the robot in a recorded start state (``start_v``, ``start_y``,
+        ``start_robot`` of a generation), so the next :meth:`drive` repeats that generation."""
+        self._load_neurons({"v": v, "y": y})
+        set_robot_state(self.robot, robot)
 
     def state_dict(self) -> dict[str, Any]:
         state: dict[str, Any] = {f"robot_{k}": v for k, v in self.robot.state_dict().items()}
@@ -188,6 +199,25 @@ class NavigationTask(Task):
                            f"{self.v.size}")
         self.v[:] = v
         self.y[:] = y
+
+
+def robot_state(robot: Any) -> np.ndarray:
+    """The robot state a network takes over, as one array: ``x, y, heading`` (m, m, rad),
+    ``touching`` (1 from a contact's onset until the robot is clear again, so touching on does
+    not count a new onset) and the last bumper reading, one value per bumper."""
+    return np.concatenate([robot.pose, [1.0 if robot.touching else 0.0],
+                           np.asarray(robot.bumpers, dtype=np.float64)])
+
+
+def set_robot_state(robot: Simulator, state: np.ndarray) -> None:
+    """Put the embedded simulator into a state of :func:`robot_state`."""
+    state = np.asarray(state, dtype=np.float64)
+    if state.shape != (4 + robot.bumpers.size,):
+        raise RunError(f"a recorded robot state has {state.size} values, this robot with "
+                       f"{robot.bumpers.size} bumpers needs {4 + robot.bumpers.size}")
+    robot.load_state_dict({"pose": state[:3],
+                           "flags": np.array([int(state[3]), robot.onsets], dtype=np.int64),
+                           "bumpers": state[4:]})
 
 
 def drive_python(step, wf, wr, tau, v, y, robot, system: RobotServerConfig, reset: bool,
