@@ -129,11 +129,12 @@ class TestShippedWorlds:
         assert {"corridor-turns", "corridor-obstacles", "corridor-rooms"} <= set(shipped_worlds())
         assert load_world().name == "corridor-turns"
 
-    @pytest.mark.parametrize("name", ["corridor-turns", "corridor-obstacles", "corridor-rooms"])
+    @pytest.mark.parametrize("name", ["corridor-turns", "corridor-obstacles", "corridor-rooms",
+                                      "corridor-s"])
     def test_office_scale(self, name):
         w = load_world(name)
         x0, y0, x1, y1 = w.bounds
-        assert x1 - x0 >= 30  # tens of metres long
+        assert max(x1 - x0, y1 - y0) >= 20  # tens of metres long
         sim = Simulator(w)
         # 2 m wide corridor at the start: walls 1 m either side of the robot
         left, right = sim.distances[-1], sim.distances[0]
@@ -141,6 +142,35 @@ class TestShippedWorlds:
         assert left == pytest.approx((1.0 - sy) / math.sin(80 * math.pi / 180))
         assert right == pytest.approx(left)
         assert w.goal is not None and not w.in_goal(*w.start[:2])
+
+    @pytest.mark.parametrize(("name", "pose", "clear"), [
+        ("corridor-s", None, True),  # the first leg, east
+        ("corridor-s", (19.0, 7.0, 180.0), True),  # the middle leg, west
+        ("corridor-turns", (11.0, 1.5, 90.0), False),  # the second leg, north: 8.3 m to its end
+    ])
+    def test_s_corridor_has_room_for_a_whole_turn(self, name, pose, clear):
+        """200 steps straight ahead at full speed (10.16 m) along a leg of corridor-s stay
+        clear of its walls; along the second leg of corridor-turns they reach its end wall."""
+        w = load_world(name)
+        sim = Simulator(w)
+        if pose is not None:
+            sim.reset((pose[0], pose[1], math.radians(pose[2])))
+        start = sim.pose.copy()
+        for _ in range(200):
+            sim.step(0.508, 0.508)
+        travelled = float(np.hypot(*(sim.pose[:2] - start[:2])))
+        assert (sim.onsets == 0) is clear
+        assert travelled == pytest.approx(200 * 0.0508 if clear else 10 - RADIUS - 1.5)
+
+    def test_s_corridor_legs(self):
+        """Three 20 m legs, 2 m wide, joined at alternate ends: east, north, west, north, east."""
+        w = load_world("corridor-s")
+        assert w.bounds == (0.0, 0.0, 20.0, 14.0)
+        for x, y in [(10, 1), (19, 4), (10, 7), (1, 10), (10, 13)]:  # along the centre line
+            assert w.clearance(x, y) == pytest.approx(1.0)
+        for x, y in [(10, 4), (10, 10)]:  # the solid blocks between the legs
+            assert w.clearance(x, y) == pytest.approx(2.0)
+        assert w.in_goal(19, 13) and not w.in_goal(19, 1)
 
     def test_obstacle_and_room_worlds_extend_the_corridor(self):
         turns = seg_set(load_world("corridor-turns").segments)

@@ -15,8 +15,8 @@ an indented line continuing the directive above it. Lengths are metres, angles d
     map      building.yaml                  # the walls of a ROS map_server map
 
 Doors are cut after all walls are read. See ``docs/navigation.md`` for the whole description.
-The three thesis worlds ship in ``senmp/data/worlds``; :func:`load_world` takes their name, a
-world file, or a ROS map's YAML file.
+The three thesis worlds and ``corridor-s`` ship in ``senmp/data/worlds``; :func:`load_world`
+takes their name, a world file, or a ROS map's YAML file.
 """
 
 from __future__ import annotations
