@@ -11,7 +11,7 @@ from numba import njit
 from senmp.config import load_config
 from senmp.model import TAU, initial_population, lateral_weights
 from senmp.search.senmp import Senmp, evaluation_generator
-from senmp.tasks import make_task
+from senmp.tasks import Evaluation, make_task
 from senmp.tasks.double_pole import DoublePoleTask, gruau, physics
 from senmp.tasks.double_pole import episode as kernels
 
@@ -248,3 +248,35 @@ def test_without_reset_networks_inherit_neuron_state(dpv):
     assert resumed.state_dict()["action_potential"].tolist() == \
         state_after["action_potential"].tolist()
     assert make_task(load_config(DPNV)).state_dict() == {}
+
+
+def test_gruau_solution_is_the_generation_champion_only(dpv):
+    task = make_task(dpv.with_system(protocol="gruau"))
+    # chunk champions 1 and 2 were tested; the generation's champion (1) failed its test
+    ev = Evaluation(fitness=np.array([0.05, 0.12, 0.11]), solved=np.array([False, False, True]),
+                    extras={"steps": np.array([10, 1000, 1000]),
+                            "long_test_steps": np.array([-1, 100_000, 100_000]),
+                            "generalisation": np.array([-1, 150, 300])})
+    assert task.solution_index(ev) is None
+    assert task.milestones(ev) == {"balanced_1000": True, "solved": False}
+    assert task.metrics(ev)["champion_generalisation"] == 150
+    ev.extras["generalisation"][1] = 200
+    assert task.solution_index(ev) == 1
+
+
+def test_gruau_chunked_evaluation_decides_like_whole(dpv, dpv_solution):
+    config = dpv.with_system(protocol="gruau")
+    task = make_task(config)
+    rng = np.random.default_rng(8)
+    pop = initial_population(8, task.spec.n, rng, lambda_=0.3)
+    pop[5] = dpv_solution
+    pop[6] = dpv_solution + rng.normal(0, 1e-3, dpv_solution.shape)
+    whole = task.evaluate(pop, None)
+    parts = Evaluation.concat([make_task(config).evaluate(pop[a:b], None)
+                               for a, b in ((0, 3), (3, 6), (6, 8))])
+    np.testing.assert_array_equal(whole.fitness, parts.fitness)
+    assert task.solution_index(whole) == task.solution_index(parts)
+    assert task.metrics(whole) == task.metrics(parts)
+    assert task.milestones(whole) == task.milestones(parts)
+    champ = int(np.argmax(whole.fitness))
+    assert parts.extras["generalisation"][champ] == whole.extras["generalisation"][champ] >= 0

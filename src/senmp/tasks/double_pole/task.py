@@ -5,13 +5,15 @@
 
 ``protocol='gruau'``: fitness = damping fitness of one 1,000-step episode from θ1 = 0.07 rad
 (deterministic). As in NEAT's ``pole2_epoch``, each generation's champion (highest fitness,
-lowest index on ties) takes the solution test: ``time`` (100,000) steps from the same start, then
-the 625 generalisation starts; it is a solution when it balances at least 200 of them for 1,000
-steps. The run then counts ``(g − 1)·N + champion + 1`` evaluations; the tests are not counted.
+lowest index on ties; see :meth:`DoublePoleTask.solution_index`) takes the solution test:
+``time`` (100,000) steps from the same start, then the 625 generalisation starts; it is a
+solution when it balances at least 200 of them for 1,000 steps. The run then counts
+``(g − 1)·N + champion + 1`` evaluations; the tests are not counted.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +57,44 @@ class Setup:
         )
 
 
+def evaluate_networks(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray,
+                      draws: np.ndarray | None, setup: Setup, v: np.ndarray,
+                      y: np.ndarray) -> Evaluation:
+    """Evaluate N networks given as arrays for ``step`` (``wf[i]``, ``wr[i]``, ``tau[i]``) under
+    ``setup``'s protocol; ``v``/``y`` the neuron state carried when ``setup.reset`` is false.
+
+    The SENMP task and the benchmark's peer networks share this, hence one protocol and one
+    way of counting for both.
+    """
+    s = setup
+    if s.protocol == "gruau":
+        fitness, steps = kernels.gruau_population(
+            step, wf, wr, tau, gruau.START_THETA1, s.markov, s.track_limit, s.half_length_1,
+            s.out0, s.n_out, s.midpoint, s.reset, v, y,
+        )
+        size = len(fitness)
+        long_steps = np.full(size, -1, np.int64)
+        score = np.full(size, -1, np.int64)
+        champ = int(np.argmax(fitness))
+        long_steps[champ], score[champ] = kernels.gruau_solution_test(
+            step, wf[champ], wr[champ], tau[champ], gruau.START_THETA1, s.time,
+            gruau.GENERALISATION_STARTS, s.markov, s.track_limit, s.half_length_1, s.out0,
+            s.n_out, s.midpoint,
+        )
+        return Evaluation(
+            fitness=fitness, solved=score >= gruau.GENERALISATION_PASS,
+            extras={"steps": steps, "long_test_steps": long_steps, "generalisation": score},
+        )
+    if draws is None or len(draws) != len(wf):
+        raise ValueError("the thesis protocol needs one start angle per network (draw())")
+    steps = kernels.thesis_population(
+        step, wf, wr, tau, np.asarray(draws, dtype=np.float64), s.markov, s.time, s.track_limit,
+        s.half_length_1, s.out0, s.n_out, s.midpoint, s.reset, v, y,
+    )
+    return Evaluation(fitness=steps.astype(np.float64), solved=steps >= s.time,
+                      extras={"steps": steps})
+
+
 @register("doublepolesystem")
 class DoublePoleTask(Task):
     """Double pole balancing with or without velocity information (DPV / DPNV)."""
@@ -81,56 +121,35 @@ class DoublePoleTask(Task):
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
         wf, wr = lateral_weights(self.spec, population)
         tau = np.ascontiguousarray(population[..., TAU])
-        if self.setup.protocol == "gruau":
-            return self._evaluate_gruau(wf, wr, tau)
-        if draws is None or len(draws) != len(population):
-            raise ValueError("the thesis protocol needs one start angle per network (draw())")
-        s = self.setup
-        steps = kernels.thesis_population(
-            self.spec.step, wf, wr, tau, np.asarray(draws, dtype=np.float64), s.markov, s.time,
-            s.track_limit, s.half_length_1, s.out0, s.n_out, s.midpoint, s.reset, self._v,
-            self._y,
-        )
-        return Evaluation(
-            fitness=steps.astype(np.float64), solved=steps >= s.time, extras={"steps": steps}
-        )
+        return evaluate_networks(self.spec.step, wf, wr, tau, draws, self.setup, self._v, self._y)
 
-    def _evaluate_gruau(self, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray) -> Evaluation:
-        s = self.setup
-        fitness, steps = kernels.gruau_population(
-            self.spec.step, wf, wr, tau, gruau.START_THETA1, s.markov, s.track_limit,
-            s.half_length_1, s.out0, s.n_out, s.midpoint, s.reset, self._v, self._y,
-        )
-        size = len(fitness)
-        long_steps = np.full(size, -1, np.int64)
-        score = np.full(size, -1, np.int64)
-        champ = int(np.argmax(fitness))
-        long_steps[champ], score[champ] = kernels.gruau_solution_test(
-            self.spec.step, wf[champ], wr[champ], tau[champ], gruau.START_THETA1, s.time,
-            gruau.GENERALISATION_STARTS, s.markov, s.track_limit, s.half_length_1, s.out0,
-            s.n_out, s.midpoint,
-        )
-        solved = score >= gruau.GENERALISATION_PASS
-        return Evaluation(
-            fitness=fitness, solved=solved,
-            extras={"steps": steps, "long_test_steps": long_steps, "generalisation": score},
-        )
+    def solution_index(self, evaluation: Evaluation) -> int | None:
+        """Thesis protocol: the first network that balanced ``time`` steps. Gruau protocol:
+        the generation's champion if it passed the solution test.
+
+        Under the Gruau protocol each evaluated chunk tests its own champion (a process pool
+        evaluates chunks apart); the generation's champion is always among them, and only its
+        result counts, so the run is the same for any number of processes.
+        """
+        if self.setup.protocol != "gruau":
+            return super().solution_index(evaluation)
+        champ = int(np.argmax(evaluation.fitness))
+        passed = evaluation.extras["generalisation"][champ] >= gruau.GENERALISATION_PASS
+        return champ if passed else None
 
     def milestones(self, evaluation: Evaluation) -> dict[str, bool]:
         steps = evaluation.extras["steps"]
-        if self.setup.protocol == "gruau":
-            return {"balanced_1000": bool(np.any(steps >= gruau.EPISODE_STEPS)),
-                    "solved": bool(evaluation.solved.any())}
         return {"balanced_1000": bool(np.any(steps >= 1000)),
-                "solved": bool(evaluation.solved.any())}
+                "solved": self.solution_index(evaluation) is not None}
 
     def metrics(self, evaluation: Evaluation) -> dict[str, float]:
-        out = {"solved_networks": float(evaluation.solved.sum())}
-        if self.setup.protocol == "gruau":
-            steps = evaluation.extras["steps"]
-            out.update(mean_steps=float(steps.mean()), max_steps=float(steps.max()),
-                       champion_generalisation=float(evaluation.extras["generalisation"].max()))
-        return out
+        if self.setup.protocol != "gruau":
+            return {"solved_networks": float(evaluation.solved.sum())}
+        steps = evaluation.extras["steps"]
+        champ = int(np.argmax(evaluation.fitness))
+        return {"mean_steps": float(steps.mean()), "max_steps": float(steps.max()),
+                "champion_long_test_steps": float(evaluation.extras["long_test_steps"][champ]),
+                "champion_generalisation": float(evaluation.extras["generalisation"][champ])}
 
     def state_dict(self) -> dict[str, np.ndarray]:
         if self.setup.reset:
