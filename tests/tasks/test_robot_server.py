@@ -232,6 +232,8 @@ class TestRunThroughTheServer:
                 a, b = remote.evaluate(pop), local.evaluate(pop)
                 assert np.array_equal(a.fitness, b.fitness)
                 assert np.array_equal(a.extras["onsets"], b.extras["onsets"])
+                for key in remote.recorded_extras:  # the take-over state a run records
+                    assert np.array_equal(a.extras[key], b.extras[key])
             assert np.array_equal(remote.robot.pose, local.robot.pose)
             remote.robot.close()
         finally:
