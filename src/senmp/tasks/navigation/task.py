@@ -203,8 +203,8 @@ class NavigationTask(Task):
 
 def robot_state(robot: Any) -> np.ndarray:
     """The robot state a network takes over, as one array: ``x, y, heading`` (m, m, rad),
-    ``touching`` (1 from a contact's onset until the robot is clear again, so touching on does
-    not count a new onset) and the last bumper reading, one value per bumper."""
+    ``touching`` (1 from a contact's onset until the robot is 1 cm clear again; staying in
+    contact counts no new onset) and the last bumper reading, one value per bumper."""
     return np.concatenate([robot.pose, [1.0 if robot.touching else 0.0],
                            np.asarray(robot.bumpers, dtype=np.float64)])
 
