@@ -280,3 +280,21 @@ def test_gruau_chunked_evaluation_decides_like_whole(dpv, dpv_solution):
     assert task.milestones(whole) == task.milestones(parts)
     champ = int(np.argmax(whole.fitness))
     assert parts.extras["generalisation"][champ] == whole.extras["generalisation"][champ] >= 0
+
+
+def test_start_angles_are_recorded_for_replay(dpv, dpv_solution, tmp_path):
+    from senmp.run import Run
+    from senmp.run.records import load_run
+
+    run = Run(dpv.with_epochs(2), seed=3, out=tmp_path / "run")
+    run.run()
+    record = load_run(tmp_path / "run")
+    theta = record.log("theta1")
+    steps = record.log("steps")
+    assert theta.shape == (2, 48) and np.all(np.abs(theta) <= physics.ONE_DEGREE)
+    np.testing.assert_array_equal(steps, record.fitness)
+    task = make_task(dpv)
+    g, i = 1, int(np.argmax(record.fitness[1]))
+    genome = np.asarray(record.ensembles[g])[i]
+    replay = task.trajectory(genome, 100_000, theta1=float(theta[g, i]))
+    assert len(replay) - 1 == steps[g, i]

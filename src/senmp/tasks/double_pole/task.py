@@ -87,12 +87,13 @@ def evaluate_networks(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.nd
         )
     if draws is None or len(draws) != len(wf):
         raise ValueError("the thesis protocol needs one start angle per network (draw())")
+    theta1 = np.ascontiguousarray(draws, dtype=np.float64)
     steps = kernels.thesis_population(
-        step, wf, wr, tau, np.asarray(draws, dtype=np.float64), s.markov, s.time, s.track_limit,
-        s.half_length_1, s.out0, s.n_out, s.midpoint, s.reset, v, y,
+        step, wf, wr, tau, theta1, s.markov, s.time, s.track_limit, s.half_length_1, s.out0,
+        s.n_out, s.midpoint, s.reset, v, y,
     )
     return Evaluation(fitness=steps.astype(np.float64), solved=steps >= s.time,
-                      extras={"steps": steps})
+                      extras={"steps": steps, "theta1": theta1})
 
 
 @register("doublepolesystem")
@@ -108,6 +109,9 @@ class DoublePoleTask(Task):
         self.stop_if_optimal = config.system.stopifoptimal
         # without the reset, each network inherits the neuron state of the previous one
         self.parallel_safe = self.setup.reset
+        # each network's start angle (thesis), so that its episode can be replayed exactly
+        self.recorded_extras = ("steps", "theta1") if self.setup.protocol == "thesis" else (
+            "steps",)
         self._v = np.zeros(spec.n)
         self._y = np.zeros(spec.n)
 
