@@ -29,41 +29,36 @@ from senmp.tasks.double_pole.task import Setup, evaluate_networks
 
 
 @njit
+def _net_input(w, k, previous, inputs):
+    """Σ w z of unit k over the inputs and the previous outputs."""
+    n_in = inputs.shape[0]
+    acc = 0.0
+    for j in range(n_in):
+        acc += w[k, j] * inputs[j]
+    for j in range(previous.shape[0]):
+        acc += w[k, n_in + j] * previous[j]
+    return acc
+
+
+@njit
 def sigmoid_step(w, bias_gain, active, previous, y, inputs):
     """neat-python's ``sigmoid`` units: y = 1/(1 + exp(−clip(5 (b + g·Σ w z), ±60)))."""
-    m = y.shape[0]
-    n_in = inputs.shape[0]
-    for k in range(m):
-        previous[k] = y[k]
-    for k in range(m):
-        if active[k] == 0.0:
-            continue
-        acc = 0.0
-        for j in range(n_in):
-            acc += w[k, j] * inputs[j]
-        for j in range(m):
-            acc += w[k, n_in + j] * previous[j]
-        z = 5.0 * (bias_gain[0, k] + bias_gain[1, k] * acc)
-        z = max(-60.0, min(60.0, z))
-        y[k] = 1.0 / (1.0 + math.exp(-z))
+    previous[:] = y
+    for k in range(y.shape[0]):
+        if active[k] != 0.0:
+            z = 5.0 * (bias_gain[0, k] + bias_gain[1, k] * _net_input(w, k, previous, inputs))
+            z = max(-60.0, min(60.0, z))
+            y[k] = 1.0 / (1.0 + math.exp(-z))
 
 
 @njit
 def tanh_step(w, bias_gain, active, previous, y, inputs):
     """Fully recurrent tanh units: y = tanh(b + g·Σ w z)."""
-    m = y.shape[0]
-    n_in = inputs.shape[0]
-    for k in range(m):
-        previous[k] = y[k]
-    for k in range(m):
-        if active[k] == 0.0:
-            continue
-        acc = 0.0
-        for j in range(n_in):
-            acc += w[k, j] * inputs[j]
-        for j in range(m):
-            acc += w[k, n_in + j] * previous[j]
-        y[k] = math.tanh(bias_gain[0, k] + bias_gain[1, k] * acc)
+    previous[:] = y
+    for k in range(y.shape[0]):
+        if active[k] != 0.0:
+            y[k] = math.tanh(bias_gain[0, k] + bias_gain[1, k] * _net_input(w, k, previous,
+                                                                             inputs))
 
 
 STEPS = {"sigmoid": (sigmoid_step, 0.5), "tanh": (tanh_step, 0.0)}
