@@ -193,3 +193,11 @@ def test_sweep_statistics(xor, tmp_path):
         assert stats["solved_generation"]["sd"] == pytest.approx(np.std(gens, ddof=1))
     assert (tmp_path / "sw/runs.csv").read_text().count("\n") == 4
     assert (tmp_path / "sw/seed-2/summary.json").exists()
+
+
+@pytest.mark.parametrize("damage", [b"garbage\n", b"PK\x03\x04broken", b""])
+def test_damaged_checkpoint_is_a_clear_error(xor, tmp_path, damage):
+    Run(xor.with_epochs(3), seed=1, out=tmp_path / "d").run()
+    (tmp_path / "d/checkpoint.npz").write_bytes(damage)
+    with pytest.raises(senmp.errors.RunError, match="unreadable checkpoint"):
+        Run.resume(tmp_path / "d")

@@ -163,8 +163,10 @@ class RunDirectory:
                 for key in z.files:
                     if key.startswith("task__"):
                         task[key[6:]] = z[key]
-        except (OSError, ValueError, KeyError) as exc:
-            raise RunError(f"{p}: unreadable checkpoint ({exc})") from None
+        except Exception as exc:  # any damage: truncated, foreign or garbled file
+            reason = type(exc).__name__ if "pickle" in str(exc) else str(exc)
+            raise RunError(f"{p}: unreadable checkpoint, not one written by senmp ({reason}); "
+                           f"the run cannot be resumed from it") from None
         return search, run, task
 
     def write_summary(self, summary: dict[str, Any]) -> None:
