@@ -140,7 +140,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise SenmpError(f"{args.from_run}: the run has no evaluated generation to start from")
         initial = np.array(previous.ensembles[-1])
         task_state = RunDirectory(args.from_run).read_checkpoint()[2]
-    run = Run(config, seed=seed, out=out, workers=args.workers, initial_population=initial)
+    run = Run(config, seed=seed, out=out, workers=args.workers, backend=args.backend,
+              initial_population=initial)
     if task_state is not None and hasattr(run.task, "continue_from"):
         run.task.continue_from(task_state)
     summary = _execute(run, None, args.quiet, Path(args.file).stem)
@@ -152,7 +153,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_resume(args: argparse.Namespace) -> int:
     from senmp.run import Run
 
-    run = Run.resume(args.dir, workers=args.workers)
+    run = Run.resume(args.dir, workers=args.workers, backend=args.backend)
     if run.finished:
         print(f"senmp: {args.dir} is finished", file=sys.stderr)
         summary = run.summary()
@@ -242,6 +243,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--epochs", type=_positive, help="maximum generations (overrides the file)")
     p.add_argument("--workers", type=_workers, default=None,
                    help="evaluation processes (default: all cores where the task gains)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="evaluation processes on this machine, or on a Ray cluster "
+                        "(RAY_ADDRESS; pip install 'senmp[ray]')")
     p.add_argument("--from", dest="from_run", metavar="RUN_DIR",
                    help="start from the last ensemble (and system state) of an earlier run")
     p.add_argument("--quiet", action="store_true", help="no progress display or summary")
@@ -250,6 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("resume", help="continue an interrupted run")
     p.add_argument("dir", help="run directory")
     p.add_argument("--workers", type=_workers, default=None)
+    p.add_argument("--backend", choices=("local", "ray"), default="local")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_resume)
 

@@ -201,3 +201,11 @@ def test_damaged_checkpoint_is_a_clear_error(xor, tmp_path, damage):
     (tmp_path / "d/checkpoint.npz").write_bytes(damage)
     with pytest.raises(senmp.errors.RunError, match="unreadable checkpoint"):
         Run.resume(tmp_path / "d")
+
+
+def test_ray_backend_equals_serial(thesis_file):
+    pytest.importorskip("ray")
+    config = senmp.load_config(thesis_file("dpv")).with_epochs(4)
+    serial = Run(config, seed=3, workers=1).run()
+    on_ray = Run(config, seed=3, workers=2, backend="ray").run()
+    assert _strip(on_ray) == _strip(serial)

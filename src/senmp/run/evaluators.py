@@ -90,7 +90,8 @@ class ProcessPoolEvaluator:
 class RayEvaluator:
     """Evaluate chunks on Ray actors, each holding its own task (``pip install senmp[ray]``).
 
-    ``address`` is passed to ``ray.init`` (``None`` starts or joins a local cluster).
+    ``address`` is passed to ``ray.init`` (``None``: the cluster named by ``RAY_ADDRESS``, else
+    a local instance).
     """
 
     def __init__(self, config: Config, workers: int, address: str | None = None) -> None:
@@ -142,6 +143,8 @@ def make_evaluator(config: Config, task: Task, workers: int | None,
         workers = default_workers() if getattr(task, "parallel_worthwhile", False) else 1
     if workers < 1:
         raise ValueError("workers must be at least 1")
+    if backend not in ("local", "ray"):
+        raise ValueError(f"unknown backend {backend!r} (known: 'local', 'ray')")
     if workers == 1 or not task.parallel_safe:
         return LocalEvaluator(task)
     if backend == "ray":
