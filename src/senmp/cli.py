@@ -189,7 +189,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     for mod in _extensions():
         if hasattr(mod, "configure_run"):
             config = mod.configure_run(args, config)
+    from senmp.config import config_to_xml, loads_config
+    from senmp.run.sweep import variants
+
     seeds = parse_seeds(args.seeds)
+    cases = variants(config, args.vary) if args.vary else [("", config)]
+    for label, case in cases:  # every variant must be a valid configuration before any run
+        try:
+            loads_config(config_to_xml(case), f"{args.file} with {label}")
+        except ConfigError as exc:
+            raise SenmpError(f"--vary {label}: {exc.message}") from None
     done = {"n": 0}
 
     def progress(row: dict[str, Any]) -> None:
@@ -199,14 +208,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                   f"generation={row['solved_generation']} "
                   f"evaluations={row['solved_evaluations']}", file=sys.stderr)
 
-    result = sweep(config, seeds, args.out, workers=args.workers or default_workers(),
-                   epochs=args.epochs, progress=progress)
-    stats = result["statistics"]
-    print(f"{args.file}: {stats['solved']}/{stats['runs']} runs solved")
-    for key, value in stats.items():
-        if isinstance(value, dict) and value["n"]:
-            print(f"  {key:28s} mean {value['mean']:10.2f}  sd {value['sd']:10.2f}  "
-                  f"median {value['median']:10.1f}  (n={value['n']})")
+    for label, case in cases:
+        out = Path(args.out) / label if (args.out and label) else args.out
+        result = sweep(case, seeds, out, workers=args.workers or default_workers(),
+                       epochs=args.epochs, progress=progress)
+        stats = result["statistics"]
+        title = f"{args.file}{' with ' + label if label else ''}"
+        print(f"{title}: {stats['solved']}/{stats['runs']} runs solved")
+        for key, value in stats.items():
+            if isinstance(value, dict) and value["n"]:
+                print(f"  {key:28s} mean {value['mean']:10.2f}  sd {value['sd']:10.2f}  "
+                      f"median {value['median']:10.1f}  (n={value['n']})")
     return 0
 
 
@@ -261,6 +273,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="many seeded runs of one file, with statistics")
     p.add_argument("file")
     p.add_argument("--seeds", default="1-10", help="e.g. 1-100 or 1,5,9 (default 1-10)")
+    p.add_argument("--vary", metavar="ATTR=V1,V2",
+                   help="one sweep per value of a <senmp> or system attribute, e.g. "
+                        "configs=12,24,48 (the thesis's Tables 5-8); runs in OUT/ATTR=V/")
     p.add_argument("--out", help="directory for seed-S/ runs, runs.csv and sweep.json")
     p.add_argument("--epochs", type=_positive)
     p.add_argument("--workers", type=_workers, default=None,

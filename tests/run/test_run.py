@@ -209,3 +209,31 @@ def test_ray_backend_equals_serial(thesis_file):
     serial = Run(config, seed=3, workers=1).run()
     on_ray = Run(config, seed=3, workers=2, backend="ray").run()
     assert _strip(on_ray) == _strip(serial)
+
+
+def test_sweep_variants(xor):
+    from senmp.run.sweep import variants
+
+    cases = variants(xor, "configs=12,48")
+    assert [label for label, _ in cases] == ["configs=12", "configs=48"]
+    assert [c.senmp.configs for _, c in cases] == [12, 48]
+    flags = variants(xor, "normalizefeedback=true,false")
+    assert [c.senmp.normalizefeedback for _, c in flags] == [True, False]
+    assert variants(xor, "mse=0.05")[0][1].system.mse == 0.05
+    assert variants(xor, "lambda=0.02")[0][1].senmp.lambda_ == 0.02
+    for bad, message in (("configs", "expected ATTR="), ("colour=1", "not an attribute"),
+                         ("configs=1", "too small"), ("normalizephase=maybe", "not a boolean"),
+                         ("seed=1,2", "not an attribute")):
+        with pytest.raises(senmp.errors.SenmpError, match=message):
+            variants(xor, bad)
+
+
+def test_cli_sweep_with_variants(thesis_file, tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "senmp.cli", "sweep", str(thesis_file("xor")),
+                           "--seeds", "1-2", "--epochs", "30", "--vary", "configs=12,24",
+                           "--workers", "1", "--out", str(tmp_path), "--quiet"],
+                          capture_output=True, text=True, check=True)
+    assert "with configs=12:" in proc.stdout and "with configs=24:" in proc.stdout
+    for n in (12, 24):
+        rows = json.loads((tmp_path / f"configs={n}" / "sweep.json").read_text())["runs"]
+        assert [r["population_size"] for r in rows] == [n, n]

@@ -42,6 +42,35 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
+def variants(config: Config, spec: str) -> list[tuple[str, Config]]:
+    """``"ATTR=V1,V2,..."`` as one configuration per value, for an attribute of ``<senmp>`` or of
+    the system element (XML names, values checked as in a file)."""
+    from senmp.config.types import SENMP_ATTRS, SYSTEMS
+
+    name, sep, values = spec.partition("=")
+    name = name.strip()
+    if not sep or not values.strip():
+        raise SenmpError(f"--vary '{spec}': expected ATTR=V1,V2,... (e.g. configs=12,24,48)")
+    system_attrs = SYSTEMS[config.system.tag][1]
+    where = {a.name: ("senmp", a) for a in SENMP_ATTRS if a.name != "seed"}
+    where.update({a.name: ("system", a) for a in system_attrs})
+    if name not in where:
+        known = ", ".join(sorted(where))
+        raise SenmpError(f"--vary: '{name}' is not an attribute of <senmp> or "
+                         f"<{config.system.tag}> (known: {known})")
+    element, attr = where[name]
+    out = []
+    for text in values.split(","):
+        try:
+            value = attr.parse(text)
+        except ValueError as exc:
+            raise SenmpError(f"--vary {name}: {exc} ({attr.allowed()})") from None
+        changed = (config.with_senmp(**{attr.py: value}) if element == "senmp"
+                   else config.with_system(**{attr.py: value}))
+        out.append((f"{name}={text.strip()}", changed))
+    return out
+
+
 def _one(xml: str, seed: int, out: str | None, epochs: int | None) -> dict[str, Any]:
     from senmp.run.loop import Run
 
