@@ -15,6 +15,7 @@ from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection, PatchCollection
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
+from matplotlib.ticker import MaxNLocator
 
 from senmp.analysis.clusters import ClusterStats, cluster_stats
 from senmp.errors import SenmpError
@@ -123,6 +124,9 @@ def draw_neuron_distribution(
     ax.set_xlabel(f"x ({PLANE_UNITS})")
     ax.set_ylabel(f"y ({PLANE_UNITS})")
     ax.tick_params(labelsize=7)
+    # at most five ticks per axis, so that labels like -0.15 never run into each other
+    ax.xaxis.set_major_locator(MaxNLocator(5))
+    ax.yaxis.set_major_locator(MaxNLocator(5))
     if title:
         ax.set_title(title, fontsize=9)
     return st

@@ -1,6 +1,8 @@
 """Colours and labels shared by the figures, after the thesis's figures (Figs. 16, 22, 27, 36):
-input, output and hidden neurons dark, intermediate and light grey, bias neurons blue, the σ
-circle and phase line grey, the feedback circle green (φ > 0) or red (φ < 0)."""
+input neurons dark grey, hidden neurons light grey, bias neurons blue, the σ circle and phase
+line grey, the feedback circle green (φ > 0) or red (φ < 0). The thesis draws output neurons in
+an intermediate grey, which is hard to tell from the inputs in a dense cloud; here they are
+orange (Okabe-Ito's colour-blind-safe orange)."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ from senmp.model.network import KIND_BIAS, KIND_HIDDEN, KIND_INPUT, KIND_OUTPUT
 
 KIND_COLOURS = {
     KIND_INPUT: "#262626",
-    KIND_OUTPUT: "#6e6e6e",
+    KIND_OUTPUT: "#e69f00",
     KIND_HIDDEN: "#b0b0b0",
     KIND_BIAS: "#1f5fd6",
 }
