@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 
 import pytest
@@ -11,7 +12,10 @@ from viz_checks import CHROMIUM, CHROMIUM_ARGS
 @pytest.fixture(scope="session")
 def chromium() -> Iterator[object]:
     if not CHROMIUM.exists():
-        pytest.skip("Debian's chromium is not installed (/usr/bin/chromium)")
+        message = "Debian's chromium is not installed (/usr/bin/chromium)"
+        if os.environ.get("CI"):
+            pytest.fail(f"{message}: .ci/run installs it, so CI must not skip the browser tests")
+        pytest.skip(message)
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
