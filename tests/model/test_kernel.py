@@ -82,14 +82,13 @@ def test_feedback_reaches_the_receiver_one_step_later():
 
 _TWO_OUT = """<controller epochs='1'><doublepolesystem nonmarkov='true'/><senmp configs='2'>
   <neuralnetwork biasnodes='0'>
-    <layer id='0' size='2' type='input' function='linear' time='0'/>
+    <layer id='0' size='3' type='input' function='linear' time='0'/>
     <layer id='1' size='2' type='output' function='linear' time='2'/>
     <connection from='0' to='1' function='forward' time='1'/>
     <connection from='1' to='1' function='recurrent' time='3'/>
     <interval id='forward' begin='0' end='2'/>
     <interval id='recurrent' begin='3' end='3'/>
-  </neuralnetwork></senmp></controller>""".replace("size='2' type='input'",
-                                                   "size='3' type='input'")
+  </neuralnetwork></senmp></controller>"""
 
 
 def test_bias_neurons_output_one(thesis_file):

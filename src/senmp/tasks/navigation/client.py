@@ -20,6 +20,7 @@ import numpy as np
 from senmp import __version__
 from senmp.errors import SenmpError
 from senmp.tasks.navigation import protocol as P
+from senmp.tasks.navigation.geometry import in_rectangle
 from senmp.tasks.navigation.robot import RobotSpec, normalise_sonars
 
 
@@ -112,10 +113,7 @@ class RemoteWorld:
     bounds: tuple[float, float, float, float] | None
 
     def in_goal(self, x: float, y: float) -> bool:
-        if self.goal is None:
-            return False
-        x0, y0, x1, y1 = self.goal
-        return x0 <= x <= x1 and y0 <= y <= y1
+        return in_rectangle(self.goal, x, y)
 
     @property
     def fingerprint(self) -> str:

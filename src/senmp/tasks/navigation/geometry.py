@@ -29,6 +29,15 @@ PUSH_SKIN = 1e-12  # m; pushed-out discs sit this far outside the wall
 TWO_PI = 2.0 * math.pi
 
 
+def in_rectangle(rect: tuple[float, float, float, float] | None, x: float, y: float) -> bool:
+    """Whether (x, y) lies in the rectangle ``(x0, y0, x1, y1)``, edges included; never in
+    ``None`` (no goal)."""
+    if rect is None:
+        return False
+    x0, y0, x1, y1 = rect
+    return x0 <= x <= x1 and y0 <= y <= y1
+
+
 @njit(cache=True)
 def wrap_angle(a: float) -> float:
     """``a`` wrapped into [−π, π)."""

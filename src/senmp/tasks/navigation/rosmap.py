@@ -223,9 +223,11 @@ def read_image(path: Path) -> np.ndarray:
         raise MapError(path, None, f"cannot read the map image: {exc}") from None
 
 
-def occupancy_free(grey: np.ndarray, negate: bool, occupied: float, free: float,
-                   mode: str) -> np.ndarray:
-    """Free cells of a map image under map_server's interpretation of its pixels."""
+def occupancy_free(grey: np.ndarray, negate: bool, free: float, mode: str) -> np.ndarray:
+    """Free cells of a map image under map_server's interpretation of its pixels.
+
+    Only ``free_thresh`` decides: occupied and unknown cells are both walls to the simulator,
+    so ``occupied_thresh`` is validated but does not change the map."""
     if mode == "raw":
         value = np.rint(grey)
         return value / 100.0 < free  # 0..100 occupancy; 101..255 (unknown) is never free
@@ -233,15 +235,20 @@ def occupancy_free(grey: np.ndarray, negate: bool, occupied: float, free: float,
     return p < free
 
 
+def read_text_file(path: Path, error: type[SenmpError], what: str) -> str:
+    """The UTF-8 text of ``path``, or ``error(path, None, …)`` naming ``what`` could not be read."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise error(path, None, f"{what} not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(path, None, f"cannot read the {what}: {exc}") from None
+
+
 def load_ros_map(path: str | Path) -> OccupancyMap:
     """The occupancy map of a map_server YAML file and its image."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MapError(path, None, "map file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MapError(path, None, f"cannot read the map file: {exc}") from None
+    text = read_text_file(path, MapError, "map file")
     entries = parse_map_yaml(text, path)
     if "image" not in entries:
         raise MapError(path, None, "the map has no 'image'")
@@ -270,7 +277,7 @@ def load_ros_map(path: str | Path) -> OccupancyMap:
     if not image_path.is_file():
         raise MapError(path, image_line, f"map image {image!r} not found ({image_path})")
     grey = read_image(image_path)
-    free_cells = occupancy_free(grey, bool(negate_value), occupied, free, str(mode))
+    free_cells = occupancy_free(grey, bool(negate_value), free, str(mode))
     return OccupancyMap(free=free_cells, resolution=resolution, origin=origin,
                         start=_triple(entries, "start", path), source=str(path))
 

@@ -30,13 +30,14 @@ from pathlib import Path
 import numpy as np
 
 from senmp.errors import SenmpError
-from senmp.tasks.navigation.geometry import segment_distance
+from senmp.tasks.navigation.geometry import in_rectangle, segment_distance
 from senmp.tasks.navigation.robot import RADIUS
 from senmp.tasks.navigation.rosmap import (
     MapError,
     clearest_free_point,
     load_ros_map,
     map_segments,
+    read_text_file,
 )
 
 DEFAULT_WORLD = "corridor-turns"
@@ -70,10 +71,7 @@ class World:
     segment_lines: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     def in_goal(self, x: float, y: float) -> bool:
-        if self.goal is None:
-            return False
-        x0, y0, x1, y1 = self.goal
-        return x0 <= x <= x1 and y0 <= y <= y1
+        return in_rectangle(self.goal, x, y)
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
@@ -144,7 +142,7 @@ def _directives(text: str, path: str) -> list[tuple[str, list[Token], int]]:
     return out
 
 
-def _numbers(args: list[Token], path: str, line: int, keyword: str) -> list[float]:
+def _numbers(args: list[Token], path: str, keyword: str) -> list[float]:
     values = []
     for text, at in args:
         try:
@@ -246,7 +244,7 @@ def parse_world(text: str, path: str | Path = "<world>", name: str | None = None
             maps.append(occ)
             add(map_segments(occ), line)
         else:
-            values = _numbers(args, path, line, keyword)
+            values = _numbers(args, path, keyword)
             if keyword == "start":
                 if start is not None:
                     raise WorldError(path, line, f"a second start pose (the first is on line "
@@ -365,13 +363,7 @@ def load_world_file(path: str | Path) -> World:
     path = Path(path)
     if path.suffix.lower() in (".yaml", ".yml"):
         return world_from_map(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise WorldError(path, None, "world file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise WorldError(path, None, f"cannot read the world file: {exc}") from None
-    return parse_world(text, path)
+    return parse_world(read_text_file(path, WorldError, "world file"), path)
 
 
 def world_from_map(path: str | Path) -> World:
