@@ -19,7 +19,7 @@ from senmp.tasks.base import make_task
 from senmp.tasks.navigation import Simulator, load_world
 from senmp.tasks.navigation.client import RemoteRobot, RobotServerError
 from senmp.tasks.navigation.protocol import MAX_LINE, VERSION
-from senmp.tasks.navigation.server import RobotServer
+from senmp.tasks.navigation.server import RobotServer, ServerError
 
 THESIS = Path(__file__).parents[2] / "examples" / "thesis" / "navigation.xml"
 
@@ -278,3 +278,150 @@ def test_cli_server_and_run_connect(tmp_path):
         server.terminate()
         server.wait(timeout=10)
     assert server.returncode in (0, -15)
+
+
+# -- hostile numbers, nesting, slow lines and bad settings (issue 8, items 8-10) ---------------
+
+HUGE = "1" * 400
+#: values a numeric field must refuse, with the error code: NaN and infinities are not JSON
+#: (malformed); huge integers, doubles out of range and bools are valid JSON but no number here
+BAD_NUMBERS = [
+    (HUGE, "bad-request"), ("-" + HUGE, "bad-request"), ("1" * 16, "bad-request"),
+    ("1e400", "bad-request"), ("-1e400", "bad-request"), ("1" * 400 + ".5", "bad-request"),
+    ("NaN", "malformed"), ("Infinity", "malformed"), ("-Infinity", "malformed"),
+    ("true", "bad-request"), ("false", "bad-request"),
+]
+#: every numeric field of every request, ``X`` where the value goes
+NUMERIC_FIELDS = [
+    '{"type": "hello", "version": X}',
+    '{"type": "hello", "sonarcount": X}',
+    '{"type": "hello", "bumpers": X}',
+    '{"type": "hello", "maxspeed": X}',
+    '{"type": "act", "left": X, "right": 0.1}',
+    '{"type": "act", "left": 0.1, "right": X}',
+    '{"type": "reset", "pose": [X, 1.0, 0.0]}',
+    '{"type": "reset", "pose": [1.5, X, 0.0]}',
+    '{"type": "reset", "pose": [1.5, 1.0, X]}',
+    '{"type": "sense", "id": X}',  # any JSON value, but numbers within range
+    '{"type": "pose", "extra": {"deep": [X]}}',  # a field the server does not read
+]
+
+
+class TestHostileInput:
+    @pytest.mark.parametrize("template", NUMERIC_FIELDS)
+    def test_bad_numbers_are_answered_and_the_session_goes_on(self, server, template):
+        c = Line(server.address)
+        hello(c)
+        is_id = '"id"' in template or '"extra"' in template
+        for value, code in BAD_NUMBERS:
+            if is_id and value in ("true", "false"):
+                continue  # a bool is a fine id
+            r = c.ask(template.replace("X", value).encode() + b"\n")
+            assert r["type"] == "error" and r["code"] == code, (value, r)
+            assert len(r["message"]) < 200  # a 400-digit number is not repeated in full
+            assert "id" not in r or r["id"] is not True
+        r = c.ask({"type": "act", "left": 0.2, "right": 0.2, "id": 10**14})
+        assert r["type"] == "act" and r["id"] == 10**14  # the session goes on, the robot moves
+
+    def test_bools_and_floats_are_no_version(self, server):
+        c = Line(server.address)
+        for version in (True, False, 1.0, "1", [1], None):
+            r = hello(c, version=version)
+            assert r["type"] == "error" and r["code"] == "bad-request", (version, r)
+            assert "version" in r["message"]
+        assert hello(c, version=2)["code"] == "version"
+        assert hello(c, version=1)["type"] == "hello"
+
+    @pytest.mark.parametrize("nest", [
+        lambda n: "[" * n + "]" * n,
+        lambda n: '{"a": ' * n + "1" + "}" * n,
+        lambda n: '[{"a": ' * (n // 2) + "1" + "}]" * (n // 2),
+    ])
+    def test_deep_nesting_is_answered_and_the_session_goes_on(self, server, nest):
+        c = Line(server.address)
+        hello(c)
+        deepest = 20_000
+        while len(nest(deepest)) > MAX_LINE - 100:  # as deep as fits on one line
+            deepest //= 2
+        for depth in (deepest, 1_000, 34):
+            line = f'{{"type": "sense", "id": {nest(depth)}}}\n'.encode()
+            r = c.ask(line)
+            assert r["type"] == "error" and r["code"] == "bad-request", depth
+            assert "nest" in r["message"]
+        ok = nest(30)  # with the message object: 31 levels, within MAX_DEPTH
+        r = c.ask(f'{{"type": "sense", "id": {ok}}}\n'.encode())
+        assert r["type"] == "sense" and r["id"] == json.loads(ok)
+        brackets = "[{" * 5000  # inside a string they are text, not nesting
+        assert c.ask({"type": "sense", "id": brackets})["id"] == brackets
+
+    def test_a_slow_line_is_cut_off_by_the_read_timeout(self):
+        """A line's whole arrival is bounded, also after it grew too long and however slowly
+        it drips in; the next client is served after it."""
+        srv = RobotServer(load_world("corridor-turns"), "127.0.0.1", 0, idle_timeout=5.0,
+                          read_timeout=0.5)
+        srv.start()
+        try:
+            for first in (b"x" * (70 * 1024), b'{"type": "se'):
+                c = Line(srv.address)
+                hello(c)
+                elapsed, replies = drip_until_closed(c, first, gap=0.1, limit=4.0)
+                assert elapsed < 0.5 + 0.6, (first[:20], elapsed)
+                codes = [r["code"] for r in replies]
+                assert codes[-1] == "timeout" and "read" in replies[-1]["message"]
+                assert codes[:-1] == (["malformed"] if len(first) > MAX_LINE else [])
+                assert hello(Line(srv.address))["type"] == "hello"
+        finally:
+            srv.close()
+
+    @pytest.mark.parametrize("setting", [
+        {"idle_timeout": float("nan")}, {"idle_timeout": float("inf")}, {"idle_timeout": 0},
+        {"idle_timeout": -1.0}, {"idle_timeout": True}, {"idle_timeout": "5"},
+        {"idle_timeout": 1e9}, {"read_timeout": float("nan")}, {"read_timeout": float("-inf")},
+        {"read_timeout": 0.0}, {"rays": 0}, {"rays": 10**6}, {"rays": True},
+        {"max_speed": float("nan")}, {"max_speed": 0.0},
+    ])
+    def test_the_server_refuses_impossible_settings(self, setting):
+        with pytest.raises(ServerError, match=next(iter(setting))):
+            RobotServer(load_world("corridor-turns"), "127.0.0.1", 0, **setting)
+
+    @pytest.mark.parametrize("argv", [
+        ["--idle-timeout", "nan"], ["--read-timeout", "nan"], ["--idle-timeout", "inf"],
+        ["--read-timeout", "-1"], ["--idle-timeout", "0"], ["--read-timeout", "1e9"],
+        ["--idle-timeout", "soon"], ["--port", "70000"], ["--port", "-1"], ["--port", "١٠"],
+        ["--rays", "0"], ["--rays", "1000"],
+    ])
+    def test_the_command_refuses_impossible_settings(self, capsys, argv):
+        from senmp.cli import main
+
+        with pytest.raises(SystemExit) as exc:
+            main(["robot-server", *argv])
+        assert exc.value.code == 2
+        errors = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
+        assert len(errors) == 1 and argv[0] in errors[0]
+
+
+def drip_until_closed(c: Line, first: bytes, gap: float, limit: float) -> tuple[float, list]:
+    """Send ``first``, then one byte every ``gap`` seconds until the server closes the
+    connection (or ``limit`` seconds pass); the seconds from the first byte, and the replies."""
+    start = time.monotonic()
+    c.sock.sendall(first)
+    c.sock.settimeout(gap)
+    data = b""
+    while time.monotonic() - start < limit:
+        try:
+            chunk = c.sock.recv(65536)
+        except TimeoutError:
+            chunk = None
+        except ConnectionResetError:
+            chunk = b""
+        if chunk == b"":
+            break
+        if chunk:
+            data += chunk
+            continue
+        try:
+            c.sock.sendall(b"x")
+        except (BrokenPipeError, ConnectionResetError):
+            break
+    elapsed = time.monotonic() - start
+    return elapsed, [json.loads(line) for line in data.splitlines()]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import signal
 import sys
 from pathlib import Path
@@ -21,26 +22,53 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--world", help="world name, .world file or ROS map .yaml "
                                    "(default: corridor-turns)")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1)")
-    p.add_argument("--port", type=int, default=7020, help="TCP port (default: 7020)")
-    p.add_argument("--idle-timeout", type=float, default=300.0, metavar="S",
+    p.add_argument("--port", type=_port, default=7020, help="TCP port (default: 7020)")
+    p.add_argument("--idle-timeout", type=_seconds, default=300.0, metavar="S",
                    help="end a session after S seconds without a request (default: 300)")
-    p.add_argument("--read-timeout", type=float, default=10.0, metavar="S",
-                   help="end a session whose line takes longer than S seconds (default: 10)")
-    p.add_argument("--rays", type=int, default=5, help="rays per sonar cone (default: 5)")
+    p.add_argument("--read-timeout", type=_seconds, default=10.0, metavar="S",
+                   help="end a session whose line takes longer than S seconds to arrive "
+                        "(default: 10)")
+    p.add_argument("--rays", type=_rays, default=5, help="rays per sonar cone (default: 5)")
     p.add_argument("--quiet", action="store_true", help="no log of sessions")
     p.set_defaults(func=cmd_robot_server)
+
+
+def _seconds(text: str) -> float:
+    """A finite, positive number of seconds of at most a day (argparse type)."""
+    from senmp.tasks.navigation.server import MAX_TIMEOUT
+
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not 0 < value <= MAX_TIMEOUT:
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} is not a number of seconds in "
+                                         f"(0, {MAX_TIMEOUT:g}]")
+    return value
+
+
+def _bounded_int(text: str, low: int, high: int, what: str) -> int:
+    if not (text.isascii() and text.isdigit() and len(text) <= 6 and low <= int(text) <= high):
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} is not {what} ({low}..{high})")
+    return int(text)
+
+
+def _port(text: str) -> int:
+    """A TCP port, 0 for any free one (argparse type)."""
+    return _bounded_int(text, 0, 65535, "a TCP port")
+
+
+def _rays(text: str) -> int:
+    """Rays per sonar cone (argparse type)."""
+    from senmp.tasks.navigation.server import MAX_RAYS
+
+    return _bounded_int(text, 1, MAX_RAYS, "a number of rays")
 
 
 def cmd_robot_server(args: argparse.Namespace) -> int:
     from senmp.tasks.navigation.server import RobotServer
     from senmp.tasks.navigation.world import load_world
 
-    if not 0 <= args.port <= 65535:
-        raise SenmpError(f"--port {args.port} is not a TCP port (0..65535)")
-    if args.idle_timeout <= 0 or args.read_timeout <= 0:
-        raise SenmpError("--idle-timeout and --read-timeout must be positive")
-    if args.rays < 1:
-        raise SenmpError("--rays must be at least 1")
     world = load_world(args.world)
     try:
         server = RobotServer(world, args.host, args.port, idle_timeout=args.idle_timeout,

@@ -15,6 +15,8 @@ from senmp.errors import SenmpError
 PROTOCOL = "senmp-robot"
 VERSION = 1
 MAX_LINE = 64 * 1024  # bytes, newline included
+MAX_DEPTH = 32  # nested arrays and objects in one message
+MAX_DIGITS = 15  # digits of an integer: every one is exact as a double
 REQUESTS = ("hello", "reset", "sense", "act", "pose", "bye")
 
 # error codes
@@ -41,16 +43,70 @@ def encode(message: dict[str, Any]) -> bytes:
 
 
 def decode(line: bytes) -> dict[str, Any]:
-    """The message of one line; :class:`ProtocolError` ``malformed`` if it is not one."""
+    """The message of one line; :class:`ProtocolError` ``malformed`` if it is not JSON,
+    ``bad-request`` if it nests deeper than ``MAX_DEPTH`` or holds a number out of range."""
     try:
-        message = json.loads(line.decode("utf-8"), parse_constant=_no_constant)
-    except (UnicodeDecodeError, json.JSONDecodeError, ValueError) as exc:
+        text = line.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ProtocolError(MALFORMED, f"not a JSON line: {exc}") from None
+    _check_depth(text)
+    try:
+        message = json.loads(text, parse_int=_integer, parse_float=_float,
+                             parse_constant=_no_constant)
+    except ProtocolError:
+        raise
+    except (json.JSONDecodeError, ValueError, RecursionError) as exc:
         raise ProtocolError(MALFORMED, f"not a JSON line: {exc}") from None
     if not isinstance(message, dict):
         raise ProtocolError(MALFORMED, "a message must be a JSON object")
     if not isinstance(message.get("type"), str):
         raise ProtocolError(MALFORMED, "a message needs a string field 'type'")
     return message
+
+
+def _check_depth(text: str) -> None:
+    """Refuse arrays and objects nested deeper than ``MAX_DEPTH`` before parsing them (the
+    parser recurses once per level)."""
+    if text.count("[") + text.count("{") <= MAX_DEPTH:
+        return
+    depth, in_string, escaped = 0, False, False
+    for char in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif char == "\\":
+                escaped = True
+            elif char == '"':
+                in_string = False
+        elif char == '"':
+            in_string = True
+        elif char in "[{":
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise ProtocolError(BAD_REQUEST, f"arrays and objects nest deeper than "
+                                                 f"{MAX_DEPTH} levels")
+        elif char in "]}":
+            depth -= 1
+
+
+def _integer(digits: str) -> int:
+    if len(digits.lstrip("-")) > MAX_DIGITS:
+        raise ProtocolError(BAD_REQUEST, f"an integer has more than {MAX_DIGITS} digits "
+                                         f"({shorten(digits)})")
+    return int(digits)
+
+
+def _float(literal: str) -> float:
+    value = float(literal)
+    if not math.isfinite(value):
+        raise ProtocolError(BAD_REQUEST, f"the number {shorten(literal)} is out of the range of "
+                                         "a double")
+    return value
+
+
+def shorten(text: str, limit: int = 24) -> str:
+    """``text``, cut to ``limit`` characters for an error message."""
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
 
 
 def _no_constant(name: str) -> float:
@@ -66,22 +122,35 @@ def error(code: str, message: str, request: dict[str, Any] | None = None) -> dic
 
 
 def number(message: dict[str, Any], key: str, default: float | None = None) -> float:
-    """A finite number field; :class:`ProtocolError` ``bad-request`` otherwise."""
+    """A finite number field (not a bool); :class:`ProtocolError` ``bad-request`` otherwise."""
     if key not in message:
         if default is None:
             raise ProtocolError(BAD_REQUEST, f"'{message['type']}' needs a number '{key}'")
         return default
-    value = message[key]
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ProtocolError(BAD_REQUEST, f"'{key}' must be a finite number, got {value!r}")
-    return float(value)
+    value = _finite(message[key])
+    if value is None:
+        raise ProtocolError(BAD_REQUEST, f"'{key}' must be a finite number, "
+                                         f"got {shorten(repr(message[key]))}")
+    return value
+
+
+def _finite(value: Any) -> float | None:
+    """``value`` as a finite float, or None if it is not a finite JSON number."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    try:
+        out = float(value)
+    except OverflowError:
+        return None
+    return out if math.isfinite(out) else None
 
 
 def integer(message: dict[str, Any], key: str, default: int, low: int, high: int) -> int:
+    """An integer field in ``low..high`` (not a bool, not a float)."""
     value = message.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
         raise ProtocolError(BAD_REQUEST, f"'{key}' must be an integer in {low}..{high}, "
-                                         f"got {value!r}")
+                                         f"got {shorten(repr(value))}")
     return value
 
 
@@ -90,9 +159,9 @@ def pose_field(message: dict[str, Any], key: str = "pose") -> tuple[float, float
     if key not in message:
         return None
     value = message[key]
-    if (not isinstance(value, list) or len(value) != 3
-            or any(isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v)
-                   for v in value)):
+    ok = isinstance(value, list) and len(value) == 3
+    x, y, heading = (_finite(v) for v in value) if ok else (None, None, None)
+    if x is None or y is None or heading is None:
         raise ProtocolError(BAD_REQUEST, f"'{key}' must be [x, y, heading] (metres, radians), "
-                                         f"got {value!r}")
-    return float(value[0]), float(value[1]), float(value[2])
+                                         f"got {shorten(repr(value), 80)}")
+    return x, y, heading

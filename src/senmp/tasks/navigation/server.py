@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import socket
 import threading
 import time
@@ -20,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from senmp import __version__
+from senmp.errors import SenmpError
 from senmp.tasks.navigation import protocol as P
 from senmp.tasks.navigation.robot import RobotError, RobotSpec
 from senmp.tasks.navigation.simulator import Simulator
@@ -30,6 +32,23 @@ log = logging.getLogger("senmp.robot_server")
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 7020
 HARDWARE_MAXSPEED = 400.0  # Nomad units (≈ 1.0 m/s): the top speed a client may ask for
+MAX_RAYS = 64  # rays per sonar cone
+MAX_TIMEOUT = 86_400.0  # seconds: the longest idle or read timeout (one day)
+
+
+class ServerError(SenmpError, ValueError):
+    """Settings the robot server cannot run with."""
+
+    exit_code = 2
+
+
+def check_timeout(name: str, seconds: float) -> float:
+    """``seconds`` if it is a number in (0, MAX_TIMEOUT]; :class:`ServerError` otherwise."""
+    if isinstance(seconds, bool) or not isinstance(seconds, int | float) or not (
+            0 < seconds <= MAX_TIMEOUT):
+        raise ServerError(f"{name} must be a number of seconds in (0, {MAX_TIMEOUT:g}], "
+                          f"not {seconds!r}")
+    return float(seconds)
 
 
 class _Closed(Exception):
@@ -43,10 +62,15 @@ class RobotServer:
                  idle_timeout: float = 300.0, read_timeout: float = 10.0, rays: int = 5,
                  max_speed: float = HARDWARE_MAXSPEED) -> None:
         self.world = world
-        self.idle_timeout = idle_timeout
-        self.read_timeout = read_timeout
+        self.idle_timeout = check_timeout("idle_timeout", idle_timeout)
+        self.read_timeout = check_timeout("read_timeout", read_timeout)
+        if isinstance(rays, bool) or not isinstance(rays, int) or not 1 <= rays <= MAX_RAYS:
+            raise ServerError(f"rays must be an integer in 1..{MAX_RAYS}, not {rays!r}")
+        if not (isinstance(max_speed, int | float) and math.isfinite(max_speed)
+                and max_speed > 0):
+            raise ServerError(f"max_speed must be a positive number, not {max_speed!r}")
         self.rays = rays
-        self.max_speed = max_speed
+        self.max_speed = float(max_speed)
         self._robot_lock = threading.Lock()
         self._pose = np.array(world.start, dtype=np.float64)
         self._onsets = 0
@@ -119,7 +143,7 @@ class _Session:
     def __init__(self, server: RobotServer, conn: socket.socket) -> None:
         self.server = server
         self.conn = conn
-        self.buffer = b""
+        self.buffer = bytearray()
         self.sim: Simulator | None = None
 
     def run(self) -> None:
@@ -142,60 +166,68 @@ class _Session:
     # -- lines ---------------------------------------------------------------------------------
 
     def _send(self, message: dict[str, Any]) -> None:
+        """Send one line; a client that does not read it within the read timeout is dropped."""
         try:
+            self.conn.settimeout(self.server.read_timeout)
             self.conn.sendall(P.encode(message))
         except OSError:
             raise _Closed from None
 
     def _readline(self) -> bytes | None:
-        """The next line; None after answering an over-long one. Raises :class:`_Closed`."""
+        """The next line; None after answering an over-long one. Raises :class:`_Closed`.
+
+        Before a line's first byte the idle timeout runs; from its first byte the whole line,
+        however slowly it drips in, must arrive within the read timeout. An over-long line is
+        answered at once and the rest of it discarded, still within the same deadline.
+        """
         idle_since = time.monotonic()
-        line_started = idle_since if self.buffer else None
-        while b"\n" not in self.buffer:
-            if len(self.buffer) > P.MAX_LINE:
-                self._discard_long_line()
-                return None
+        began = idle_since if self.buffer else None
+        overlong = False
+        scanned = 0  # bytes of the buffer known to hold no newline
+        while True:
+            end = self.buffer.find(b"\n", scanned)
+            if end >= 0:
+                line = bytes(self.buffer[:end])
+                del self.buffer[:end + 1]
+                if overlong or len(line) >= P.MAX_LINE:
+                    if not overlong:
+                        self._send(P.error(P.MALFORMED, f"line longer than {P.MAX_LINE} bytes"))
+                    return None
+                return line
+            if len(self.buffer) >= P.MAX_LINE:  # no room left for the newline
+                if not overlong:
+                    self._send(P.error(P.MALFORMED, f"line longer than {P.MAX_LINE} bytes"))
+                    overlong = True
+                self.buffer.clear()
+            scanned = len(self.buffer)
             now = time.monotonic()
-            if line_started is None:
-                left, kind, limit = (self.server.idle_timeout - (now - idle_since), "idle",
-                                     self.server.idle_timeout)
+            if began is None:
+                kind, limit, left = "idle", self.server.idle_timeout, (
+                    idle_since + self.server.idle_timeout - now)
             else:
-                left, kind, limit = (self.server.read_timeout - (now - line_started), "read",
-                                     self.server.read_timeout)
+                kind, limit, left = "read", self.server.read_timeout, (
+                    began + self.server.read_timeout - now)
             if left <= 0:
                 self._timeout(kind, limit)
-            self.conn.settimeout(min(left, 0.5))  # wake up now and then to notice close()
-            try:
-                chunk = self.conn.recv(65536)
-            except TimeoutError:
-                if self.server._stop.is_set():
-                    raise _Closed from None
-                continue
-            except OSError:
-                raise _Closed from None
-            if not chunk:
-                raise _Closed
-            if line_started is None:
-                line_started = time.monotonic()
+            chunk = self._recv(min(left, 0.5))  # wake up now and then to notice close()
+            if chunk and began is None:
+                began = time.monotonic()
             self.buffer += chunk
-        line, self.buffer = self.buffer.split(b"\n", 1)
-        if len(line) >= P.MAX_LINE:
-            self._send(P.error(P.MALFORMED, f"line longer than {P.MAX_LINE} bytes"))
-            return None
-        return line
 
-    def _discard_long_line(self) -> None:
-        self._send(P.error(P.MALFORMED, f"line longer than {P.MAX_LINE} bytes"))
-        self.conn.settimeout(self.server.read_timeout)
-        while b"\n" not in self.buffer:
-            try:
-                chunk = self.conn.recv(65536)
-            except OSError:
+    def _recv(self, seconds: float) -> bytes:
+        """Bytes that arrive within ``seconds`` (maybe none). Raises :class:`_Closed`."""
+        self.conn.settimeout(seconds)
+        try:
+            chunk = self.conn.recv(65536)
+        except TimeoutError:
+            if self.server._stop.is_set():
                 raise _Closed from None
-            if not chunk:
-                raise _Closed
-            self.buffer = chunk
-        self.buffer = self.buffer.split(b"\n", 1)[1]
+            return b""
+        except OSError:
+            raise _Closed from None
+        if not chunk:
+            raise _Closed
+        return chunk
 
     def _timeout(self, what: str, seconds: float) -> None:
         message = (f"idle timeout: no request for {seconds:g} s" if what == "idle" else
@@ -245,9 +277,13 @@ class _Session:
 
     def _hello(self, request: dict[str, Any]) -> dict[str, Any]:
         version = request.get("version", P.VERSION)
+        shown = P.shorten(repr(version))
+        if isinstance(version, bool) or not isinstance(version, int):
+            raise P.ProtocolError(P.BAD_REQUEST, f"'version' must be an integer (this server "
+                                                 f"speaks {P.VERSION}), not {shown}")
         if version != P.VERSION:
             raise P.ProtocolError(P.BAD_VERSION, f"this server speaks version {P.VERSION}, "
-                                                 f"not {version!r}")
+                                                 f"not {shown}")
         sonarcount = P.integer(request, "sonarcount", 7, 1, 16)
         bumpers = P.integer(request, "bumpers", 2, 0, 4)
         if bumpers not in (0, 2, 4):
