@@ -367,9 +367,12 @@ class TestHostileInput:
                 elapsed, replies = drip_until_closed(c, first, gap=0.1, limit=4.0)
                 assert elapsed < 0.5 + 0.6, (first[:20], elapsed)
                 codes = [r["code"] for r in replies]
-                assert codes[-1] == "timeout" and "read" in replies[-1]["message"]
+                assert codes[-1] == "timeout" and "read" in replies[-1]["message"], replies
                 assert codes[:-1] == (["malformed"] if len(first) > MAX_LINE else [])
-                assert hello(Line(srv.address))["type"] == "hello"
+                c.close()
+                d = Line(srv.address)
+                assert hello(d)["type"] == "hello"
+                assert d.ask({"type": "bye"})["type"] == "bye" and d.closed()  # robot free
         finally:
             srv.close()
 

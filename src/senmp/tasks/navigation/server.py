@@ -130,13 +130,16 @@ class RobotServer:
                     conn.sendall(P.encode(P.error(P.BUSY, "the robot is serving another client; "
                                                           "try again when it has finished")))
                 return
+            session = _Session(self, conn)
             try:
                 log.info("session with %s", peer)
-                _Session(self, conn).run()
+                session.run()
             finally:
                 self.sessions_served += 1
                 self._robot_lock.release()
                 log.info("session with %s ended", peer)
+            if session.linger:
+                session.close_gently()
 
 
 class _Session:
@@ -145,6 +148,7 @@ class _Session:
         self.conn = conn
         self.buffer = bytearray()
         self.sim: Simulator | None = None
+        self.linger = False  # the session was closed by the server, the client may still send
 
     def run(self) -> None:
         try:
@@ -234,7 +238,18 @@ class _Session:
                    f"read timeout: a line took longer than {seconds:g} s")
         with contextlib.suppress(_Closed):
             self._send(P.error(P.TIMEOUT, message + "; closing the session"))
+            self.linger = True
         raise _Closed
+
+    def close_gently(self, seconds: float = 0.5) -> None:
+        """Half-close and read away what the client still sends, for at most ``seconds``:
+        closing with unread bytes would reset the connection and lose the last reply."""
+        with contextlib.suppress(OSError):
+            self.conn.shutdown(socket.SHUT_WR)
+        deadline = time.monotonic() + seconds
+        with contextlib.suppress(_Closed):
+            while (left := deadline - time.monotonic()) > 0:
+                self._recv(left)
 
     # -- messages ------------------------------------------------------------------------------
 
