@@ -8,5 +8,8 @@ neuron cloud anneals the search.
 __version__ = "0.1.0"
 
 from senmp.api import evaluate, load_config, weights  # noqa: E402
+from senmp.tasks.envs import register_envs  # noqa: E402
+
+register_envs()  # gymnasium.make("senmp/DoublePole-v0") after `import senmp`
 
 __all__ = ["__version__", "evaluate", "load_config", "weights"]

@@ -2,27 +2,68 @@
 
 from __future__ import annotations
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
 from senmp.errors import SenmpError
-from senmp.tasks.double_pole import ENV_ID, DoublePoleEnv, gruau, physics
+from senmp.tasks.double_pole import ENV_ID, DoublePoleEnv, DoublePoleError, gruau, physics
 
 LINEAR_CONTROLLER = np.array([-0.426, -0.639, -11.458, -2.336, 8.952, 0.492])
 """Push right when this weighted state is positive; found by random search, it balances the
 Gruau start for 1,000 steps."""
 
 
-@pytest.mark.filterwarnings("ignore:.*Box observation space m:UserWarning")
 @pytest.mark.parametrize("markov", [True, False])
 @pytest.mark.parametrize("protocol", ["thesis", "gruau"])
-def test_check_env(markov, protocol):
-    env = gym.make(ENV_ID, markov=markov, protocol=protocol, track_limit=1.2)
-    check_env(env.unwrapped, skip_render_check=True)
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+def test_check_env_warns_of_nothing(markov, protocol, render_mode):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # finite bounds, render modes and fps: no warning
+        env = gym.make(ENV_ID, markov=markov, protocol=protocol, track_limit=1.2,
+                       render_mode=render_mode)
+        check_env(env.unwrapped)
     assert env.observation_space.shape == ((6,) if markov else (3,))
+    assert np.all(np.isfinite(env.observation_space.high))
     assert env.action_space.n == 2
+    assert env.spec.max_episode_steps == 100_000
+    assert env.metadata["render_fps"] == 50 and "rgb_array" in env.metadata["render_modes"]
+
+
+def test_every_observation_is_in_the_space_also_the_terminal_one():
+    env = DoublePoleEnv()
+    for seed, action in ((1, 0), (2, 1)):  # full push one way: the poles fall, the cart runs
+        obs, _ = env.reset(seed=seed)
+        terminated = False
+        while not terminated:
+            assert env.observation_space.contains(obs)
+            obs, _, terminated, _, info = env.step(action)
+        assert env.observation_space.contains(obs)
+        assert physics.failed(info["state"], env.track_limit)
+
+
+def test_rgb_array_draws_the_cart_and_poles():
+    env = DoublePoleEnv(render_mode="rgb_array")
+    env.reset(options={"state": [-1.5, 0.0, 0.3, 0.0, 0.0, 0.0]})
+    left = env.render()
+    env.reset(options={"state": [1.5, 0.0, -0.3, 0.0, 0.0, 0.0]})
+    right = env.render()
+    assert left.shape == (300, 600, 3) and left.dtype == np.uint8
+    cart = np.all(left == (40, 60, 140), axis=2)  # the cart's colour
+    assert cart.any() and np.nonzero(cart)[1].mean() < 300  # left half of the track
+    assert np.nonzero(np.all(right == (40, 60, 140), axis=2))[1].mean() > 300
+    pole = np.nonzero(np.all(left == (230, 140, 40), axis=2))
+    top, bottom = pole[0].argmin(), pole[0].argmax()
+    assert pole[1][top] > pole[1][bottom]  # θ1 > 0 leans the long pole to the right
+    assert DoublePoleEnv().render() is None  # no render mode, no frame
+
+
+def test_unknown_render_mode_is_a_clear_error():
+    with pytest.raises(DoublePoleError, match="render_mode"):
+        DoublePoleEnv(render_mode="ascii")
 
 
 def test_reset_seeds_theta1_in_one_degree():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -19,10 +20,35 @@ def corridor(tmp_path):
     return str(path)
 
 
-def test_check_env():
-    env = gym.make("senmp/Navigation-v0")
-    check_env(env.unwrapped)
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+def test_check_env_warns_of_nothing(render_mode):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # bounds, render modes and fps: no warning
+        env = gym.make("senmp/Navigation-v0", render_mode=render_mode)
+        check_env(env.unwrapped)
     assert env.observation_space.shape == (9,)
+    assert env.spec.max_episode_steps == 200
+    assert env.metadata["render_fps"] == 10 and "rgb_array" in env.metadata["render_modes"]
+
+
+def test_rgb_array_draws_the_world_and_the_robot(tmp_path):
+    env = NavigationEnv(world=corridor(tmp_path), render_mode="rgb_array")
+    env.reset()
+    first = env.render()
+    assert first.dtype == np.uint8 and first.shape == (round(600 * 2.8 / 12.8), 600, 3)
+    walls = np.all(first == (40, 40, 40), axis=2)
+    scale = 600 / 12.8  # pixels per metre: 12 m of corridor and 0.4 m margins
+    ends = walls[:, int(0.4 * scale)], walls[:, int(12.4 * scale)]
+    assert ends[0].sum() > 2 * scale - 5 and ends[1].sum() > 2 * scale - 5  # 2 m end walls
+    robot = np.nonzero(np.all(first == (40, 60, 140), axis=2))
+    for _ in range(20):
+        env.step(np.array([1.0, 1.0]))
+    later = np.nonzero(np.all(env.render() == (40, 60, 140), axis=2))
+    # 20 steps at 0.508 m/s: 1.016 m to the right
+    assert later[1].mean() - robot[1].mean() == pytest.approx(1.016 * scale, abs=2)
+    assert NavigationEnv().render() is None
+    with pytest.raises(RobotError, match="render_mode"):
+        NavigationEnv(render_mode="ascii")
 
 
 def test_spaces_follow_the_robot():

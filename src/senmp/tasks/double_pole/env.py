@@ -9,6 +9,12 @@ The environment steps the same compiled physics as the task's episode kernels
 the cart leaves the track or a pole falls, truncated after ``max_steps`` (100,000).
 ``protocol='gruau'``: θ1 = 0.07 rad, 1,000 steps, reward 0 per step and the damping fitness
 of the episode on its last step, so the return is the damping fitness.
+
+The observation space is finite: positions and angles within twice their failure limits (the
+terminal observation lies just beyond them), cart velocity within ±10 m/s and pole angular
+velocities within ±50 rad/s, all divided by the input scales; observations are clipped to it
+(``info['state']`` is the unclipped state). ``render_mode='rgb_array'`` draws the cart and
+poles on the track; ``'human'`` shows that frame in a matplotlib window.
 """
 
 from __future__ import annotations
@@ -20,9 +26,19 @@ import numpy as np
 from gymnasium import spaces
 
 from senmp.errors import SenmpError
+from senmp.tasks import raster
 from senmp.tasks.double_pole import gruau, physics
+from senmp.tasks.envs import DOUBLE_POLE as ENV_ID
+from senmp.tasks.envs import register_envs
 
 PROTOCOLS = ("thesis", "gruau")
+THESIS_STEPS = 100_000
+"""Steps of a balanced episode under the thesis's protocol."""
+MAX_CART_SPEED = 10.0
+"""m/s: the bound of the cart velocity observation."""
+MAX_POLE_RATE = 50.0
+"""rad/s: the bound of the pole angular velocity observations."""
+FRAME = (600, 300)  # width, height in pixels
 
 
 class DoublePoleError(SenmpError, ValueError):
@@ -30,9 +46,10 @@ class DoublePoleError(SenmpError, ValueError):
 
 
 class DoublePoleEnv(gym.Env):
-    """Double pole balancing (SPEC §6.2) with the thesis or the Gruau protocol."""
+    """Double pole balancing (thesis §7.2) with the thesis or the Gruau protocol."""
 
-    metadata: dict[str, Any] = {"render_modes": []}
+    metadata: dict[str, Any] = {"render_modes": raster.render_modes(),
+                                "render_fps": round(1 / (physics.RK4_STEP * physics.SUBSTEPS))}
 
     def __init__(
         self,
@@ -41,14 +58,20 @@ class DoublePoleEnv(gym.Env):
         protocol: str = "thesis",
         max_steps: int | None = None,
         pole_length: float = 1.0,
+        render_mode: str | None = None,
     ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise DoublePoleError(f"render_mode {render_mode!r} is unknown (use one of "
+                                  f"{self.metadata['render_modes']} or None)")
+        self.render_mode = render_mode
+        self._window: dict[str, object] = {}
         if protocol not in PROTOCOLS:
             raise DoublePoleError(f"protocol {protocol!r} is unknown (use one of {PROTOCOLS})")
         if not track_limit > 0:
             raise DoublePoleError(f"track_limit must be positive, not {track_limit!r}")
         if not pole_length > 0:
             raise DoublePoleError(f"pole_length must be positive, not {pole_length!r}")
-        default_steps = 100_000 if protocol == "thesis" else gruau.EPISODE_STEPS
+        default_steps = THESIS_STEPS if protocol == "thesis" else gruau.EPISODE_STEPS
         self.max_steps = default_steps if max_steps is None else int(max_steps)
         if self.max_steps < 1:
             raise DoublePoleError(f"max_steps must be at least 1, not {max_steps!r}")
@@ -57,7 +80,8 @@ class DoublePoleEnv(gym.Env):
         self.protocol = protocol
         self.half_length_1 = 0.5 * float(pole_length)
         n_obs = 6 if self.markov else 3
-        self.observation_space = spaces.Box(-np.inf, np.inf, (n_obs,), np.float64)
+        high = self._observation_limits()
+        self.observation_space = spaces.Box(-high, high, (n_obs,), np.float64)
         self.action_space = spaces.Discrete(2)
         self.state = np.zeros(6)
         self._obs = np.zeros(n_obs)
@@ -65,9 +89,18 @@ class DoublePoleEnv(gym.Env):
         self._jiggles = np.zeros(self.max_steps if protocol == "gruau" else 0)
         self._done = True
 
+    def _observation_limits(self) -> np.ndarray:
+        """The observation bounds (see the module docstring), in network-input units."""
+        angle = 2 * physics.FAILURE_ANGLE
+        state = np.array([2 * self.track_limit, MAX_CART_SPEED, angle, MAX_POLE_RATE, angle,
+                          MAX_POLE_RATE])
+        high = state / physics.INPUT_SCALE
+        return high if self.markov else high[[physics.X, physics.THETA1, physics.THETA2]]
+
     def _observe(self) -> np.ndarray:
         physics.scaled_inputs(self.state, self.markov, self._obs)
-        return self._obs.copy()
+        high = self.observation_space.high
+        return np.clip(self._obs, -high, high)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -86,6 +119,8 @@ class DoublePoleEnv(gym.Env):
             self.state = physics.initial_state(float(physics.draw_theta1(1, self.np_random)[0]))
         self._steps = 0
         self._done = False
+        if self.render_mode == "human":
+            self.render()
         return self._observe(), {"state": self.state.copy()}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -110,13 +145,51 @@ class DoublePoleEnv(gym.Env):
             if self._done:
                 reward = float(gruau.damping_fitness(self._jiggles, self._steps))
                 info["fitness"] = reward
+        if self.render_mode == "human":
+            self.render()
         return self._observe(), reward, terminated, truncated, info
 
+    def render(self) -> np.ndarray | None:
+        """The cart and poles on the track: an RGB frame (``rgb_array``) or a window
+        (``human``); nothing without a render mode."""
+        if self.render_mode is None:
+            return None
+        frame = self._frame()
+        if self.render_mode == "human":
+            raster.show(frame, self._window, ENV_ID, self.metadata["render_fps"])
+            return None
+        return frame
 
-ENV_ID = "senmp/DoublePole-v0"
+    def close(self) -> None:
+        raster.close(self._window)
+
+    def _frame(self) -> np.ndarray:
+        width, height = FRAME
+        scale = width / (2 * self.track_limit + 1.0)  # pixels per metre, 0.5 m each side
+        canvas = raster.Canvas(width, height)
+        ground = 0.8 * height
+
+        def px(x: float) -> float:
+            return width / 2 + x * scale
+        canvas.line(px(-self.track_limit), ground, px(self.track_limit), ground, 3, (90, 90, 90))
+        for end in (-self.track_limit, self.track_limit):
+            canvas.line(px(end), ground - 12, px(end), ground + 12, 3, (200, 40, 40))
+        x = float(np.clip(self.state[physics.X], -self.track_limit - 0.5,
+                          self.track_limit + 0.5))
+        cart_w, cart_h = 0.5 * scale, 0.25 * scale
+        canvas.rect(px(x) - cart_w / 2, ground - cart_h, px(x) + cart_w / 2, ground,
+                    (40, 60, 140))
+        hinge = (px(x), ground - cart_h)
+        for angle, half, color, thick in (
+                (self.state[physics.THETA1], self.half_length_1, (230, 140, 40), 7),
+                (self.state[physics.THETA2], physics.HALF_LENGTH_2, (40, 160, 90), 5)):
+            tip = (hinge[0] + 2 * half * scale * np.sin(angle),
+                   hinge[1] - 2 * half * scale * np.cos(angle))
+            canvas.line(*hinge, *tip, thick, color)
+        canvas.disc(*hinge, 4, (0, 0, 0))
+        return canvas.image
 
 
 def register_env() -> None:
-    """Register ``senmp/DoublePole-v0`` once (kwargs: markov, track_limit, protocol, ...)."""
-    if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="senmp.tasks.double_pole.env:DoublePoleEnv")
+    """Register ``senmp/DoublePole-v0`` (and the other senmp environments) once."""
+    register_envs()
