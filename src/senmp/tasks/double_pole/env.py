@@ -80,8 +80,8 @@ class DoublePoleEnv(gym.Env):
         self.protocol = protocol
         self.half_length_1 = 0.5 * float(pole_length)
         n_obs = 6 if self.markov else 3
-        high = self._observation_limits()
-        self.observation_space = spaces.Box(-high, high, (n_obs,), np.float64)
+        self._high = self._observation_limits()
+        self.observation_space = spaces.Box(-self._high, self._high, (n_obs,), np.float64)
         self.action_space = spaces.Discrete(2)
         self.state = np.zeros(6)
         self._obs = np.zeros(n_obs)
@@ -99,8 +99,7 @@ class DoublePoleEnv(gym.Env):
 
     def _observe(self) -> np.ndarray:
         physics.scaled_inputs(self.state, self.markov, self._obs)
-        high = self.observation_space.high
-        return np.clip(self._obs, -high, high)
+        return np.clip(self._obs, -self._high, self._high)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
