@@ -428,3 +428,52 @@ def drip_until_closed(c: Line, first: bytes, gap: float, limit: float) -> tuple[
             break
     elapsed = time.monotonic() - start
     return elapsed, [json.loads(line) for line in data.splitlines()]
+
+
+class TestClientAgainstAHostileServer:
+    """The client bounds a whole reply line in time and length too."""
+
+    @staticmethod
+    def drip_server(first: bytes, gap: float = 0.1, drops: int = 40):
+        """A loopback server that answers one client with ``first`` and then a byte every
+        ``gap`` seconds, never a newline; it stops by itself after ``drops`` bytes."""
+        import threading
+
+        listener = socket.create_server(("127.0.0.1", 0))
+        listener.settimeout(10)
+
+        def serve() -> None:
+            with listener:
+                try:
+                    conn, _ = listener.accept()
+                except OSError:
+                    return
+                with conn:
+                    try:
+                        conn.recv(65536)
+                        conn.sendall(first)
+                        for _ in range(drops):
+                            time.sleep(gap)
+                            conn.sendall(b"x")
+                    except OSError:
+                        return
+
+        thread = threading.Thread(target=serve, daemon=True)
+        thread.start()
+        return listener.getsockname()[:2], thread
+
+    @pytest.mark.parametrize(("first", "expected"), [
+        (b'{"type": "hello", "pad": "', "did not finish a reply within 0.5 s"),
+        (b"x" * (70 * 1024), "longer than"),
+    ])
+    def test_slow_or_endless_reply(self, first, expected):
+        from senmp.tasks.navigation.client import RobotClient
+
+        address, thread = self.drip_server(first)
+        client = RobotClient(*address, timeout=0.5, wait=2.0)
+        start = time.monotonic()
+        with pytest.raises(RobotServerError, match=expected):
+            client.exchange({"type": "hello", "version": VERSION})
+        assert time.monotonic() - start < 0.5 + 0.6
+        client.sock.close()
+        thread.join(timeout=10)

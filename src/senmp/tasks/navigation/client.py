@@ -66,6 +66,7 @@ class RobotClient:
     def exchange(self, message: dict[str, Any]) -> dict[str, Any]:
         """Send ``message``, return whatever reply line comes back (errors included)."""
         try:
+            self.sock.settimeout(self.timeout)
             self.sock.sendall(P.encode(message))
         except OSError as exc:  # the server may have said why it closed (e.g. busy): read it
             try:
@@ -82,9 +83,24 @@ class RobotClient:
             raise RobotServerError(f"lost the robot server {self.host}:{self.port}: "
                                    f"{exc.strerror or exc}") from None
 
-    def _readline(self) -> bytes:
+    def _readline(self, seconds: float | None = None) -> bytes:
+        """The next reply line: whole within ``seconds`` (default: ``timeout``) and at most
+        ``MAX_LINE`` bytes, however slowly the server sends it."""
+        seconds = self.timeout if seconds is None else seconds
+        deadline = time.monotonic() + seconds
         while b"\n" not in self._buffer:
-            chunk = self.sock.recv(65536)
+            if len(self._buffer) >= P.MAX_LINE:
+                raise RobotServerError(f"robot server {self.host}:{self.port} sent a line "
+                                       f"longer than {P.MAX_LINE} bytes")
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise RobotServerError(f"robot server {self.host}:{self.port} did not finish "
+                                       f"a reply within {seconds:g} s")
+            self.sock.settimeout(left)
+            try:
+                chunk = self.sock.recv(65536)
+            except TimeoutError:
+                continue
             if not chunk:
                 raise RobotServerError(f"the robot server {self.host}:{self.port} closed the "
                                        "connection")
@@ -95,8 +111,7 @@ class RobotClient:
     def close(self) -> None:
         try:
             self.sock.sendall(P.encode({"type": "bye"}))
-            self.sock.settimeout(1.0)
-            self._readline()
+            self._readline(1.0)
         except (OSError, RobotServerError):
             pass
         finally:

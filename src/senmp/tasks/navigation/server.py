@@ -261,7 +261,8 @@ class _Session:
             request = P.decode(line)
             kind = request["type"]
             if kind not in P.REQUESTS:
-                raise P.ProtocolError(P.UNKNOWN_TYPE, f"unknown message type {kind!r} (known: "
+                raise P.ProtocolError(P.UNKNOWN_TYPE, f"unknown message type "
+                                                      f"{P.shorten(repr(kind))} (known: "
                                                       f"{', '.join(P.REQUESTS)})")
             if kind == "bye":
                 return self._reply(request, {"type": "bye"}), True
