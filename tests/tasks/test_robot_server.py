@@ -381,7 +381,7 @@ class TestHostileInput:
         {"idle_timeout": -1.0}, {"idle_timeout": True}, {"idle_timeout": "5"},
         {"idle_timeout": 1e9}, {"read_timeout": float("nan")}, {"read_timeout": float("-inf")},
         {"read_timeout": 0.0}, {"rays": 0}, {"rays": 10**6}, {"rays": True},
-        {"max_speed": float("nan")}, {"max_speed": 0.0},
+        {"max_speed": float("nan")}, {"max_speed": 0.0}, {"max_speed": True},
     ])
     def test_the_server_refuses_impossible_settings(self, setting):
         with pytest.raises(ServerError, match=next(iter(setting))):

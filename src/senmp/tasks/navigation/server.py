@@ -66,8 +66,8 @@ class RobotServer:
         self.read_timeout = check_timeout("read_timeout", read_timeout)
         if isinstance(rays, bool) or not isinstance(rays, int) or not 1 <= rays <= MAX_RAYS:
             raise ServerError(f"rays must be an integer in 1..{MAX_RAYS}, not {rays!r}")
-        if not (isinstance(max_speed, int | float) and math.isfinite(max_speed)
-                and max_speed > 0):
+        if isinstance(max_speed, bool) or not (
+                isinstance(max_speed, int | float) and math.isfinite(max_speed) and max_speed > 0):
             raise ServerError(f"max_speed must be a positive number, not {max_speed!r}")
         self.rays = rays
         self.max_speed = float(max_speed)
