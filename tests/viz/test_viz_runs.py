@@ -150,11 +150,12 @@ def test_report_of_an_unfinished_run_says_so(xor_runs, tmp_path) -> None:
 
 
 def test_commands_report_bad_input_in_one_line(tmp_path, capsys) -> None:
-    assert main(["plot", str(tmp_path / "missing")]) != 0
+    assert main(["plot", str(tmp_path / "missing")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("senmp:") and "not a run directory" in err and "\n" not in err
-    assert main(["animate", str(tmp_path), "--size", "300"]) != 0
-    assert "\n" not in capsys.readouterr().err.strip()
+    assert err.startswith("senmp:") and "does not exist" in err and "\n" not in err
+    assert main(["animate", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "not a run directory" in err and "\n" not in err
 
 
 @pytest.mark.browser

@@ -34,12 +34,14 @@ def save_figure(
     fig: Figure, out_dir: str | Path, stem: str, formats: Iterable[str] = ("png", "svg")
 ) -> list[Path]:
     """Write ``fig`` as ``out_dir/stem.<format>`` for each format; returns the paths."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    from senmp.viz.output import output_dir, output_file, writing
+
+    out = output_dir(out_dir)
     paths = []
     for fmt in formats:
-        path = out / f"{stem}.{fmt}"
-        fig.savefig(path, format=fmt, dpi=DPI)
+        path = output_file(out / f"{stem}.{fmt}")
+        with writing(path):
+            fig.savefig(path, format=fmt, dpi=DPI)
         paths.append(path)
     return paths
 

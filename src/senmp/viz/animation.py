@@ -15,6 +15,7 @@ from senmp.errors import SenmpError
 from senmp.model.genome import diameters
 from senmp.viz._mpl import new_figure, rgb_array
 from senmp.viz.distribution import draw_neuron_distribution, legend_handles, plane_limits
+from senmp.viz.output import output_dir, writing
 
 FRAMINGS = ("follow", "fixed")
 
@@ -125,12 +126,12 @@ def write_animation(
     if fps <= 0:
         raise SenmpError(f"frames per second must be positive, got {fps}")
     stem = Path(out_stem)
-    stem.parent.mkdir(parents=True, exist_ok=True)
+    output_dir(stem.parent)
     frames = render_frames(ensembles, generations, layer_kind, framing=framing,
                            size_px=size_px, title=title, show_sigma=show_sigma)
     gif = _GifWriter()
     written: dict[str, Path] = {}
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), writing(stem.with_suffix(".mp4")):
         warnings.simplefilter("ignore")
         video = _mp4_writer(stem.with_suffix(".mp4"), fps) if mp4 and mp4_encoder() else None
         try:
@@ -141,7 +142,8 @@ def write_animation(
         finally:
             if video is not None:
                 video.close()
-    written["gif"] = gif.save(stem.with_suffix(".gif"), fps)
+    with writing(stem.with_suffix(".gif")):
+        written["gif"] = gif.save(stem.with_suffix(".gif"), fps)
     if video is not None:
         written["mp4"] = stem.with_suffix(".mp4")
     return written

@@ -8,9 +8,12 @@ install it when a plotting command is used.
 from __future__ import annotations
 
 import argparse
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
-from senmp.errors import SenmpError
+from senmp.errors import RunError, SenmpError
 from senmp.viz.generations import parse_generations
 
 
@@ -35,6 +38,17 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _frame_size(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text[:20]}' is not an integer") from None
+    if value % 16 or not 160 <= value <= 4096:
+        raise argparse.ArgumentTypeError(f"{value} px: must be a multiple of 16 from 160 "
+                                         f"to 4096")
+    return value
+
+
 def _formats(text: str) -> list[str]:
     formats = [f.strip().lower() for f in text.split(",") if f.strip()]
     bad = [f for f in formats if f not in ("png", "svg", "pdf")]
@@ -43,12 +57,32 @@ def _formats(text: str) -> list[str]:
     return formats
 
 
+@contextmanager
+def _one_line() -> Iterator[None]:
+    """An input or output file that fails (permission, disk full, a path that vanished) is
+    bad input of the command: one line naming the file, exit code 2."""
+    try:
+        yield
+    except OSError as exc:
+        where = exc.filename or "output"
+        raise RunError(f"{where}: {exc.strerror or exc}") from None
+
+
+def _print_notes(notes: list[str]) -> None:
+    for note in dict.fromkeys(notes):
+        print(f"senmp: note: {note}", file=sys.stderr)
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from senmp.viz.runs import plot_runs
 
-    for path in plot_runs(args.run_dirs, generations=args.generations, out_dir=args.out,
-                          formats=args.format):
+    notes: list[str] = []
+    with _one_line():
+        written = plot_runs(args.run_dirs, generations=args.generations, out_dir=args.out,
+                            formats=args.format, notes=notes)
+    for path in written:
         print(path)
+    _print_notes(notes)
     return 0
 
 
@@ -56,10 +90,14 @@ def cmd_animate(args: argparse.Namespace) -> int:
     from senmp.viz.animation import mp4_encoder
     from senmp.viz.runs import animate_run
 
-    written = animate_run(args.run_dir, out_stem=args.out, frames=args.frames, fps=args.fps,
-                          framing=args.framing, size_px=args.size, mp4=not args.no_mp4)
+    notes: list[str] = []
+    with _one_line():
+        written = animate_run(args.run_dir, out_stem=args.out, frames=args.frames,
+                              fps=args.fps, framing=args.framing, size_px=args.size,
+                              mp4=not args.no_mp4, notes=notes)
     for path in written.values():
         print(path)
+    _print_notes(notes)
     if not args.no_mp4 and "mp4" not in written and mp4_encoder() is None:
         print("senmp: no ffmpeg encoder found, wrote the GIF only "
               "(pip install imageio-ffmpeg, or put ffmpeg on PATH)")
@@ -69,8 +107,12 @@ def cmd_animate(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from senmp.viz.report import build_report
 
-    print(build_report(args.run_dirs, out=args.out, generations=args.generations,
-                       frames=args.frames, animation=not args.no_animation))
+    notes: list[str] = []
+    with _one_line():
+        page = build_report(args.run_dirs, out=args.out, generations=args.generations,
+                            frames=args.frames, animation=not args.no_animation, notes=notes)
+    print(page)
+    _print_notes(notes)
     return 0
 
 
@@ -95,7 +137,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--fps", type=_positive_float, default=10.0, help="frames per second")
     p.add_argument("--framing", choices=("follow", "fixed"), default="follow",
                    help="follow: each frame fitted to its cloud; fixed: one frame for the run")
-    p.add_argument("--size", type=int, default=560, help="frame size in pixels, multiple of 16")
+    p.add_argument("--size", type=_frame_size, default=560,
+                   help="frame size in pixels, a multiple of 16, at least 160")
     p.add_argument("--no-mp4", action="store_true", help="write the GIF only")
     p.set_defaults(func=cmd_animate)
 

@@ -187,9 +187,11 @@ def render_html(
 
 def write_html(path: str | Path, text: str) -> Path:
     """Write the page as UTF-8, creating the parent directory."""
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text, encoding="utf-8")
+    from senmp.viz.output import output_file, writing
+
+    out = output_file(path)
+    with writing(out):
+        out.write_text(text, encoding="utf-8")
     return out
 
 
@@ -222,12 +224,14 @@ def build_report(
     frames: int = 48,
     animation: bool = True,
     animation_px: int = 400,
+    notes: list[str] | None = None,
 ) -> Path:
     """Write the report of the runs to ``out`` (default ``RUN_DIR/report.html`` for one run,
     ``./report.html`` for several) and return its path."""
     import tempfile
 
     from senmp.viz._mpl import png_bytes
+    from senmp.viz.output import output_file
     from senmp.viz.runs import (
         animate_run,
         diameter_of_runs,
@@ -236,20 +240,21 @@ def build_report(
         fitness_of_runs,
         load_runs,
         mse_of_runs,
+        run_notes,
         system_tag,
     )
 
     runs = load_runs(run_dirs)
-    target = Path(out) if out else (
-        runs[0].path / "report.html" if len(runs) == 1 else Path("report.html"))
+    target = output_file(Path(out) if out else (
+        runs[0].path / "report.html" if len(runs) == 1 else Path("report.html")))
     sections = []
     for record in runs:
         images = [ReportImage(kind.caption, png_bytes(fig), alt=stem)
                   for kind, stem, fig in draw_figures([record], generations)]
-        notes = []
+        section_notes = []
         if not record.summary:
-            notes.append("The run has not finished (no summary.json): figures show the "
-                         "generations recorded so far.")
+            section_notes.append("The run has not finished (no summary.json): figures show "
+                                 "the generations recorded so far.")
         if animation:
             with tempfile.TemporaryDirectory() as tmp:
                 written = animate_run(record.path, out_stem=Path(tmp) / "migration",
@@ -258,11 +263,12 @@ def build_report(
                     f"Neuron migration over {len(record.fitness)} generations "
                     f"({min(frames, len(record.fitness))} frames)",
                     written["gif"].read_bytes(), alt="migration animation"))
+        section_notes += [f"Left out: {note}" for note in record.notes]
         config_path = record.path / "config.xml"
         sections.append(RunSection(
             name=record.path.name, source=str(record.path),
             config_xml=config_path.read_text(encoding="utf-8"),
-            summary=summary_rows(record.summary), images=images, notes=notes,
+            summary=summary_rows(record.summary), images=images, notes=section_notes,
             last_generation=_last_row(record.generations),
         ))
     comparison: list[ReportImage] = []
@@ -279,6 +285,8 @@ def build_report(
             fig = None  # different networks or generations: each run's section has its own
         if fig is not None:
             comparison.append(ReportImage("Neuron distributions of every run", png_bytes(fig)))
+    if notes is not None:
+        notes += run_notes(runs)
     names = ", ".join(sorted({system_tag(r) for r in runs}))
     title = "SENMP report" + (f": {runs[0].path.name}" if len(runs) == 1 else
                               f": {len(runs)} runs")

@@ -15,27 +15,33 @@ from pathlib import Path
 
 import numpy as np
 
-from senmp.errors import SenmpError
+from senmp.errors import RunError, SenmpError
 from senmp.model.genome import diameters
-from senmp.run.records import RunRecord, load_run
+from senmp.run.records import ENSEMBLES, RunRecord, load_run
 from senmp.viz._mpl import Figure, save_figure
 from senmp.viz.animation import write_animation
 from senmp.viz.curves import Series, curves_figure, diameter_figure, fitness_figure
 from senmp.viz.distribution import neuron_distribution_figure
 from senmp.viz.generations import THESIS_GENERATIONS, frame_generations
+from senmp.viz.output import output_dir, output_file
 
 
 def load_runs(paths: Sequence[str | Path]) -> list[RunRecord]:
     """Load run directories, each with at least one evaluated generation."""
     if not paths:
-        raise SenmpError("no run directory given")
+        raise RunError("no run directory given")
     runs = []
     for path in paths:
         record = load_run(path)
         if len(record.fitness) == 0 or len(record.ensembles) == 0:
-            raise SenmpError(f"{path}: the run has no evaluated generation yet")
+            raise RunError(f"{path}: the run has no completely recorded generation yet")
         runs.append(record)
     return runs
+
+
+def run_notes(runs: Sequence[RunRecord]) -> list[str]:
+    """What was left out of the runs' figures, one line per note, naming the run."""
+    return [f"{r.path}: {note}" for r in runs for note in r.notes]
 
 
 def run_label(record: RunRecord, index: int | None = None) -> str:
@@ -59,7 +65,7 @@ def choose_generations(record: RunRecord, requested: Sequence[int] | None = None
     if requested:
         missing = [g for g in requested if not 1 <= g <= last]
         if missing:
-            raise SenmpError(
+            raise RunError(
                 f"{record.path}: generation {missing[0]} is not recorded (the run has "
                 f"generations 1–{last})"
             )
@@ -74,8 +80,13 @@ def choose_generations(record: RunRecord, requested: Sequence[int] | None = None
 
 
 def ensemble(record: RunRecord, generation: int) -> np.ndarray:
-    """The ensemble ``(N, n, 6)`` as evaluated in ``generation`` (1-based)."""
-    return np.array(record.ensembles[generation - 1], dtype=np.float64)
+    """The ensemble ``(N', n, 6)`` as evaluated in ``generation`` (1-based), without the
+    networks whose genes or fitness are not finite (``RunRecord.finite_networks``)."""
+    keep = record.finite_networks()[generation - 1]
+    if not keep.any():
+        raise RunError(f"{record.path / ENSEMBLES}: generation {generation}: no network has "
+                       f"finite genes and fitness, there is nothing to draw")
+    return np.array(record.ensembles[generation - 1][keep], dtype=np.float64)
 
 
 # -- curves -----------------------------------------------------------------------------------
@@ -131,12 +142,24 @@ def mse_of_runs(runs: Sequence[RunRecord]) -> Figure | None:
 
 
 def _diameter_series(record: RunRecord, label: str) -> Series:
-    d = diameters(np.asarray(record.ensembles[: available(record)]))  # (G, N)
+    keep = record.finite_networks()
+    with np.errstate(invalid="ignore", over="ignore"):
+        d = np.where(keep, diameters(np.asarray(record.ensembles[: available(record)])), np.nan)
     gens = np.arange(1, d.shape[0] + 1)
     mean = record.generations.get("mean_diameter")
-    if mean is None or len(mean) != len(gens):
-        mean = d.mean(axis=1)
-    return Series(label, gens, mean, low=d.min(axis=1), high=d.max(axis=1))
+    if mean is None or len(mean) != len(gens) or not keep.all():
+        mean = _nan_reduce(np.nanmean, d)
+    return Series(label, gens, mean, low=_nan_reduce(np.nanmin, d),
+                  high=_nan_reduce(np.nanmax, d))
+
+
+def _nan_reduce(reduce: Callable[..., np.ndarray], d: np.ndarray) -> np.ndarray:
+    """Per generation over the finite networks; NaN (a gap) where there is none."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a generation without finite network
+        return reduce(d, axis=1)
 
 
 def diameter_of_runs(runs: Sequence[RunRecord]) -> Figure:
@@ -183,13 +206,17 @@ def best_network(record: RunRecord) -> tuple[int, int]:
     fittest network of the last generation."""
     summary = record.summary or {}
     n = record.config.senmp.configs
+    keep = record.finite_networks()
     g, e = summary.get("solved_generation"), summary.get("solved_evaluations")
     if g and e and 1 <= g <= available(record):
         i = int(e) - (int(g) - 1) * n - 1
-        if 0 <= i < n:
+        if 0 <= i < n and keep[g - 1, i]:
             return int(g), i
     g = available(record)
-    return g, int(np.argmax(np.asarray(record.fitness[g - 1])))
+    if not keep[g - 1].any():
+        raise RunError(f"{record.path / ENSEMBLES}: generation {g}: no network has finite "
+                       f"genes and fitness, there is none to replay")
+    return g, int(np.argmax(np.where(keep[g - 1], np.asarray(record.fitness[g - 1]), -np.inf)))
 
 
 def double_pole_of_run(record: RunRecord, steps: int = 500) -> Figure | None:
@@ -280,15 +307,18 @@ def plot_runs(
     generations: Sequence[int] | None = None,
     out_dir: str | Path | None = None,
     formats: Sequence[str] = ("png", "svg"),
+    notes: list[str] | None = None,
 ) -> list[Path]:
     """Write every applicable figure of the runs to ``out_dir`` (default: ``RUN_DIR/figures``
     for one run, ``./figures`` for several) and return the written files."""
     runs = load_runs(paths)
-    out = Path(out_dir) if out_dir else (runs[0].path / "figures" if len(runs) == 1
-                                         else Path("figures"))
+    out = output_dir(Path(out_dir) if out_dir else (runs[0].path / "figures" if len(runs) == 1
+                                                    else Path("figures")))
     written: list[Path] = []
     for _, stem, fig in draw_figures(runs, generations):
         written += save_figure(fig, out, stem, formats)
+    if notes is not None:
+        notes += run_notes(runs)
     return written
 
 
@@ -301,6 +331,7 @@ def animate_run(
     framing: str = "follow",
     size_px: int = 560,
     mp4: bool = True,
+    notes: list[str] | None = None,
 ) -> dict[str, Path]:
     """The neuron migration of one run as ``migration.gif`` (and ``.mp4``), ``frames`` evenly
     spread generations, in ``RUN_DIR/figures`` unless ``out_stem`` says otherwise."""
@@ -309,7 +340,14 @@ def animate_run(
     (record,) = load_runs([path])
     gens = frame_generations(available(record), frames)
     stem = Path(out_stem) if out_stem else record.path / "figures" / "migration"
-    return write_animation([ensemble(record, g) for g in gens], gens, record.spec.layer_kind,
-                           stem, fps=fps, framing=framing, size_px=size_px, mp4=mp4,
-                           title=f"Neuron migration — {_describe(record)}",
-                           show_sigma=show_sigma(record))
+    output_dir(stem.parent)
+    for suffix in (".gif", ".mp4") if mp4 else (".gif",):
+        output_file(stem.with_suffix(suffix))
+    written = write_animation([ensemble(record, g) for g in gens], gens,
+                              record.spec.layer_kind, stem, fps=fps, framing=framing,
+                              size_px=size_px, mp4=mp4,
+                              title=f"Neuron migration — {_describe(record)}",
+                              show_sigma=show_sigma(record))
+    if notes is not None:
+        notes += run_notes([record])
+    return written
