@@ -169,6 +169,13 @@ def test_raw_files_cut_by_more_than_a_generation_are_refused(run_dir, name, size
     refused(run_dir, name, "disagree")
 
 
+@pytest.mark.parametrize("name", [ENSEMBLES, FITNESS, GENERATIONS])
+def test_a_record_that_is_a_directory_is_refused(run_dir, name) -> None:
+    (run_dir / name).unlink()
+    (run_dir / name).mkdir()
+    refused(run_dir, name)
+
+
 def test_a_raw_file_longer_than_the_csv_is_refused(run_dir) -> None:
     with open(run_dir / ENSEMBLES, "ab") as fh:
         fh.write(b"\0" * 2 * BLOCK)

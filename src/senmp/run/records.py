@@ -403,6 +403,8 @@ def _count_generations(p: Path, rows: int, shapes: dict[str, tuple[int, ...]],
     started = {GENERATIONS: rows + len(cut)}
     for name, shape in shapes.items():
         block = 8 * int(np.prod(shape))
+        if (p / name).exists() and not (p / name).is_file():
+            raise RunError(f"{p / name}: not a file (a raw record of the run is expected)")
         try:
             size = (p / name).stat().st_size if (p / name).exists() else 0
         except OSError as exc:
