@@ -7,6 +7,10 @@ neuron cloud anneals the search.
 
 __version__ = "0.1.0"
 
+from senmp import _numba_cache  # noqa: E402 - before anything of senmp imports Numba
+
+_numba_cache.configure()
+
 from senmp.api import evaluate, load_config, weights  # noqa: E402
 
 __all__ = ["__version__", "evaluate", "load_config", "weights"]

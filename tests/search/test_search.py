@@ -165,3 +165,12 @@ def test_xor_switches_reach_the_search(thesis_file):
     for _ in range(3):
         s.tell(np.ones(24))
     assert not s.ask()[..., TAU].any() and not s.ask()[..., FEEDBACK].any()
+
+
+def test_from_config_takes_the_network_size_from_the_config(thesis_file):
+    config = senmp.load_config(thesis_file("dpv"))
+    s = Senmp.from_config(config, seed=2)
+    assert s.ask().shape == (48, 19, 6)
+    assert np.array_equal(s.ask(), Senmp.from_config(config, 19, 2).ask())
+    with pytest.raises(ValueError, match="has 19 neurons, not 5"):
+        Senmp.from_config(config, 5, seed=2)

@@ -16,7 +16,7 @@ SEARCH_STREAM = 0
 EVALUATION_STREAM = 1
 
 
-def search_generator(seed: int) -> np.random.Generator:
+def search_generator(seed: int | None) -> np.random.Generator:
     """The search's generator for a run seed (independent of the evaluation streams)."""
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed,
                                                                       spawn_key=(SEARCH_STREAM,))))
@@ -58,8 +58,20 @@ class Senmp:
         self.evaluations = 0
 
     @classmethod
-    def from_config(cls, config: Config, n_neurons: int, seed: int) -> Senmp:
-        """A fresh search for ``config`` (an initial ensemble drawn from the seed)."""
+    def from_config(cls, config: Config, n_neurons: int | None = None,
+                    seed: int | None = None) -> Senmp:
+        """A fresh search for ``config`` (an initial ensemble drawn from the seed).
+
+        ``n_neurons`` defaults to the size of the configured network (and must equal it when
+        given); ``seed`` None draws fresh entropy.
+        """
+        from senmp.model.network import NetworkSpec
+
+        n = NetworkSpec.from_config(config.network).n
+        if n_neurons is None:
+            n_neurons = n
+        elif n_neurons != n:
+            raise ValueError(f"the configured network has {n} neurons, not {n_neurons}")
         rng = search_generator(seed)
         params = mutation_params(config)
         s = config.senmp
