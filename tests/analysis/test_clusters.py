@@ -36,7 +36,7 @@ def test_centre_of_gravity_is_the_mean_position_of_each_cluster() -> None:
 
 
 def test_sigma_is_read_from_the_stored_two_sigma_squared() -> None:
-    # offsetsigma 0.050 is 2σ², so σ² = 0.025 (SPEC §1)
+    # offsetsigma 0.050 is 2σ², so σ² = 0.025 (Appendix A)
     assert sigma_of(0.05) == pytest.approx(math.sqrt(0.025))
     pop = ensemble(2, 1)
     pop[:, 0, SIGMA] = [2 * 0.1**2, 2 * 0.3**2]

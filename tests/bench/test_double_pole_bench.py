@@ -115,6 +115,11 @@ def test_peer_problem_matches_plain_loop_on_random_networks():
     ev = problem.evaluate(batch, generation=4)
     theta = problem.draw(6, 4)
     assert np.all(np.abs(theta) <= physics.ONE_DEGREE)
+    # The plain loop uses NumPy's tanh and matrix product, which may differ from the kernel by
+    # an ulp; a step count compared exactly must then be far from a flip. These networks fall
+    # within a few dozen steps, where an ulp cannot grow into a different failure step
+    # (perturbing the loop's outputs by 1e-12 changes none of the counts).
+    assert ev.fitness.max() < 50
     for i in range(6):
         one = DenseBatch(batch.w[i : i + 1], batch.bias_gain[i : i + 1], batch.active[i : i + 1])
         assert ev.fitness[i] == plain_tanh_net_steps(one, theta[i], True, 100_000)

@@ -116,6 +116,9 @@ def test_edge_masks_of_the_dpv_file(thesis_file):
 
 @pytest.mark.parametrize("stem", ["xor", "dpv", "dpnv", "navigation"])
 def test_specialised_step_is_bit_identical_to_the_interpreter(thesis_file, stem):
+    """Bit equality is the claim here, and it holds on any machine: both steps are compiled by
+    Numba from the same operations in the same order, without fastmath, so LLVM may neither
+    contract a multiply-add into an FMA nor reorder a sum, and both call the same tanh/exp."""
     spec = NetworkSpec.from_config(senmp.load_config(thesis_file(stem)).network)
     rng = np.random.default_rng(3)
     pop = initial_population(1, spec.n, rng, lambda_=0.3)

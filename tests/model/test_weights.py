@@ -95,10 +95,10 @@ def test_ensemble_weights_equal_per_genome_weights():
     spec = NetworkSpec.from_config(config.network)
     pop = np.random.default_rng(1).uniform(0.05, 1, (7, spec.n, 6))
     wf, wr = lateral_weights(spec, pop)
-    for i in range(7):
-        a, b = senmp.weights(config, pop[i])
-        np.testing.assert_array_equal(wf[i], a)
-        np.testing.assert_array_equal(wr[i], b)
+    for i in range(7):  # NumPy's SIMD exp, sin and tanh loops may round a batch of 7 and a
+        a, b = senmp.weights(config, pop[i])  # batch of 1 differently: allow an ulp or two
+        np.testing.assert_allclose(wf[i], a, rtol=1e-15, atol=1e-300)
+        np.testing.assert_allclose(wr[i], b, rtol=1e-15, atol=1e-300)
 
 
 def test_weights_rejects_wrong_shape(thesis_file):

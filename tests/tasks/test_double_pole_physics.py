@@ -1,4 +1,4 @@
-"""The cart-pole physics against a plain reference written here from the equations of SPEC §6.2."""
+"""The cart-pole physics against a plain reference written from the equations of thesis §7.2."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 
 from senmp.tasks.double_pole import gruau, physics
 
-# --- a plain reference, transcribed from SPEC §6.2 -------------------------------------------
+# --- a plain reference, transcribed from thesis §7.2 -----------------------------------------
 
 G, M_CART, MUP = -9.8, 1.0, 0.000002
 POLES = ((0.1, 0.5), (0.01, 0.05))  # (mass, half-length)

@@ -40,7 +40,12 @@ def linear_args():
 
 
 def reference_episode(step, wf, wr, tau, state, markov, max_steps, track_limit=2.4, out0=0):
-    """The protocol written as a plain loop: balanced steps, jiggles, states before each action."""
+    """The protocol written as a plain loop: balanced steps, jiggles, states before each action.
+
+    It steps the network and the physics with the kernels' own compiled functions (``step``,
+    ``physics.act``) and does the rest in single IEEE operations in the kernel's order, so its
+    states and step counts equal the kernel's bit for bit on any machine.
+    """
     v, y = np.zeros(tau.shape[0]), np.zeros(tau.shape[0])
     state = np.array(state, dtype=float)
     states, jiggles = [], []

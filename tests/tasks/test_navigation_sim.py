@@ -1,4 +1,4 @@
-"""The simulator against geometry and kinematics worked out by hand (SPEC §6.3)."""
+"""The simulator against geometry and kinematics worked out by hand (thesis §7.3)."""
 
 from __future__ import annotations
 
@@ -198,6 +198,7 @@ class TestCollisions:
         assert sim.touching
         assert list(sim.bumpers) == [1.0, 1.0]  # dead ahead: both front bumpers
         # the onset happened on the step that reached the wall: 1.8 m at 0.0508 m per step
+        # (35.4 steps: far from a whole number, so rounding cannot move the step)
         assert onsets.index(1) == math.ceil(1.8 / 0.0508) - 1
         # backing off ends the contact; coming back is a second onset
         sim.step(-0.2, -0.2)

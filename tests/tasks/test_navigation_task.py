@@ -1,4 +1,4 @@
-"""The navigation task: eq. 7.1, hand-over continuity, logs, checkpoints (SPEC §6.3)."""
+"""The navigation task: eq. 7.1, hand-over continuity, logs, checkpoints (thesis §7.3)."""
 
 from __future__ import annotations
 
@@ -114,6 +114,8 @@ class TestFitness:
         leg_steps = 100
         third_steps = math.ceil((11.8 - 1.5 - 2 * leg_steps * 0.1 * math.tanh(2) * SPEED)
                                 / (0.1 * math.tanh(2) * SPEED))
+        # the third turn reaches the wall after 10.3 steps: far from a whole number, so the
+        # step count computed here in CPython cannot differ from the kernel's by rounding
         assert list(ev.extras["steps"]) == [100, 100, third_steps, 100]
         # the fourth network starts against the wall: no new onset, so it drives its turn
         assert list(ev.extras["onsets"]) == [0, 0, 1, 0]
@@ -163,8 +165,16 @@ class TestAgainstReference:
     @pytest.mark.parametrize("world", ["corridor-turns", "corridor-obstacles", "corridor-rooms"])
     @pytest.mark.parametrize("reset", [False, True])
     def test_random_ensembles_match_the_reference(self, world, reset):
-        """Compiled generations against the Python loop over the simulator, bit for bit —
-        onsets included, so the compiled kernel's contact rules are the simulator's."""
+        """Compiled generations against the Python loop over the simulator — onsets included,
+        so the compiled kernel's contact rules are the simulator's.
+
+        Pose, onsets and neuron state are compared bit for bit: both sides drive them through
+        the same Numba-compiled kernels (drive, sense, normalise; the interpreted and the
+        specialised network step do the same operations in the same order, see
+        tests/model/test_kernel.py), and the reference's own arithmetic is single IEEE
+        operations. The fitness is not: the reference measures it with CPython's math.hypot,
+        which differs from the C library's hypot in the kernel by an ulp on some inputs.
+        """
         cfg = with_senmp(config(world=world), resetactionpotential=reset)
         spec = NetworkSpec.from_config(cfg.network)
         task = make_task(cfg, spec)
@@ -176,7 +186,7 @@ class TestAgainstReference:
             pop = initial_population(8, spec.n, rng, lambda_=0.05)
             ev = task.evaluate(pop)
             expected = reference_turns(cfg, pop, sim, v, y)
-            assert np.array_equal(ev.fitness, expected)
+            np.testing.assert_allclose(ev.fitness, expected, rtol=1e-14, atol=1e-15)  # hypot
             assert np.array_equal(task.robot.pose, sim.pose)
             assert np.array_equal(task.v, v) and np.array_equal(task.y, y)
             onsets += int(ev.extras["onsets"].sum())
@@ -251,7 +261,8 @@ class TestLogs:
         assert log.shape == (3, 100, spec.n)
         out = spec.output_slice
         steps = ev.extras["steps"].astype(int)
-        assert np.all(log[0, :, out] == math.tanh(2.0))
+        # CPython's math.tanh against the compiled kernel's C library tanh: within an ulp
+        np.testing.assert_allclose(log[0, :, out], math.tanh(2.0), rtol=1e-15, atol=0)
         assert np.all(log[0, :, spec.n_sensory:spec.n_sensory + spec.n_bias] == 1.0)
         assert np.all(log[:2, :, spec.n_sensory + spec.n_bias:out.start] == 0.0)  # never fire
         assert steps[2] < 100 and np.all(np.isnan(log[2, steps[2]:]))
