@@ -1,4 +1,4 @@
-"""The three fixed entry points of SPEC §4: ``load_config``, ``weights`` and ``evaluate``."""
+"""The three fixed top-level entry points: ``load_config``, ``weights`` and ``evaluate``."""
 
 from __future__ import annotations
 

@@ -1,14 +1,14 @@
 """Statistics of neuron clusters: what the neuron-distribution figures draw (thesis Figs. 16, 22,
 27, 36).
 
-Neuron ``k`` of every network of an ensemble ``(N, n, 6)`` together form *cluster k* (SPEC §1).
+Neuron ``k`` of every network of an ensemble ``(N, n, 6)`` together form *cluster k* (§6.2.1).
 Per cluster the figures show the centre of gravity of its neurons, the mean region of influence
 σ as a circle, the mean phase θ as a line through the centre and the mean feedback factor φ as a
 circle scaled by σ. Pure NumPy, so it is usable without the plotting extra.
 
 Two readings are ours (documented in ``docs/figures.md``):
 
-- the genome stores ``s = 2σ²`` (SPEC §1), so a neuron's σ is ``sqrt(s / 2)``; the cluster's
+- the genome stores ``s = 2σ²`` (Appendix A), so a neuron's σ is ``sqrt(s / 2)``; the cluster's
   "average σ (= √σ²)" is the mean of the neurons' σ, in the units of the plane;
 - phase is never wrapped by the search, so the cluster phase is the circular mean
   ``atan2(Σ sin θ, Σ cos θ)``; its mean resultant length ``R`` in [0, 1] says how well the
@@ -38,7 +38,7 @@ def _check(population: np.ndarray) -> np.ndarray:
 
 
 def sigma_of(stored: np.ndarray | float) -> np.ndarray:
-    """σ from the stored region of influence ``s = 2σ²`` (SPEC §1): ``sqrt(s / 2)``."""
+    """σ from the stored region of influence ``s = 2σ²`` (Appendix A): ``sqrt(s / 2)``."""
     return np.sqrt(np.abs(np.asarray(stored, dtype=np.float64)) / 2.0)
 
 

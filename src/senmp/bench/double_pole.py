@@ -39,7 +39,7 @@ class Preset:
     thesis: tuple[float, float] | None = None
     """(mean, sd) evaluations reported in the thesis."""
     reference: float | None = None
-    """Mean evaluations of an independent implementation of the specification (SPEC §8)."""
+    """Mean evaluations of an independent implementation of the model (docs/decisions.md)."""
     neat: str = "dpv"
     """Which of the NEAT paper's parameter sets the neat-python peer uses."""
 
@@ -238,7 +238,7 @@ def format_table(summary: dict[str, Any]) -> str:
         mean, sd = summary["thesis"]
         lines.append(f"| thesis (SENMP) | – | {mean:,.0f} ± {sd:,.0f} | – | – | – | 48 |")
     if summary["reference"]:
-        lines.append(f"| SPEC §8 reference | – | {summary['reference']:,.0f} | – | – | – | 48 |")
+        lines.append(f"| independent | – | {summary['reference']:,.0f} | – | – | – | 48 |")
     senmp = summary["methods"].get("senmp", {})
     if "over_thesis" in senmp:
         lines += ["", f"SENMP mean / thesis mean = {senmp['over_thesis']:.2f} (target ≤ 1.25)"]

@@ -132,7 +132,7 @@ class NetworkConfig:
 
 @dataclass(frozen=True)
 class SenmpConfig:
-    """``<senmp>``: the ensemble, its initialisation and the mutation switches (SPEC §1, §4)."""
+    """``<senmp>``: the ensemble, its initialisation and the mutation switches (thesis §6.2.1)."""
 
     configs: int
     offsetradius: float
@@ -157,7 +157,7 @@ class SenmpConfig:
 
 @dataclass(frozen=True)
 class XorSystemConfig:
-    """``<xorsystem>`` (SPEC §6.1)."""
+    """``<xorsystem>`` (thesis §7.1)."""
 
     mseenabled: bool
     enabletau: bool
@@ -170,7 +170,7 @@ class XorSystemConfig:
 
 @dataclass(frozen=True)
 class DoublePoleSystemConfig:
-    """``<doublepolesystem>`` (SPEC §6.2)."""
+    """``<doublepolesystem>`` (thesis §7.2)."""
 
     time: int
     polelength: float
@@ -185,7 +185,7 @@ class DoublePoleSystemConfig:
 
 @dataclass(frozen=True)
 class RobotServerConfig:
-    """``<robotserver>``: the navigation system (SPEC §6.3); embedded simulator by default."""
+    """``<robotserver>``: the navigation system (thesis §7.3); embedded simulator by default."""
 
     host: str
     port: int

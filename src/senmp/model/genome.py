@@ -1,4 +1,4 @@
-"""Genome arrays of a neural network ensemble (SPEC §1, thesis §6.2.1).
+"""Genome arrays of a neural network ensemble (thesis §6.2.1).
 
 An ensemble of ``N`` networks of ``n`` neurons is one float64 array of shape ``(N, n, 6)``;
 neuron ``k`` of every network together form *cluster k*. The six genes of a neuron are:
@@ -30,7 +30,7 @@ def initial_population(
     """A fresh ensemble ``(size, neurons, 6)`` as in the pseudo-code of Appendix A.
 
     Positions are uniform in the square of half-width ``offset_radius + lambda_`` around the
-    origin (SPEC §1, decision D), phases uniform in [−π, π], feedback 0, τ ~ U[−λ, λ] (0 when
+    origin (docs/decisions.md), phases uniform in [−π, π], feedback 0, τ ~ U[−λ, λ] (0 when
     time constants are disabled) and ``2σ² = offset_sigma``.
     """
     if size < 1 or neurons < 1:

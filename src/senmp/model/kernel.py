@@ -1,4 +1,4 @@
-"""The compiled network step (SPEC §3, thesis §6.2.2 and Appendix A).
+"""The compiled network step (thesis §6.2.2 and Appendix A).
 
 ``network_step`` runs one step of one network: the program's slots in order, layer slots
 applying the node function, edge slots adding weighted outputs to action potentials. Tasks call

@@ -1,7 +1,7 @@
 """The network described by ``<neuralnetwork>``: neuron order, edges and the slot program.
 
 Neurons are ordered input (sensory, then bias), hidden layers in document order, output
-(SPEC §1). Every connection between two layers is a dense block of the ``(n, n)`` weight
+(thesis §6.2.1). Every connection between two layers is a dense block of the ``(n, n)`` weight
 matrices (row = receiving neuron, column = sending neuron), so one step of the network is a
 short program of layer updates and block multiply-adds that the compiled kernel runs.
 """

@@ -1,4 +1,4 @@
-"""Connection weights from the geometry of the neuron plane (eq. 6.1–6.2, SPEC §2).
+"""Connection weights from the geometry of the neuron plane (thesis §6.2, eq. 6.1–6.2).
 
 The weight on the connection that carries neuron j's output into neuron k is
 

@@ -1,4 +1,4 @@
-"""Resampling and mutation of a neural network ensemble (SPEC §4, Appendix A pseudo-code)."""
+"""Resampling and mutation of a neural network ensemble (thesis §6.2.1, Appendix A pseudo-code)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from senmp.model.genome import FEEDBACK, PHASE, SIGMA, TAU, X, Y, diameters
 
 @dataclass(frozen=True)
 class MutationParams:
-    """The mutation switches of ``<senmp>`` and the system (SPEC §4)."""
+    """The mutation switches of ``<senmp>`` and the system (thesis §6.2.1)."""
 
     lambda_: float = 0.01
     normalize_phase: bool = True
@@ -53,7 +53,7 @@ def factored_sampling(population: np.ndarray, fitness: np.ndarray,
 def standard_ea(population: np.ndarray, fitness: np.ndarray,
                 rng: np.random.Generator) -> np.ndarray:
     """Two different roulette-wheel parents per new network, each neuron's whole gene taken
-    from one or the other with probability ½, no elitism (SPEC §4)."""
+    from one or the other with probability ½, no elitism (thesis §6.2.1)."""
     size, neurons = population.shape[:2]
     p = selection_probabilities(fitness)
     out = np.empty_like(population)

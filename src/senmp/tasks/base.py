@@ -64,7 +64,7 @@ class Task:
     def solution_index(self, evaluation: Evaluation) -> int | None:
         """The network at which the run counts as solved in this generation, or ``None``.
 
-        The run then costs ``(g − 1)·N + index + 1`` evaluations (SPEC §4).
+        The run then costs ``(g − 1)·N + index + 1`` evaluations (docs/decisions.md).
         """
         hits = np.flatnonzero(evaluation.solved)
         return int(hits[0]) if hits.size else None

@@ -1,4 +1,4 @@
-"""The XOR problem (thesis §7.1, SPEC §6.1).
+"""The XOR problem (thesis §7.1).
 
 The four patterns (0,0)→0, (0,1)→1, (1,0)→1, (1,1)→0 are presented in that order, one network
 step each, action potentials reset before each pattern. Fitness is 1/(MSE + ε), ε = 0.001.
@@ -45,7 +45,7 @@ def responses(spec: NetworkSpec, population: np.ndarray) -> np.ndarray:
 
 @register("xorsystem")
 class XorTask(Task):
-    """XOR with the thesis's fitness and both solution criteria of SPEC §6.1."""
+    """XOR with the thesis's fitness and both solution criteria (docs/decisions.md)."""
 
     def __init__(self, config: Config, spec: NetworkSpec) -> None:
         super().__init__(config, spec)

@@ -1,4 +1,4 @@
-"""Double pole balancing (SPEC §6.2, thesis §7.2): physics, the task and a Gymnasium env.
+"""Double pole balancing (thesis §7.2): physics, the task and a Gymnasium env.
 
 Importing this package registers the task for ``<doublepolesystem>`` and the Gymnasium
 environment ``senmp/DoublePole-v0``.

@@ -30,7 +30,7 @@ class DoublePoleError(SenmpError, ValueError):
 
 
 class DoublePoleEnv(gym.Env):
-    """Double pole balancing (SPEC §6.2) with the thesis or the Gruau protocol."""
+    """Double pole balancing (thesis §7.2) with the thesis or the Gruau protocol."""
 
     metadata: dict[str, Any] = {"render_modes": []}
 

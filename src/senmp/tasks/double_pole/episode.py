@@ -3,7 +3,7 @@
 Each kernel takes ``step``, the network's compiled step ``step(wf, wr, tau, v, y, inputs)``
 (:attr:`senmp.model.NetworkSpec.step`), and runs network and physics together inside one
 ``@njit`` loop: reading the cart, one network step, the bang-bang force, two RK4 steps, the
-failure test (SPEC §6.2).
+failure test (thesis §7.2).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The comparison protocol of the literature (Gruau et al. 1996, as NEAT's ``pole2`` code runs it).
 
-SPEC §6.2, ``protocol='gruau'``: each network is scored by one 1,000-step episode from
+docs/double_pole.md, ``protocol='gruau'``: each network is scored by one 1,000-step episode from
 θ1 = 0.07 rad with the damping fitness, which rewards balancing and penalises oscillation of
 the cart and the long pole; a candidate counts as a solution when it balances 100,000 steps
 from that start and then at least 200 of the 625 generalisation starts for 1,000 steps each.

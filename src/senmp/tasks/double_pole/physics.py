@@ -1,6 +1,6 @@
 """The cart with two poles: Stanley & Miikkulainen's NEAT physics (after Wieland and Gruau).
 
-SPEC §6.2, thesis §7.2. The state is float64 ``[x, ẋ, θ1, θ̇1, θ2, θ̇2]`` (m, m/s, rad, rad/s).
+Thesis §7.2. The state is float64 ``[x, ẋ, θ1, θ̇1, θ2, θ̇2]`` (m, m/s, rad, rad/s).
 Every function here is compiled with Numba so that the task's episode kernels and the
 Gymnasium environment step exactly the same code.
 

@@ -1,4 +1,4 @@
-"""The ``<doublepolesystem>`` task: thesis protocol and Gruau protocol (SPEC §6.2).
+"""The ``<doublepolesystem>`` task: thesis protocol and Gruau protocol (thesis §7.2).
 
 ``protocol='thesis'``: each network starts with θ1 ~ U[−1°, 1°] (drawn per network through
 :meth:`DoublePoleTask.draw`), fitness = balanced steps up to ``time``, solved = ``time`` steps.

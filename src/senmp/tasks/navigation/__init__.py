@@ -1,4 +1,4 @@
-"""Robot navigation (SPEC §6.3, thesis §7.3): a simulated Nomad Super Scout in office worlds.
+"""Robot navigation (thesis §7.3): a simulated Nomad Super Scout in office worlds.
 
 Importing this package registers the task for ``<robotserver>`` and the Gymnasium environment
 ``senmp/Navigation-v0``. The simulator (:class:`Simulator`) is compiled with Numba; worlds come

@@ -26,7 +26,7 @@ ENV_ID = "senmp/Navigation-v0"
 
 
 class NavigationEnv(gym.Env):
-    """A Nomad Super Scout turn in a world (SPEC §6.3); kwargs follow ``<robotserver>``."""
+    """A Nomad Super Scout turn in a world (thesis §7.3); kwargs follow ``<robotserver>``."""
 
     metadata: dict[str, Any] = {"render_modes": []}
 

@@ -7,7 +7,7 @@ large map costs no more per step than a small one.
 
 The robot is a disc. A motion step is split into sub-steps of at most :data:`MAX_SUBSTEP`; a
 sub-step that would bring the disc into a wall is pushed back out along the wall's normal, which
-stops the motion into the wall and keeps the motion along it (SPEC §6.3).
+stops the motion into the wall and keeps the motion along it (thesis §7.3).
 
 A contact begins (an *onset*, counted by eq. 7.1) when the disc touches a wall, and ends only
 when the disc is :data:`RELEASE` clear of every wall again (**D**): scraping along a wall with
@@ -243,7 +243,7 @@ def sense(pose, radius, reach, segs, cull, local, nloc, angles, offsets, max_ran
 
 @njit(cache=True)
 def normalise(distances, saturation, close_high, out, offset):
-    """Network inputs ``out[offset:offset+len]`` from sonar distances (SPEC §6.3, **D**)."""
+    """Network inputs ``out[offset:offset+len]`` from sonar distances (docs/decisions.md)."""
     for i in range(distances.shape[0]):
         d = distances[i]
         if d >= saturation:

@@ -1,4 +1,4 @@
-"""The simulated Nomad Super Scout of SPEC §6.3: body, wheels, sonar ring and bumpers.
+"""The simulated Nomad Super Scout of thesis §7.3: body, wheels, sonar ring and bumpers.
 
 Angles are in radians, counter-clockwise, 0 straight ahead; lengths in metres, times in
 seconds. The thesis's configuration speaks Nomad units (speed in 0.1 inch/s); the conversion

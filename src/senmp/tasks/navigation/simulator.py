@@ -26,7 +26,7 @@ from senmp.tasks.navigation.world import World, pose_error
 
 
 class Simulator:
-    """A simulated Nomad Super Scout (SPEC §6.3) in ``world``.
+    """A simulated Nomad Super Scout (thesis §7.3) in ``world``.
 
     ``pose`` is ``[x, y, heading]`` (m, m, rad); ``onsets`` counts contact onsets since the
     simulator was made; ``touching`` holds from a contact's onset until the robot is 1 cm clear

@@ -70,7 +70,7 @@ def make_robot(config: Config, spec: NetworkSpec, world: World | None = None) ->
 
 @register("robotserver")
 class NavigationTask(Task):
-    """Robot navigation (SPEC §6.3)."""
+    """Robot navigation (thesis §7.3)."""
 
     stop_if_optimal = False
     parallel_safe = False  # each network starts where the previous one stopped

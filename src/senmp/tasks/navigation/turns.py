@@ -1,4 +1,4 @@
-"""A whole generation of navigation turns as one compiled call (SPEC §6.3, thesis §7.3.2).
+"""A whole generation of navigation turns as one compiled call (thesis §7.3.2).
 
 Each network of the ensemble in turn takes over the robot where the previous one left it (and,
 without ``resetactionpotential``, its neuron state) and drives for ``time`` control steps:
