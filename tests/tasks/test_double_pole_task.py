@@ -107,9 +107,10 @@ def test_track_limit_reaches_the_kernel():
 def test_gruau_solution_test_linear_controller():
     wf, wr, tau = linear_args()
     starts = gruau.GENERALISATION_STARTS
-    lasted, score = kernels.gruau_solution_test(linear_step, wf, wr, tau, 0.07, 100_000, starts,
-                                                True, 2.4, 0.5, 0, 2, 0.0)
-    assert lasted == 100_000
+    lasted, score = kernels.gruau_solution_test(linear_step, wf, wr, tau, 0.07,
+                                                gruau.LONG_TEST_STEPS, starts, True, 2.4, 0.5,
+                                                0, 2, 0.0)
+    assert lasted == gruau.LONG_TEST_STEPS
     per_start = [run_kernel_episode(linear_step, wf, wr, tau, s, True, 1000)[0] == 1000
                  for s in starts]
     assert score == sum(per_start) and 200 <= score < 625
@@ -120,7 +121,8 @@ def test_gruau_solution_test_linear_controller():
 
 def test_gruau_solution_test_stops_after_failed_long_run():
     wf, wr, tau = linear_args()
-    lasted, score = kernels.gruau_solution_test(linear_step, -wf, wr, tau, 0.07, 100_000,
+    lasted, score = kernels.gruau_solution_test(linear_step, -wf, wr, tau, 0.07,
+                                                gruau.LONG_TEST_STEPS,
                                                 gruau.GENERALISATION_STARTS, True, 2.4, 0.5, 0,
                                                 2, 0.0)
     assert lasted < 100 and score == -1
@@ -228,7 +230,7 @@ def test_gruau_protocol_fitness_and_champion_test(dpv, dpv_solution):
     assert ev.solved.sum() <= 1 and (not ev.solved.any() or ev.solved[champ])
     lasted, score = kernels.gruau_solution_test(
         task.spec.step, wf[champ], wr[champ], np.ascontiguousarray(pop[champ, :, TAU]), 0.07,
-        100_000, gruau.GENERALISATION_STARTS, True, 2.4, 0.5, 17, 2, 0.0)
+        gruau.LONG_TEST_STEPS, gruau.GENERALISATION_STARTS, True, 2.4, 0.5, 17, 2, 0.0)
     assert ev.extras["long_test_steps"][champ] == lasted
     assert ev.extras["generalisation"][champ] == score
     assert ev.solved[champ] == (score >= 200)
@@ -260,7 +262,7 @@ def test_gruau_solution_is_the_generation_champion_only(dpv):
     # chunk champions 1 and 2 were tested; the generation's champion (1) failed its test
     ev = Evaluation(fitness=np.array([0.05, 0.12, 0.11]), solved=np.array([False, False, True]),
                     extras={"steps": np.array([10, 1000, 1000]),
-                            "long_test_steps": np.array([-1, 100_000, 100_000]),
+                            "long_test_steps": np.array([-1, *[gruau.LONG_TEST_STEPS] * 2]),
                             "generalisation": np.array([-1, 150, 300])})
     assert task.solution_index(ev) is None
     assert task.milestones(ev) == {"balanced_1000": True, "solved": False}

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from senmp.tasks.navigation.geometry import normalise
 from senmp.tasks.navigation.robot import (
     RADIUS,
     WHEEL_BASE,
@@ -14,11 +15,10 @@ from senmp.tasks.navigation.robot import (
     RobotSpec,
     front_sonar_indices,
     nomad_speed,
-    normalise_sonars,
     sonar_angles,
-    wheel_speeds,
 )
 from senmp.tasks.navigation.simulator import Simulator
+from senmp.tasks.navigation.turns import wheel_commands
 from senmp.tasks.navigation.world import World
 
 DEG = math.pi / 180
@@ -141,9 +141,13 @@ class TestSonarReadings:
         assert far.distances[3] == 1.75 and far.inputs()[3] == 1.0
 
     def test_normalise_rule(self):
-        d = np.array([0.0, 1.75, 3.49, 3.5])
-        assert np.allclose(normalise_sonars(d, 3.5, False), [0, 0.5, 3.49 / 3.5, 1])
-        assert np.allclose(normalise_sonars(d, 3.5, True), [0, 0.5, 3.49 / 3.5, 0])
+        d = np.array([0.0, 1.75, 3.49, 3.5, 9.0])
+        out = np.full(7, -1.0)
+        normalise(d, 3.5, False, out, 1)  # at an offset into the input vector
+        assert out[0] == out[6] == -1.0
+        assert np.allclose(out[1:6], [0, 0.5, 3.49 / 3.5, 1, 1])
+        normalise(d, 3.5, True, out, 1)
+        assert np.allclose(out[1:6], [0, 0.5, 3.49 / 3.5, 0, 0])
 
     def test_input_vector_layout(self):
         sim = Simulator(world_of(wall_x(2.0)), RobotSpec(sonarcount=9, bumpers=4))
@@ -184,8 +188,13 @@ class TestKinematics:
         assert sim.pose[0] == pytest.approx(0.0254, abs=1e-12)
 
     def test_wheel_speeds_from_outputs(self):
-        assert wheel_speeds(np.array([0.5, -0.25]), 0.4) == pytest.approx((0.2, -0.1))
-        assert wheel_speeds(np.array([1.0, 0.0, 0.0, 1.0]), 0.4) == pytest.approx((0.4, -0.4))
+        """Thesis §7.3.2: v = y·v_max with two outputs, (y1 − y2)·v_max with four, clipped to
+        ±v_max; the output neurons start at ``out0`` of the network's output vector."""
+        y = np.array([9.0, 0.5, -0.25])
+        assert wheel_commands(y, 1, 2, 0.4) == pytest.approx((0.2, -0.1))
+        y = np.array([9.0, 9.0, 1.0, 0.0, 0.0, 1.0])
+        assert wheel_commands(y, 2, 4, 0.4) == pytest.approx((0.4, -0.4))
+        assert wheel_commands(np.array([3.0, -2.0]), 0, 2, 0.4) == pytest.approx((0.4, -0.4))
 
 
 class TestCollisions:

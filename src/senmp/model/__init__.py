@@ -13,7 +13,7 @@ from senmp.model.genome import (
     initial_population,
     population_sha256,
 )
-from senmp.model.kernel import network_step, new_state, run_steps
+from senmp.model.kernel import network_step
 from senmp.model.network import (
     KIND_BIAS,
     KIND_HIDDEN,
@@ -26,6 +26,5 @@ from senmp.model.weights import lateral_interaction, lateral_weights
 __all__ = [
     "FEEDBACK", "GENE_NAMES", "KIND_BIAS", "KIND_HIDDEN", "KIND_INPUT", "KIND_OUTPUT", "N_GENES",
     "PHASE", "SIGMA", "TAU", "X", "Y", "NetworkSpec", "diameters", "initial_population",
-    "lateral_interaction", "lateral_weights", "network_step", "new_state", "population_sha256",
-    "run_steps",
+    "lateral_interaction", "lateral_weights", "network_step", "population_sha256",
 ]

@@ -9,10 +9,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
-from senmp.model.network import OP_FORWARD, OP_LAYER, NetworkSpec
+from senmp.model.network import OP_FORWARD, OP_LAYER
 
 LINEAR, THRESHOLD, TANH, LOGISTIC, PULSED = 0, 1, 2, 3, 4
 
@@ -86,18 +85,3 @@ def network_step(program, wf, wr, tau, v, y, inputs):
             _add_blocks(wf, blocks, ops[i, 1], ops[i, 2], v, y)
         else:
             _add_blocks(wr, blocks, ops[i, 1], ops[i, 2], v, y)
-
-
-@njit(cache=True)
-def run_steps(program, wf, wr, tau, v, y, inputs, outputs):
-    """Run ``inputs.shape[0]`` steps, writing the whole output vector ``y`` of each step into
-    ``outputs`` ``(T, n)``. The state ``v``, ``y`` carries on from what it was."""
-    for t in range(inputs.shape[0]):
-        network_step(program, wf, wr, tau, v, y, inputs[t])
-        outputs[t, :] = y
-
-
-def new_state(spec: NetworkSpec, count: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Zero action potentials and outputs, ``(n,)`` or ``(count, n)``."""
-    shape = (spec.n,) if count is None else (count, spec.n)
-    return np.zeros(shape), np.zeros(shape)

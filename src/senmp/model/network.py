@@ -57,24 +57,12 @@ class NetworkSpec:
         return compiled_step(self.program)
 
     @property
-    def input_slice(self) -> slice:
-        return slice(0, self.n_sensory + self.n_bias)
-
-    @property
-    def sensory_slice(self) -> slice:
-        return slice(0, self.n_sensory)
-
-    @property
     def output_slice(self) -> slice:
         return slice(self.layer_start[-1], self.layer_stop[-1])
 
     @property
     def n_outputs(self) -> int:
         return self.layer_stop[-1] - self.layer_start[-1]
-
-    def layer_slice(self, layer_id: str) -> slice:
-        i = self.layer_ids.index(layer_id)
-        return slice(self.layer_start[i], self.layer_stop[i])
 
     @classmethod
     def from_config(cls, net: NetworkConfig) -> NetworkSpec:

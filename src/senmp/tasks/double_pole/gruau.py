@@ -14,6 +14,7 @@ from numba import njit
 EPISODE_STEPS = 1_000
 """Length of the fitness episode and of each generalisation trial."""
 LONG_TEST_STEPS = 100_000
+"""Steps of NEAT's long test, the first half of its solution test (the system's ``time``)."""
 START_THETA1 = 0.07
 """Initial angle of the long pole, radians (about 4 degrees)."""
 DAMPING_WINDOW = 100

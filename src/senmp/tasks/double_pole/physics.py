@@ -41,12 +41,9 @@ FAILURE_ANGLE = 0.628329
 TRACK_LIMIT = 2.4
 
 X, X_DOT, THETA1, THETA1_DOT, THETA2, THETA2_DOT = range(6)
-STATE_NAMES = ("x", "x_dot", "theta1", "theta1_dot", "theta2", "theta2_dot")
 
 INPUT_SCALE = np.array([4.8, 2.0, 0.52, 2.0, 0.52, 2.0])
 """Divisors that bring each state variable near [−1, 1] before it reaches the network."""
-NONMARKOV_VARIABLES = np.array([X, THETA1, THETA2])
-"""State variables seen without velocity information (DPNV)."""
 
 
 @njit(cache=True, inline="always")

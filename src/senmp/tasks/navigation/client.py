@@ -20,8 +20,8 @@ import numpy as np
 from senmp import __version__
 from senmp.errors import SenmpError
 from senmp.tasks.navigation import protocol as P
-from senmp.tasks.navigation.geometry import in_rectangle
-from senmp.tasks.navigation.robot import RobotSpec, normalise_sonars
+from senmp.tasks.navigation.geometry import in_rectangle, normalise
+from senmp.tasks.navigation.robot import RobotSpec
 
 
 class RobotServerError(SenmpError):
@@ -194,8 +194,8 @@ class RemoteRobot:
 
     def inputs(self) -> np.ndarray:
         out = np.zeros(self.robot.n_inputs)
-        out[: self.robot.sonarcount] = normalise_sonars(
-            self.distances, self.robot.saturation_range, self.robot.closehighmeasurements)
+        normalise(np.ascontiguousarray(self.distances, dtype=np.float64),
+                  self.robot.saturation_range, self.robot.closehighmeasurements, out, 0)
         out[self.robot.sonarcount:] = self.bumpers
         return out
 

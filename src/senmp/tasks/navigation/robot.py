@@ -142,23 +142,3 @@ class RobotSpec:
             "sonar_range_m": self.saturation_range,
             "bumper_sectors_rad": [[float(a), float(b)] for a, b in bumper_sectors(self.bumpers)],
         }
-
-
-def normalise_sonars(distances: np.ndarray, saturation: float, close_high: bool) -> np.ndarray:
-    """Sonar distances (m) to network inputs in [0, 1]: d / range, saturated readings
-    (d ≥ range, no echo) as 1, or as 0 with ``closehighmeasurements`` (**D**)."""
-    d = np.asarray(distances, dtype=np.float64)
-    out = d / saturation
-    out[d >= saturation] = 0.0 if close_high else 1.0
-    return out
-
-
-def wheel_speeds(outputs: np.ndarray, max_speed: float) -> tuple[float, float]:
-    """Left and right wheel speeds (m/s) from the network's 2 or 4 outputs (thesis §7.3.2):
-    ``v_k = y_k·v_max`` or ``v_k = (y_k1 − y_k2)·v_max``; output 0 (and 1) drives the left wheel."""
-    y = np.asarray(outputs, dtype=np.float64)
-    if y.shape[0] == 2:
-        left, right = y[0], y[1]
-    else:
-        left, right = y[0] - y[1], y[2] - y[3]
-    return (float(np.clip(left, -1, 1) * max_speed), float(np.clip(right, -1, 1) * max_speed))
