@@ -67,7 +67,8 @@ def test_foreign_or_shared_temp_dir_is_refused(monkeypatch, tmp_path):
     """A ``senmp-<uid>`` directory that others may write is not used (it could feed us compiled
     code); with no user cache either, Numba is left to its own choice."""
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
-    monkeypatch.setenv("XDG_CACHE_HOME", "/proc/senmp-not-writable")
+    (tmp_path / "a-file").write_text("")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "a-file"))  # no directory can go here
     monkeypatch.setattr(_numba_cache.tempfile, "tempdir", str(tmp_path))
     shared = tmp_path / f"senmp-{os.getuid()}"
     shared.mkdir()
