@@ -1,6 +1,6 @@
 """The comparison protocol of the literature (Gruau et al. 1996, as NEAT's ``pole2`` code runs it).
 
-SPEC §6.2, ``protocol='gruau'``: each network is scored by one 1,000-step episode from
+docs/double_pole.md, ``protocol='gruau'``: each network is scored by one 1,000-step episode from
 θ1 = 0.07 rad with the damping fitness, which rewards balancing and penalises oscillation of
 the cart and the long pole; a candidate counts as a solution when it balances 100,000 steps
 from that start and then at least 200 of the 625 generalisation starts for 1,000 steps each.
@@ -14,6 +14,7 @@ from numba import njit
 EPISODE_STEPS = 1_000
 """Length of the fitness episode and of each generalisation trial."""
 LONG_TEST_STEPS = 100_000
+"""Steps of NEAT's long test, the first half of its solution test (the system's ``time``)."""
 START_THETA1 = 0.07
 """Initial angle of the long pole, radians (about 4 degrees)."""
 DAMPING_WINDOW = 100
