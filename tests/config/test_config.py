@@ -157,7 +157,7 @@ def test_cli_prints_one_line_and_exits_2(tmp_path, args):
     assert proc.stdout == ""
     lines = proc.stderr.strip().splitlines()
     assert lines == [f"{bad}:{_line_of(bad.read_text(), 'configs')}: attribute 'configs' of "
-                     f"<senmp>: -4 is too small (allowed: an integer >= 2)"]
+                     f"<senmp>: -4 is too small (allowed: an integer >= 2 and <= 10000000)"]
 
 
 def test_cli_missing_file(tmp_path):

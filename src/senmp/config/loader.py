@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
-from senmp.config.schema import Attr, attr_error, read_attrs
+from senmp.config.schema import Attr, attr_error, quoted, read_attrs, shown
 from senmp.config.types import (
     CONNECTION_ATTRS,
     CONTROLLER_ATTRS,
@@ -47,7 +46,7 @@ def _children(node: Node, path: str, allowed: tuple[str, ...]) -> list[Node]:
             names = ", ".join(f"<{a}>" for a in allowed) or "none"
             raise ConfigError(
                 path, child.line, f"unknown element inside <{node.tag}>",
-                element=child.tag, allowed=f"allowed: {names}",
+                element=shown(child.tag), allowed=f"allowed: {names}",
             )
     return node.children
 
@@ -55,7 +54,7 @@ def _children(node: Node, path: str, allowed: tuple[str, ...]) -> list[Node]:
 def parse_config(root: Node, path: str) -> Config:
     if root.tag != "controller":
         raise ConfigError(path, root.line, "the root element must be <controller>",
-                          element=root.tag)
+                          element=shown(root.tag))
     top = read_attrs(root, CONTROLLER_ATTRS, path)
     kids = _children(root, path, (*SYSTEMS, "senmp"))
     systems = [k for k in kids if k.tag in SYSTEMS]
@@ -78,7 +77,41 @@ def parse_config(root: Node, path: str) -> Config:
     senmp = _parse_senmp(senmps[0], path)
     config = Config(epochs=top["epochs"], system=system, senmp=senmp, source=path)
     _check_system(config, sys_node, senmps[0], path)
+    _check_memory(config, senmps[0], path)
     return config
+
+
+MEMORY_LIMIT = 4 * 2**30
+"""Bytes the arrays of one generation may need: ensemble, weight matrices and node logs."""
+
+
+def array_bytes(config: Config) -> dict[str, int]:
+    """Bytes of the float64 arrays one generation of ``config`` holds, by name: the ensemble
+    ``(N, n, 6)``, the weight matrices ``2 × (N, n, n)`` and the node logs ``(N, time, n)``."""
+    net = config.network
+    n = sum(la.size for la in net.layers) + net.biasnodes
+    size = config.senmp.configs
+    out = {"ensemble": size * n * 6 * 8, "weight matrices": 2 * size * n * n * 8}
+    sysc = config.system
+    if isinstance(sysc, RobotServerConfig):
+        logs = config.senmp.enablenodeoutputlog + config.senmp.enablenodeactionpotentiallog
+        out["node logs"] = logs * size * sysc.time * n * 8
+    return out
+
+
+def _check_memory(config: Config, senmp_node: Node, path: str) -> None:
+    """Refuse sizes whose arrays could not be allocated: at validation, not during the run."""
+    parts = array_bytes(config)
+    total = sum(parts.values())
+    if total <= MEMORY_LIMIT:
+        return
+    n = sum(la.size for la in config.network.layers) + config.network.biasnodes
+    detail = ", ".join(f"{k} {v / 2**30:.3g} GiB" for k, v in parts.items() if v)
+    raise attr_error(
+        senmp_node, path, "configs", f"{config.senmp.configs} networks of {n} neurons would "
+        f"need {total / 2**30:.3g} GiB ({detail})",
+        f"allowed: at most {MEMORY_LIMIT // 2**30} GiB of float64 arrays per generation",
+    )
 
 
 def _parse_senmp(node: Node, path: str) -> SenmpConfig:
@@ -125,7 +158,7 @@ def _parse_network(node: Node, path: str) -> NetworkConfig:
     for n in layer_nodes:
         v = read_attrs(n, LAYER_ATTRS, path)
         if v["id"] in lnode:
-            raise attr_error(n, path, "id", f"layer '{v['id']}' is defined twice")
+            raise attr_error(n, path, "id", f"layer {quoted(v['id'])} is defined twice")
         if v["time"] not in fwd:
             raise attr_error(n, path, "time", f"slot {v['time']} is outside the forward interval",
                              f"allowed: {fwd.begin}..{fwd.end}")
@@ -148,8 +181,8 @@ def _parse_network(node: Node, path: str) -> NetworkConfig:
         for attr, names in (("from", (v["source"],)), ("to", v["targets"])):
             for name in names:
                 if name not in lnode:
-                    raise attr_error(n, path, attr, f"no layer with id '{name}'",
-                                     "allowed: " + ", ".join(f"'{i}'" for i in lnode))
+                    raise attr_error(n, path, attr, f"no layer with id {quoted(name)}",
+                                     "allowed: " + ", ".join(quoted(i) for i in lnode))
         if len(v["functions"]) != len(v["times"]):
             raise attr_error(n, path, "time", f"{len(v['times'])} slot(s) for "
                              f"{len(v['functions'])} function(s)",
@@ -176,8 +209,9 @@ def _parse_network(node: Node, path: str) -> NetworkConfig:
             for target in v["targets"]:
                 key = (v["source"], target, fn)
                 if key in seen_edges:
-                    raise attr_error(n, path, "to", f"the {fn} edges {v['source']} -> {target} "
-                                     f"are already made on line {seen_edges[key]}")
+                    edge = f"{shown(v['source'])} -> {shown(target)}"
+                    raise attr_error(n, path, "to", f"the {fn} edges {edge} are already made "
+                                     f"on line {seen_edges[key]}")
                 seen_edges[key] = n.line
         connections.append(Connection(**v, line=n.line))
 
@@ -222,13 +256,25 @@ def _check_system(config: Config, sys_node: Node, senmp_node: Node, path: str) -
         raise attr_error(senmp_node, path, "configs", "the EA needs two parents")
 
 
+_ESCAPES = {"&": "&amp;", "<": "&lt;", ">": "&gt;", "'": "&apos;", '"': "&quot;",
+            "\t": "&#9;", "\n": "&#10;", "\r": "&#13;"}
+_ESCAPE_TABLE = str.maketrans(_ESCAPES)
+
+
+def quote_attribute(text: str) -> str:
+    """``text`` as an XML attribute value in single quotes that parses back to exactly
+    ``text``: markup characters, both quotes and the whitespace that attribute normalisation
+    would turn into spaces are written as references."""
+    return "'" + text.translate(_ESCAPE_TABLE) + "'"
+
+
 def _element(tag: str, schema: tuple[Attr, ...], obj: object, indent: str, close: bool) -> str:
     parts = []
     for a in schema:
         value = getattr(obj, a.py)
         if value is None:
             continue
-        parts.append(f"{a.name}={quoteattr(a.format(value))}".replace('"', "'"))
+        parts.append(f"{a.name}={quote_attribute(a.format(value))}")
     pad = "\n" + indent + " " * (len(tag) + 2)
     body = " ".join(parts) if len(parts) <= 5 else pad.join(parts)
     return f"{indent}<{tag} {body}{'/' if close else ''}>" if parts else f"{indent}<{tag}>"

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import re
+import unicodedata
 from dataclasses import dataclass
 from typing import Any
 
@@ -10,6 +12,43 @@ from senmp.config.xmltree import Node
 from senmp.errors import ConfigError
 
 REQUIRED = object()
+SHOWN_CHARS = 40
+"""Characters of a value quoted in an error message; the rest is cut (one short line)."""
+MAX_DIGITS = 30
+"""Digits an integer may have: beyond every bound of the schema, refused before ``int()``."""
+_INT = re.compile(r"[+-]?[0-9]+")
+_FLOAT = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
+def shown(text: str) -> str:
+    """``text`` for an error message: control characters and line breaks escaped, at most
+    :data:`SHOWN_CHARS` characters (then ``…``), so that the message stays one short line."""
+    cut = text[:SHOWN_CHARS]
+    out = "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii")
+                  for c in cut)
+    return out + ("…" if len(text) > SHOWN_CHARS else "")
+
+
+def quoted(text: str) -> str:
+    """``'text'`` as :func:`shown` cuts it."""
+    return f"'{shown(text)}'"
+
+
+def text_problem(text: str) -> str | None:
+    """Why ``text`` cannot be a text attribute, or ``None``.
+
+    Text attributes (layer ids, the world path, the host) are kept exactly as written, and
+    :func:`~senmp.config.loader.config_to_xml` writes them back exactly: quotes, ``&``, ``<``,
+    ``>`` and any non-ASCII character round-trip. Control characters (tabs, line breaks) are
+    refused, and so is whitespace at either end, which XML attribute normalisation and the
+    reading of lists would not keep.
+    """
+    bad = next((c for c in text if unicodedata.category(c) == "Cc"), None)
+    if bad is not None:
+        return f"{quoted(text)} contains the control character U+{ord(bad):04X}"
+    if text != text.strip():
+        return f"{quoted(text)} has whitespace at its start or end"
+    return None
 
 
 @dataclass(frozen=True)
@@ -47,7 +86,7 @@ class Attr:
             if self.low is not None:
                 parts.append(f"{'>' if self.low_open else '>='} {_num(self.low)}")
             if self.high is not None:
-                parts.append(f"<= {_num(self.high)}")
+                parts.append(("and " if self.low is not None else "") + f"<= {_num(self.high)}")
             return "allowed: " + " ".join(parts)
         if self.kind == "strlist":
             return "allowed: comma-separated names"
@@ -55,36 +94,37 @@ class Attr:
 
     def parse(self, text: str) -> Any:
         """Return the typed value of ``text``, or raise ``ValueError`` with what is wrong."""
+        if self.kind == "str":
+            problem = text_problem(text)
+            if problem is not None:
+                raise ValueError(problem)
+            return text
         s = text.strip()
         if self.kind == "bool":
             if s not in ("true", "false"):
-                raise ValueError(f"'{text}' is not a boolean")
+                raise ValueError(f"{quoted(text)} is not a boolean")
             return s == "true"
         if self.kind == "int":
             return self._range(_int(s))
         if self.kind == "float":
-            try:
-                v = float(s)
-            except ValueError:
-                raise ValueError(f"'{text}' is not a number") from None
-            if not math.isfinite(v):
-                raise ValueError(f"'{text}' is not a finite number")
-            return self._range(v)
+            return self._range(_float(s))
         if self.kind == "choice":
             if s not in self.choices:
-                raise ValueError(f"'{text}' is not a known value")
-            return s
-        if self.kind == "str":
+                raise ValueError(f"{quoted(text)} is not a known value")
             return s
         items = [p.strip() for p in s.split(",")]
         if not s or any(not p for p in items):
-            raise ValueError(f"'{text}' has an empty item")
+            raise ValueError(f"{quoted(text)} has an empty item")
         if self.kind == "intlist":
             return tuple(self._range(_int(p)) for p in items)
         if self.kind == "choicelist":
             bad = [p for p in items if p not in self.choices]
             if bad:
-                raise ValueError(f"'{bad[0]}' is not a known value")
+                raise ValueError(f"{quoted(bad[0])} is not a known value")
+        for p in items:
+            problem = text_problem(p)
+            if problem is not None:
+                raise ValueError(problem)
         return tuple(items)
 
     def format(self, value: Any) -> str:
@@ -106,14 +146,31 @@ class Attr:
 
 
 def _int(s: str) -> int:
-    try:
-        return int(s)
-    except ValueError:
-        raise ValueError(f"'{s}' is not an integer") from None
+    """A plain ASCII decimal integer with an optional sign (``int()`` alone would also take
+    ``'1_000'`` and other scripts' digits)."""
+    if not _INT.fullmatch(s):
+        raise ValueError(f"{quoted(s)} is not an integer")
+    if len(s.lstrip("+-")) > MAX_DIGITS:
+        raise ValueError(f"{quoted(s)} is too {'small' if s.startswith('-') else 'large'}")
+    return int(s)
+
+
+def _float(s: str) -> float:
+    """A plain ASCII decimal number such as ``-1.5e-3`` (``float()`` alone would also take
+    ``'nan'``, ``'infinity'``, ``'1_0'`` and other scripts' digits)."""
+    if s.lstrip("+-").lower() in ("nan", "inf", "infinity"):
+        raise ValueError(f"{quoted(s)} is not a finite number")
+    if not _FLOAT.fullmatch(s):
+        raise ValueError(f"{quoted(s)} is not a number")
+    v = float(s)
+    if not math.isfinite(v):
+        raise ValueError(f"{quoted(s)} is not a finite number")
+    return v
 
 
 def _num(v: float) -> str:
-    return str(int(v)) if float(v).is_integer() else str(v)
+    """A bound or value as the files write it: ``24``, ``0.05``, ``1e+200``."""
+    return str(int(v)) if float(v).is_integer() and abs(v) < 1e15 else repr(float(v))
 
 
 def read_attrs(node: Node, schema: tuple[Attr, ...], path: str) -> dict[str, Any]:
@@ -127,7 +184,7 @@ def read_attrs(node: Node, schema: tuple[Attr, ...], path: str) -> dict[str, Any
             known = ", ".join(a.name for a in schema)
             raise ConfigError(
                 path, node.attr_lines.get(name, node.line), "unknown attribute",
-                element=node.tag, attribute=name, allowed=f"known: {known}",
+                element=shown(node.tag), attribute=shown(name), allowed=f"known: {known}",
             )
     out: dict[str, Any] = {}
     for a in schema:

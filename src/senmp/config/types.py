@@ -16,11 +16,12 @@ LAYER_TYPES = ("input", "hidden", "output")
 EDGE_FUNCTIONS = ("forward", "recurrent")
 METHODS = ("factoredsampling", "ea")
 
-CONTROLLER_ATTRS = (Attr("epochs", "int", low=1, doc="maximum number of generations"),)
+CONTROLLER_ATTRS = (Attr("epochs", "int", low=1, high=10_000_000,
+                         doc="maximum number of generations"),)
 
 LAYER_ATTRS = (
     Attr("id", "str"),
-    Attr("size", "int", low=1),
+    Attr("size", "int", low=1, high=100_000),
     Attr("type", "choice", "hidden", choices=LAYER_TYPES),
     Attr("function", "choice", choices=NODE_FUNCTIONS),
     Attr("time", "int", low=0),
@@ -38,12 +39,12 @@ INTERVAL_ATTRS = (
 )
 NETWORK_ATTRS = (
     Attr("format", "int", 1, low=1, high=1),
-    Attr("biasnodes", "int", 0, low=0),
+    Attr("biasnodes", "int", 0, low=0, high=100_000),
 )
 SENMP_ATTRS = (
-    Attr("configs", "int", low=2, doc="ensemble (population) size N"),
-    Attr("offsetradius", "float", 0.0, low=0),
-    Attr("offsetsigma", "float", 0.05, low=0, low_open=True, doc="initial 2*sigma^2"),
+    Attr("configs", "int", low=2, high=10_000_000, doc="ensemble (population) size N"),
+    Attr("offsetradius", "float", 0.0, low=0, high=1000),
+    Attr("offsetsigma", "float", 0.05, low=0, low_open=True, high=1000, doc="initial 2*sigma^2"),
     Attr("normalizephase", "bool", True),
     Attr("normalizefeedback", "bool", False),
     Attr("normalizetau", "bool", False),
@@ -51,40 +52,41 @@ SENMP_ATTRS = (
     Attr("locksigma", "bool", False),
     Attr("enablenodeoutputlog", "bool", False),
     Attr("enablenodeactionpotentiallog", "bool", False),
-    Attr("lambda", "float", 0.01, low=0, low_open=True, field="lambda_"),
+    Attr("lambda", "float", 0.01, low=0, low_open=True, high=1, field="lambda_"),
     Attr("method", "choice", "factoredsampling", choices=METHODS),
     Attr("seed", "int", None, low=0),
-    Attr("normalizationradius", "float", None, low=0),
+    Attr("normalizationradius", "float", None, low=0, high=1000),
 )
 XOR_ATTRS = (
     Attr("mseenabled", "bool", False),
     Attr("enabletau", "bool", True),
     Attr("enablefeedback", "bool", True),
-    Attr("mse", "float", 0.0, low=0),
+    Attr("mse", "float", 0.0, low=0, high=1e6),
     Attr("stopifoptimal", "bool", True),
     Attr("enablelog", "bool", False),
 )
 DOUBLE_POLE_ATTRS = (
-    Attr("time", "int", 100_000, low=1, doc="steps to balance"),
-    Attr("polelength", "float", 1.0, low=0, low_open=True, doc="full length of pole 1 (m)"),
+    Attr("time", "int", 100_000, low=1, high=10_000_000, doc="steps to balance"),
+    Attr("polelength", "float", 1.0, low=0.05, high=10, doc="full length of pole 1 (m)"),
     Attr("nonmarkov", "bool", False),
     Attr("stopifoptimal", "bool", True),
-    Attr("tracklimit", "float", 2.4, low=0, low_open=True),
+    Attr("tracklimit", "float", 2.4, low=0.1, high=100, doc="half-length of the track (m)"),
     Attr("protocol", "choice", "thesis", choices=("thesis", "gruau")),
 )
 ROBOT_ATTRS = (
     Attr("host", "str", "localhost"),
     Attr("port", "int", 7020, low=1, high=65535),
-    Attr("time", "int", 200, low=1, doc="control steps per network"),
+    Attr("time", "int", 200, low=1, high=100_000, doc="control steps per network"),
     Attr("bumpers", "int", 2, low=0, high=4),
-    Attr("maxspeed", "float", 200.0, low=0, low_open=True, doc="Nomad units, 0.1 inch/s"),
+    Attr("maxspeed", "float", 200.0, low=0, low_open=True, high=1000,
+         doc="Nomad units, 0.1 inch/s"),
     Attr("sonarrange", "float", 100.0, low=0, low_open=True, high=100),
     Attr("closehighmeasurements", "bool", False),
     Attr("enablelog", "bool", False),
     Attr("collideanddie", "bool", False),
     Attr("sonarcount", "int", 7, low=1, high=16),
     Attr("world", "str", None),
-    Attr("collisionpenalty", "float", 0.2, low=0),
+    Attr("collisionpenalty", "float", 0.2, low=0, high=1e6),
     Attr("connect", "bool", False, doc="drive the robot server at host:port, not the simulator"),
 )
 

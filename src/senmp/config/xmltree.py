@@ -7,7 +7,9 @@ configuration error can name the exact place in the file.
 
 from __future__ import annotations
 
+import os
 import re
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from xml.etree.ElementTree import ParseError
@@ -16,6 +18,11 @@ from defusedxml import DefusedXmlException
 from defusedxml.ElementTree import DefusedXMLParser
 
 from senmp.errors import ConfigError
+
+MAX_FILE_BYTES = 16 * 1024 * 1024
+"""Largest configuration file read (the thesis files are about 2 kB)."""
+_ATTRIBUTE = re.compile(rb"""\s*([^\s=/>]+)\s*=\s*(?:"[^"]*"|'[^']*')""")
+_TAG_NAME = re.compile(rb"<[^\s/>]+")
 
 
 @dataclass
@@ -38,12 +45,25 @@ class _Builder:
         self.root: Node | None = None
 
     def _attr_lines(self, start: int, line: int, names: list[str]) -> dict[str, int]:
-        end = self.raw.find(b">", start)
-        tag_text = self.raw[start : end if end >= 0 else len(self.raw)]
-        out = {}
+        """The line of each attribute of the start tag at byte ``start``, in one pass.
+
+        The parser reports attributes in document order, so the k-th ``name='value'`` of the
+        tag text is ``names[k]``; each attribute's line is the tag's line plus the line breaks
+        before it. (An attribute that cannot be matched falls back to the tag's line.)
+        """
+        out = dict.fromkeys(names, line)
+        m = _TAG_NAME.match(self.raw, start)
+        if m is None:
+            return out
+        pos, current = m.end(), line
         for name in names:
-            m = re.search(rb"[\s]" + re.escape(name.encode()) + rb"\s*=", tag_text)
-            out[name] = line + (tag_text[: m.start() + 1].count(b"\n") if m else 0)
+            a = _ATTRIBUTE.match(self.raw, pos)
+            if a is None:
+                break
+            current += self.raw.count(b"\n", pos, a.start(1))
+            out[name] = current
+            current += self.raw.count(b"\n", a.start(1), a.end())
+            pos = a.end()
         return out
 
     def start(self, tag: str, attrs: dict[str, str]) -> None:
@@ -68,14 +88,31 @@ class _Builder:
         return self.root
 
 
+def read_bounded(path: str) -> bytes:
+    """The bytes of the regular file ``path``, at most :data:`MAX_FILE_BYTES` of them.
+
+    A missing, unreadable or non-regular file (a directory, a device such as ``/dev/zero``, a
+    pipe) is a :class:`ConfigError` naming the path; nothing beyond the limit is read.
+    """
+    try:
+        info = os.stat(path)
+        if not stat.S_ISREG(info.st_mode):
+            what = "a directory" if stat.S_ISDIR(info.st_mode) else "a device, pipe or socket"
+            raise ConfigError(path, None, f"cannot read file: it is {what}, not a regular file")
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(path, None, f"cannot read file: {exc.strerror or exc}") from None
+    return raw
+
+
 def parse_xml(source: str | Path, raw: bytes | None = None) -> Node:
     """Parse an XML file (or ``raw`` bytes labelled ``source``) into a :class:`Node` tree."""
     path = str(source)
-    if raw is None:
-        try:
-            raw = Path(source).read_bytes()
-        except OSError as exc:
-            raise ConfigError(path, None, f"cannot read file: {exc.strerror}") from None
+    raw = read_bounded(path) if raw is None else raw
+    if len(raw) > MAX_FILE_BYTES:
+        raise ConfigError(path, None, f"larger than {MAX_FILE_BYTES // 2**20} MiB, too large "
+                          "for a configuration")
     builder = _Builder(raw)
     parser = DefusedXMLParser(target=builder, forbid_dtd=True)
     builder.parser = parser
