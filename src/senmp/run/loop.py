@@ -153,7 +153,7 @@ class Run:
         population = self.search.ask()
         size = population.shape[0]
         draws = self.task.draw(size, evaluation_generator(self.seed, g))
-        ev = evaluator.evaluate(population, draws)
+        ev = evaluator.evaluate(population, draws).sanitised()  # NaN/inf: fitness 0, unsolved
         fitness = np.asarray(ev.fitness, dtype=np.float64)
         st = self.state
         before = st["evaluations"]
@@ -175,6 +175,7 @@ class Run:
             "generation": g, "evaluations": evaluations, "best_fitness": best,
             "mean_fitness": float(fitness.mean()), "min_fitness": float(fitness.min()),
             "mean_diameter": float(diam.mean()),
+            "nonfinite": int(np.count_nonzero(ev.extras["nonfinite"])),
         }
         row.update(self.task.metrics(ev))
         st["generation"], st["evaluations"] = g, evaluations

@@ -26,6 +26,25 @@ class Evaluation:
     solved: np.ndarray
     extras: dict[str, np.ndarray] = field(default_factory=dict)
 
+    def sanitised(self) -> Evaluation:
+        """This evaluation with every non-finite result counted as a failure.
+
+        A network is *non-finite* when its task flagged it (``extras["nonfinite"]``: a NaN or
+        infinity in its genes, weights, state or outputs) or its fitness is not finite. Such a
+        network gets fitness 0, the minimum (fitness is >= 0), and is never solved; the flags
+        are ``extras["nonfinite"]``. The one place where NaN/inf is turned into failure, for
+        every task and every caller (the run loop, :func:`senmp.evaluate`).
+        """
+        fitness = np.asarray(self.fitness, dtype=np.float64)
+        flagged = ~np.isfinite(fitness)
+        if "nonfinite" in self.extras:
+            flagged |= np.asarray(self.extras["nonfinite"], dtype=bool)
+        return Evaluation(
+            fitness=np.where(flagged, 0.0, fitness),
+            solved=np.asarray(self.solved, dtype=bool) & ~flagged,
+            extras={**self.extras, "nonfinite": flagged},
+        )
+
     @classmethod
     def concat(cls, parts: list[Evaluation]) -> Evaluation:
         """Join the evaluations of consecutive chunks of one ensemble."""
@@ -35,6 +54,15 @@ class Evaluation:
             solved=np.concatenate([p.solved for p in parts]),
             extras={k: np.concatenate([p.extras[k] for p in parts]) for k in keys},
         )
+
+
+def finite_networks(*arrays: np.ndarray) -> np.ndarray:
+    """Per network, whether every entry of ``arrays`` (each with networks on axis 0: genes,
+    weight matrices, time constants) is finite, ``(N,)`` bool."""
+    ok = np.ones(len(arrays[0]), dtype=bool)
+    for a in arrays:
+        ok &= np.isfinite(np.asarray(a).reshape(len(a), -1)).all(axis=1)
+    return ok
 
 
 class Task:

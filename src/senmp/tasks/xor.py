@@ -6,6 +6,8 @@ step each, action potentials reset before each pattern. Fitness is 1/(MSE + ε),
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -13,7 +15,7 @@ from senmp.config.types import Config, XorSystemConfig
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
-from senmp.tasks.base import Evaluation, Task, register
+from senmp.tasks.base import Evaluation, Task, finite_networks, register
 
 PATTERNS = np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0], [1.0, 1.0]])
 TARGETS = np.array([0.0, 1.0, 1.0, 0.0])
@@ -21,7 +23,15 @@ EPSILON = 0.001
 
 
 @njit
-def _respond(step, wf, wr, tau, patterns, out_start, out_stop):
+def _finite(a):
+    for k in range(a.shape[0]):
+        if not math.isfinite(a[k]):
+            return False
+    return True
+
+
+@njit
+def _respond(step, wf, wr, tau, patterns, out_start, out_stop, nonfinite):
     size, n = tau.shape
     out = np.empty((size, patterns.shape[0], out_stop - out_start))
     v = np.zeros(n)
@@ -32,15 +42,26 @@ def _respond(step, wf, wr, tau, patterns, out_start, out_stop):
             y[:] = 0.0
             step(wf[i], wr[i], tau[i], v, y, patterns[p])
             out[i, p, :] = y[out_start:out_stop]
+            if not (_finite(v) and _finite(y)):
+                nonfinite[i] = True
     return out
+
+
+def respond(spec: NetworkSpec, population: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Outputs ``(N, 4, n_outputs)`` of every network for the four XOR patterns, and which
+    networks met a NaN or infinity ``(N,)``: in a gene, a weight, a potential or an output
+    (a threshold node turns a NaN potential into a finite 0, so outputs alone would hide it)."""
+    wf, wr = lateral_weights(spec, population)
+    tau = np.ascontiguousarray(population[..., TAU])
+    sl = spec.output_slice
+    nonfinite = ~finite_networks(population, wf, wr)
+    out = _respond(spec.step, wf, wr, tau, PATTERNS, sl.start, sl.stop, nonfinite)
+    return out, nonfinite
 
 
 def responses(spec: NetworkSpec, population: np.ndarray) -> np.ndarray:
     """Outputs ``(N, 4, n_outputs)`` of every network for the four XOR patterns."""
-    wf, wr = lateral_weights(spec, population)
-    tau = np.ascontiguousarray(population[..., TAU])
-    sl = spec.output_slice
-    return _respond(spec.step, wf, wr, tau, PATTERNS, sl.start, sl.stop)
+    return respond(spec, population)[0]
 
 
 @register("xorsystem")
@@ -54,9 +75,13 @@ class XorTask(Task):
         self.stop_if_optimal = self.system.stopifoptimal
 
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None = None) -> Evaluation:
-        out = responses(self.spec, population)[..., 0]
-        mse = np.mean((out - TARGETS) ** 2, axis=1)
-        return Evaluation(fitness=1.0 / (mse + EPSILON), solved=mse == 0.0, extras={"mse": mse})
+        """Fitness 1/(MSE + ε); a network that met a NaN or infinity fails: fitness 0, MSE
+        infinite (so neither criterion can count it)."""
+        out, nonfinite = respond(self.spec, population)
+        mse = np.mean((out[..., 0] - TARGETS) ** 2, axis=1)
+        mse[nonfinite | ~np.isfinite(mse)] = np.inf
+        return Evaluation(fitness=1.0 / (mse + EPSILON), solved=mse == 0.0,
+                          extras={"mse": mse, "nonfinite": nonfinite}).sanitised()
 
     def _ensemble_solved(self, ev: Evaluation) -> bool:
         return bool(np.mean(ev.extras["mse"]) <= self.system.mse)

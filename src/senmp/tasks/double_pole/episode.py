@@ -12,14 +12,35 @@ import numpy as np
 from numba import njit
 
 from senmp.tasks.double_pole.gruau import EPISODE_STEPS, damping_fitness, jiggle
-from senmp.tasks.double_pole.physics import FORCE_MAG, act, bang_bang, failed, scaled_inputs
+from senmp.tasks.double_pole.physics import (
+    FORCE_MAG,
+    act,
+    all_finite,
+    bang_bang,
+    failed,
+    scaled_inputs,
+)
 
 
 @njit(inline="always")
 def _force(y, out0, n_out, midpoint):
+    """The bang-bang force of the outputs, NaN when an output is NaN or infinite: a comparison
+    would turn such an output into a finite force; the NaN instead reaches the state, where
+    :func:`failed` ends the episode. (``(a + b) * 0.0`` is 0 exactly for finite outputs.)"""
     if n_out == 2:
-        return bang_bang(y[out0], y[out0 + 1])
-    return FORCE_MAG if y[out0] >= midpoint else -FORCE_MAG
+        return bang_bang(y[out0], y[out0 + 1]) + (y[out0] + y[out0 + 1]) * 0.0
+    return (FORCE_MAG if y[out0] >= midpoint else -FORCE_MAG) + y[out0] * 0.0
+
+
+@njit(inline="always")
+def _finished_finite(state, v, y, reset_on_nonfinite):
+    """Whether the episode ended with finite cart, poles and neurons; if not and
+    ``reset_on_nonfinite``, the neurons are zeroed (no network inherits a NaN state)."""
+    ok = all_finite(state) and all_finite(v) and all_finite(y)
+    if not ok and reset_on_nonfinite:
+        v[:] = 0.0
+        y[:] = 0.0
+    return ok
 
 
 @njit
@@ -59,13 +80,16 @@ def episode(step, wf, wr, tau, v, y, state, markov, max_steps, track_limit, half
 @njit
 def thesis_population(step, wf, wr, tau, theta1, markov, max_steps, track_limit, half_length_1,
                       out0, n_out, midpoint, reset, v, y):
-    """Balanced steps of every network ``(N,)`` from θ1 = ``theta1[i]``, the thesis protocol.
+    """Balanced steps of every network ``(N,)`` from θ1 = ``theta1[i]``, the thesis protocol,
+    and which episodes met a NaN or infinity ``(N,)`` bool.
 
     ``v``/``y`` ``(n,)`` are the neuron state; with ``reset`` they are zeroed before each
-    network, otherwise each network inherits what the previous one left.
+    network, otherwise each network inherits what the previous one left (zeros after a
+    non-finite one).
     """
     size = wf.shape[0]
     steps = np.empty(size, np.int64)
+    nonfinite = np.zeros(size, np.bool_)
     state = np.empty(6)
     no_jiggles = np.empty(0)
     no_record = np.empty((0, 7))
@@ -78,17 +102,19 @@ def thesis_population(step, wf, wr, tau, theta1, markov, max_steps, track_limit,
         steps[i] = episode(step, wf[i], wr[i], tau[i], v, y, state, markov, max_steps,
                            track_limit, half_length_1, out0, n_out, midpoint, no_jiggles,
                            no_record)
-    return steps
+        nonfinite[i] = not _finished_finite(state, v, y, True)
+    return steps, nonfinite
 
 
 @njit
 def gruau_population(step, wf, wr, tau, start_theta1, markov, track_limit, half_length_1,
                      out0, n_out, midpoint, reset, v, y):
     """Damping fitness and balanced steps of every network's 1,000-step episode from
-    θ1 = ``start_theta1`` (Gruau protocol)."""
+    θ1 = ``start_theta1`` (Gruau protocol), and which episodes met a NaN or infinity."""
     size = wf.shape[0]
     fitness = np.empty(size)
     steps = np.empty(size, np.int64)
+    nonfinite = np.zeros(size, np.bool_)
     state = np.empty(6)
     jiggles = np.empty(EPISODE_STEPS)
     no_record = np.empty((0, 7))
@@ -102,7 +128,8 @@ def gruau_population(step, wf, wr, tau, start_theta1, markov, track_limit, half_
                            track_limit, half_length_1, out0, n_out, midpoint, jiggles,
                            no_record)
         fitness[i] = damping_fitness(jiggles, steps[i])
-    return fitness, steps
+        nonfinite[i] = not _finished_finite(state, v, y, True)
+    return fitness, steps, nonfinite
 
 
 @njit
@@ -110,7 +137,8 @@ def gruau_solution_test(step, wf, wr, tau, start_theta1, long_steps, starts, mar
                         track_limit, half_length_1, out0, n_out, midpoint):
     """NEAT's solution test of one network: balanced steps of the long run from θ1 =
     ``start_theta1`` and, if it lasted all ``long_steps``, how many of ``starts`` it balances
-    for 1,000 steps (−1 when the long run failed). The network is reset before every trial."""
+    for 1,000 steps (−1 when the long run failed). The network is reset before every trial; a
+    trial that meets a NaN or infinity fails."""
     n = tau.shape[0]
     v = np.zeros(n)
     y = np.zeros(n)
@@ -120,7 +148,7 @@ def gruau_solution_test(step, wf, wr, tau, start_theta1, long_steps, starts, mar
     no_record = np.empty((0, 7))
     lasted = episode(step, wf, wr, tau, v, y, state, markov, long_steps, track_limit,
                      half_length_1, out0, n_out, midpoint, no_jiggles, no_record)
-    if lasted < long_steps:
+    if lasted < long_steps or not _finished_finite(state, v, y, False):
         return lasted, -1
     score = 0
     for s in range(starts.shape[0]):
@@ -129,6 +157,6 @@ def gruau_solution_test(step, wf, wr, tau, start_theta1, long_steps, starts, mar
         state[:] = starts[s]
         if episode(step, wf, wr, tau, v, y, state, markov, EPISODE_STEPS, track_limit,
                    half_length_1, out0, n_out, midpoint, no_jiggles,
-                   no_record) == EPISODE_STEPS:
+                   no_record) == EPISODE_STEPS and _finished_finite(state, v, y, False):
             score += 1
     return lasted, score

@@ -120,12 +120,25 @@ def act(state, force, half_length_1=HALF_LENGTH_1):
 
 @njit(cache=True, inline="always")
 def failed(state, track_limit):
-    """The cart left the track (|x| > ``track_limit``) or a pole fell beyond 36 degrees."""
-    return (
-        abs(state[0]) > track_limit
-        or abs(state[2]) > FAILURE_ANGLE
-        or abs(state[4]) > FAILURE_ANGLE
+    """The cart left the track (|x| > ``track_limit``) or a pole fell beyond 36 degrees.
+
+    Written as "not within bounds" so that a NaN anywhere in x, θ1 or θ2 (every comparison
+    with NaN is false) counts as failed, never as balanced.
+    """
+    return not (
+        abs(state[0]) <= track_limit
+        and abs(state[2]) <= FAILURE_ANGLE
+        and abs(state[4]) <= FAILURE_ANGLE
     )
+
+
+@njit(cache=True)
+def all_finite(a):
+    """Every entry of the 1-D array ``a`` is finite (no NaN, no infinity)."""
+    for k in range(a.shape[0]):
+        if not math.isfinite(a[k]):
+            return False
+    return True
 
 
 @njit(cache=True, inline="always")

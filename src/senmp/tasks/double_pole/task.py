@@ -22,7 +22,7 @@ from senmp.config.types import Config, DoublePoleSystemConfig
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
-from senmp.tasks.base import Evaluation, Task, register
+from senmp.tasks.base import Evaluation, Task, finite_networks, register
 from senmp.tasks.double_pole import episode as kernels
 from senmp.tasks.double_pole import gruau, physics
 
@@ -59,41 +59,50 @@ class Setup:
 
 def evaluate_networks(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray,
                       draws: np.ndarray | None, setup: Setup, v: np.ndarray,
-                      y: np.ndarray) -> Evaluation:
+                      y: np.ndarray, genes_finite: np.ndarray | None = None) -> Evaluation:
     """Evaluate N networks given as arrays for ``step`` (``wf[i]``, ``wr[i]``, ``tau[i]``) under
     ``setup``'s protocol; ``v``/``y`` the neuron state carried when ``setup.reset`` is false.
 
     The SENMP task and the benchmark's peer networks share this, hence one protocol and one
-    way of counting for both.
+    way of counting for both. A network with a NaN or infinity in its weights, its genes
+    (``genes_finite`` false), its state or its outputs fails (:meth:`Evaluation.sanitised`).
     """
     s = setup
+    weights_finite = finite_networks(wf, wr, tau)
+    if genes_finite is not None:
+        weights_finite &= genes_finite
     if s.protocol == "gruau":
-        fitness, steps = kernels.gruau_population(
+        fitness, steps, nonfinite = kernels.gruau_population(
             step, wf, wr, tau, gruau.START_THETA1, s.markov, s.track_limit, s.half_length_1,
             s.out0, s.n_out, s.midpoint, s.reset, v, y,
         )
         size = len(fitness)
+        ev = Evaluation(fitness=fitness, solved=np.zeros(size, dtype=bool),
+                        extras={"steps": steps, "nonfinite": nonfinite | ~weights_finite})
+        ev = ev.sanitised()
         long_steps = np.full(size, -1, np.int64)
         score = np.full(size, -1, np.int64)
-        champ = int(np.argmax(fitness))
-        long_steps[champ], score[champ] = kernels.gruau_solution_test(
-            step, wf[champ], wr[champ], tau[champ], gruau.START_THETA1, s.time,
-            gruau.GENERALISATION_STARTS, s.markov, s.track_limit, s.half_length_1, s.out0,
-            s.n_out, s.midpoint,
-        )
-        return Evaluation(
-            fitness=fitness, solved=score >= gruau.GENERALISATION_PASS,
-            extras={"steps": steps, "long_test_steps": long_steps, "generalisation": score},
-        )
+        champ = int(np.argmax(ev.fitness))
+        if not ev.extras["nonfinite"][champ]:
+            long_steps[champ], score[champ] = kernels.gruau_solution_test(
+                step, wf[champ], wr[champ], tau[champ], gruau.START_THETA1, s.time,
+                gruau.GENERALISATION_STARTS, s.markov, s.track_limit, s.half_length_1, s.out0,
+                s.n_out, s.midpoint,
+            )
+        ev.solved = score >= gruau.GENERALISATION_PASS
+        ev.extras.update(long_test_steps=long_steps, generalisation=score)
+        return ev
     if draws is None or len(draws) != len(wf):
         raise ValueError("the thesis protocol needs one start angle per network (draw())")
     theta1 = np.ascontiguousarray(draws, dtype=np.float64)
-    steps = kernels.thesis_population(
+    steps, nonfinite = kernels.thesis_population(
         step, wf, wr, tau, theta1, s.markov, s.time, s.track_limit, s.half_length_1, s.out0,
         s.n_out, s.midpoint, s.reset, v, y,
     )
-    return Evaluation(fitness=steps.astype(np.float64), solved=steps >= s.time,
-                      extras={"steps": steps, "theta1": theta1})
+    return Evaluation(
+        fitness=steps.astype(np.float64), solved=steps >= s.time,
+        extras={"steps": steps, "theta1": theta1, "nonfinite": nonfinite | ~weights_finite},
+    ).sanitised()
 
 
 @register("doublepolesystem")
@@ -125,7 +134,8 @@ class DoublePoleTask(Task):
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
         wf, wr = lateral_weights(self.spec, population)
         tau = np.ascontiguousarray(population[..., TAU])
-        return evaluate_networks(self.spec.step, wf, wr, tau, draws, self.setup, self._v, self._y)
+        return evaluate_networks(self.spec.step, wf, wr, tau, draws, self.setup, self._v, self._y,
+                                 finite_networks(population))
 
     def solution_index(self, evaluation: Evaluation) -> int | None:
         """Thesis protocol: the first network that balanced ``time`` steps. Gruau protocol:
@@ -143,7 +153,8 @@ class DoublePoleTask(Task):
 
     def milestones(self, evaluation: Evaluation) -> dict[str, bool]:
         steps = evaluation.extras["steps"]
-        return {"balanced_1000": bool(np.any(steps >= 1000)),
+        finite = ~evaluation.extras.get("nonfinite", np.zeros(steps.size, dtype=bool))
+        return {"balanced_1000": bool(np.any((steps >= 1000) & finite)),
                 "solved": self.solution_index(evaluation) is not None}
 
     def metrics(self, evaluation: Evaluation) -> dict[str, float]:

@@ -20,7 +20,7 @@ from senmp.errors import ConfigError, RunError, SenmpError
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
-from senmp.tasks.base import Evaluation, Task, register
+from senmp.tasks.base import Evaluation, Task, finite_networks, register
 from senmp.tasks.navigation.robot import NOMAD_UNIT, RobotSpec
 from senmp.tasks.navigation.rosmap import MapError
 from senmp.tasks.navigation.simulator import Simulator
@@ -38,6 +38,7 @@ class Turns:
     steps: np.ndarray
     homed: np.ndarray
     start_pose: np.ndarray  # (N, 3) where each network took over
+    nonfinite: np.ndarray  # (N,) bool: met a NaN or infinity (genes, weights, neurons, outputs)
     node_outputs: np.ndarray | None = None  # (N, time, n)
     action_potentials: np.ndarray | None = None
     trace: np.ndarray | None = None  # (N, time + 1, 2)
@@ -107,7 +108,8 @@ class NavigationTask(Task):
         path = np.full((size, steps + 1, 2), np.nan) if trace else np.zeros((0, 0, 0))
         out = Turns(fitness=np.zeros(size), distance=np.zeros(size),
                     onsets=np.zeros(size, dtype=np.int64), steps=np.zeros(size, dtype=np.int64),
-                    homed=np.zeros(size, dtype=np.int64), start_pose=np.zeros((size, 3)))
+                    homed=np.zeros(size, dtype=np.int64), start_pose=np.zeros((size, 3)),
+                    nonfinite=~finite_networks(population, wf, wr))
         if isinstance(self.robot, Simulator):
             self._drive_compiled(wf, wr, tau, node_y, node_v, path, out)
         else:
@@ -130,7 +132,7 @@ class NavigationTask(Task):
                   sim.robot.closehighmeasurements, sim.sectors, sim.robot.max_wheel_speed,
                   out_slice.start, out_slice.stop - out_slice.start, goal, start,
                   node_y, node_v, path, out.fitness, out.distance, out.onsets, out.steps,
-                  out.homed, out.start_pose)
+                  out.homed, out.start_pose, out.nonfinite)
         sim.distances[:] = sim.sonar_distances()
 
     # -- the Task interface ------------------------------------------------------------------------
@@ -141,13 +143,13 @@ class NavigationTask(Task):
         extras = {"distance": turns.distance, "onsets": turns.onsets.astype(np.float64),
                   "steps": turns.steps.astype(np.float64), "homed": turns.homed.astype(np.float64),
                   "start_pose": turns.start_pose, "start_v": start_v, "start_y": start_y,
-                  "start_robot": start_robot}
+                  "start_robot": start_robot, "nonfinite": turns.nonfinite}
         if turns.node_outputs is not None:
             extras["node_outputs"] = turns.node_outputs
         if turns.action_potentials is not None:
             extras["action_potentials"] = turns.action_potentials
         return Evaluation(fitness=turns.fitness, solved=np.zeros(turns.fitness.size, dtype=bool),
-                          extras=extras)
+                          extras=extras).sanitised()
 
     def metrics(self, evaluation: Evaluation) -> dict[str, float]:
         ex = evaluation.extras
@@ -238,6 +240,9 @@ def drive_python(step, wf, wr, tau, v, y, robot, system: RobotServerConfig, rese
         done = 0
         for t in range(system.time):
             step(wf[i], wr[i], tau[i], v, y, robot.inputs())
+            if not np.isfinite(y[out_slice]).all():
+                out.nonfinite[i] = True
+                break
             if node_y.shape[0]:
                 node_y[i, t] = y
             if node_v.shape[0]:
@@ -250,6 +255,11 @@ def drive_python(step, wf, wr, tau, v, y, robot, system: RobotServerConfig, rese
                 path[i, t + 1] = robot.pose[:2]
             if system.collideanddie and new > 0:
                 break
+        if not (np.isfinite(v).all() and np.isfinite(y).all()):
+            out.nonfinite[i] = True
+        if out.nonfinite[i]:
+            v[:] = 0.0
+            y[:] = 0.0
         s = float(np.hypot(*(robot.pose[:2] - start[:2])))
         out.distance[i], out.onsets[i], out.steps[i] = s, count, done
         out.fitness[i] = turn_fitness(s, count, system.collisionpenalty)

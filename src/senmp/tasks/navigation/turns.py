@@ -48,6 +48,22 @@ def wheel_commands(y, out0, n_out, top_speed):
     return left * top_speed, right * top_speed
 
 
+@njit(cache=True, inline="always")
+def _outputs_finite(y, out0, n_out):
+    for k in range(out0, out0 + n_out):
+        if not math.isfinite(y[k]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def _finite(a):
+    for k in range(a.shape[0]):
+        if not math.isfinite(a[k]):
+            return False
+    return True
+
+
 @njit
 def send_home(pose, start, flags, bumpers, cull, local, nloc, segs, reach, sectors):
     """Put the robot back at the start pose (a turn ended in the goal region)."""
@@ -67,7 +83,7 @@ def run_turns(step, wf, wr, tau, v, y, reset, steps, die, penalty,
               pose, flags, bumpers, cull, local, nloc, segs, reach, angles, offsets, max_range,
               close_high, sectors, top_speed, out0, n_out, goal, start,
               log_y, log_v, trace,
-              fitness, distance, onsets, taken, homed, start_pose):
+              fitness, distance, onsets, taken, homed, start_pose, nonfinite):
     """Drive every network of the ensemble in order; results into the ``(N,)`` output arrays.
 
     ``start_pose`` ``(N, 3)`` receives the pose at each take-over. ``step`` is the network's
@@ -76,6 +92,10 @@ def run_turns(step, wf, wr, tau, v, y, reset, steps, die, penalty,
     and are left as the last network handed over. ``goal`` is ``[x0, y0, x1, y1]`` or empty. Logs
     ``(N, steps, n)`` and the trace ``(N, steps + 1, 2)`` are written when non-empty; steps
     after a ``collideanddie`` end stay as they were.
+
+    A network whose outputs become NaN or infinite ends its turn there, before the robot moves
+    on them; it is flagged in ``nonfinite`` (as is one whose neurons end the turn non-finite),
+    and the next network takes over zeroed neurons rather than a NaN state.
     """
     size = wf.shape[0]
     n_s = angles.shape[0]
@@ -107,6 +127,9 @@ def run_turns(step, wf, wr, tau, v, y, reset, steps, die, penalty,
             for k in range(n_b):
                 inputs[n_s + k] = bumpers[k]
             step(wf[i], wr[i], tau[i], v, y, inputs)
+            if not _outputs_finite(y, out0, n_out):
+                nonfinite[i] = True
+                break
             if want_y:
                 log_y[i, t, :] = y
             if want_v:
@@ -121,6 +144,11 @@ def run_turns(step, wf, wr, tau, v, y, reset, steps, die, penalty,
                 trace[i, t + 1, 1] = pose[1]
             if die and new > 0:
                 break
+        if not (_finite(v) and _finite(y)):
+            nonfinite[i] = True
+        if nonfinite[i]:
+            v[:] = 0.0
+            y[:] = 0.0
         s = math.hypot(pose[0] - x0, pose[1] - y0)
         distance[i] = s
         onsets[i] = count
