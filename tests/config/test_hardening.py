@@ -8,6 +8,7 @@ a bounded file read, and exact round trips of text attributes through ``config_t
 from __future__ import annotations
 
 import os
+import threading
 import time
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
@@ -201,16 +202,36 @@ def test_missing_directory_and_unreadable_files(tmp_path):
             load_config(path)
         msg = str(info.value)
         assert msg.startswith(str(path)) and part in msg and len(msg.splitlines()) == 1
-    fifo = tmp_path / "pipe.xml"
-    os.mkfifo(fifo)
-    with pytest.raises(ConfigError, match="not a regular file"):
-        load_config(fifo)  # would block in open() for a writer
+    with pytest.raises(ConfigError, match="a device or socket, not a regular file"):
+        load_config("/dev/null")
     if os.geteuid() != 0:
         locked = tmp_path / "locked.xml"
         locked.write_text(XOR)
         locked.chmod(0)
         with pytest.raises(ConfigError, match="Permission denied"):
             load_config(locked)
+
+
+def test_a_pipe_is_read_within_the_limit(tmp_path):
+    fifo = tmp_path / "pipe.xml"
+    os.mkfifo(fifo)
+
+    def write(data: bytes) -> None:
+        try:
+            with open(fifo, "wb") as fh:
+                fh.write(data)
+        except BrokenPipeError:  # the reader stopped at the limit
+            pass
+
+    for data, ok in ((XOR.encode(), True), (b" " * (MAX_FILE_BYTES + 4096), False)):
+        writer = threading.Thread(target=write, args=(data,))
+        writer.start()
+        if ok:
+            assert load_config(fifo).senmp.configs == 24
+        else:
+            with pytest.raises(ConfigError, match="larger than 16 MiB"):
+                load_config(fifo)
+        writer.join(timeout=10)
 
 
 def test_files_over_the_size_limit_are_refused(tmp_path):
@@ -251,7 +272,7 @@ def test_text_that_cannot_round_trip_is_refused(new):
 
 
 TEXT = st.text(st.sampled_from(list("ab'\"&<>;,\t\n\r é€𝛌\x85\xa0#")) | st.characters(
-    blacklist_categories=("Cs",), blacklist_characters="\x00"), min_size=1, max_size=12)
+    exclude_categories=("Cs",), exclude_characters="\x00"), min_size=1, max_size=12)
 
 
 def _xml_char(c: str) -> bool:

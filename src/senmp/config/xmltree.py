@@ -89,15 +89,16 @@ class _Builder:
 
 
 def read_bounded(path: str) -> bytes:
-    """The bytes of the regular file ``path``, at most :data:`MAX_FILE_BYTES` of them.
+    """The bytes of the file ``path``, at most :data:`MAX_FILE_BYTES` + 1 of them.
 
-    A missing, unreadable or non-regular file (a directory, a device such as ``/dev/zero``, a
-    pipe) is a :class:`ConfigError` naming the path; nothing beyond the limit is read.
+    A pipe is read too (``senmp validate <(...)``, ``/dev/stdin``). A missing or unreadable
+    file, a directory, a device such as ``/dev/zero`` or a socket is a :class:`ConfigError`
+    naming the path; nothing beyond the limit is read.
     """
     try:
         info = os.stat(path)
-        if not stat.S_ISREG(info.st_mode):
-            what = "a directory" if stat.S_ISDIR(info.st_mode) else "a device, pipe or socket"
+        if not (stat.S_ISREG(info.st_mode) or stat.S_ISFIFO(info.st_mode)):
+            what = "a directory" if stat.S_ISDIR(info.st_mode) else "a device or socket"
             raise ConfigError(path, None, f"cannot read file: it is {what}, not a regular file")
         with open(path, "rb") as fh:
             raw = fh.read(MAX_FILE_BYTES + 1)
