@@ -167,13 +167,26 @@ def _rejection_seconds(text: str) -> float:
     return best
 
 
-def test_many_attributes_are_rejected_in_linear_time():
-    small, large = _many_attributes(2_000), _many_attributes(20_000)
-    t_small, t_large = _rejection_seconds(small), _rejection_seconds(large)
-    # linear: ~10x; the quadratic search of each attribute in the whole tag took ~100x
-    # (and 55 s for 20,000). The floor keeps a tiny t_small from inflating the ratio.
-    assert t_large < 5.0
-    assert t_large / max(t_small, 2e-3) < 35
+def test_many_attributes_are_rejected_in_linear_time(monkeypatch):
+    """One pass over the tag: each attribute is matched once, each match starting where the
+    previous one ended (the quadratic version searched the whole tag for every attribute,
+    55 s for 20,000). The wall-time bound is a guard with a wide margin, not a target."""
+    from senmp.config import xmltree
+
+    calls: list[int] = []
+    pattern = xmltree._ATTRIBUTE
+
+    class Counting:
+        def match(self, raw: bytes, pos: int):
+            calls.append(pos)
+            return pattern.match(raw, pos)
+
+    monkeypatch.setattr(xmltree, "_ATTRIBUTE", Counting())
+    large = _many_attributes(20_000)
+    assert _rejection_seconds(large) < 5.0
+    per_parse = calls[: len(calls) // 3]
+    assert len(per_parse) == 20_001  # epochs and a0 … a19999, once each
+    assert all(a < b for a, b in zip(per_parse, per_parse[1:], strict=False))
 
 
 def test_attribute_lines_in_a_long_tag():
