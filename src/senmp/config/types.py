@@ -10,11 +10,12 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from senmp.config.schema import Attr
+from senmp.search.base import METHOD_NAMES
 
 NODE_FUNCTIONS = ("linear", "threshold", "tanh", "logistic", "pulsed")
 LAYER_TYPES = ("input", "hidden", "output")
 EDGE_FUNCTIONS = ("forward", "recurrent")
-METHODS = ("factoredsampling", "ea")
+METHODS = METHOD_NAMES  # the search methods, listed once in senmp.search.base.SEARCHES
 
 CONTROLLER_ATTRS = (Attr("epochs", "int", low=1, doc="maximum number of generations"),)
 

@@ -16,7 +16,8 @@ from senmp.model.genome import diameters, population_sha256
 from senmp.model.network import NetworkSpec
 from senmp.run.evaluators import Evaluator, make_evaluator
 from senmp.run.records import LOGS, RunDirectory
-from senmp.search.senmp import Senmp, evaluation_generator, mutation_params, search_generator
+from senmp.search.base import Search, make_search, restore_search
+from senmp.search.senmp import evaluation_generator
 from senmp.tasks.base import Evaluation, Task, make_task
 
 
@@ -83,10 +84,7 @@ class Run:
             if initial_population.shape != expected:
                 raise RunError(f"the initial ensemble has shape {initial_population.shape}, "
                                f"this configuration needs {expected}")
-            self.search = Senmp(initial_population, search_generator(seed),
-                                mutation_params(self.config), self.config.senmp.method)
-        else:
-            self.search = Senmp.from_config(self.config, self.spec.n, seed)
+        self.search: Search = make_search(self.config, self.spec, seed, initial_population)
         self.directory = _directory
         if out is not None and _directory is None:
             self.directory = RunDirectory.create(out, self.config)
@@ -107,11 +105,12 @@ class Run:
         config = directory.config()
         run = cls(config, seed=run_state["seed"], workers=workers, backend=backend,
                   hooks=hooks, _directory=directory)
-        run.search = Senmp.from_state_dict(search_state)
+        run.search = restore_search(search_state, str(directory.path / "checkpoint.npz"),
+                                    config.senmp.method)
         run.state = run_state
         run.task.load_state_dict(task_state)
         if run_state["finished"]:
-            run.final_population = run.search.population.copy()
+            run.final_population = run.search.ask()  # the last ensemble, evaluated, not told
         directory.truncate(run_state["generation"])
         return run
 
@@ -188,10 +187,7 @@ class Run:
             keys = (*LOGS, *self.task.recorded_extras)
             logs = {k: ev.extras[k] for k in keys if k in ev.extras}
             self.directory.append(row, population, fitness, logs)
-            search_state = self.search.state_dict()
-            if st["finished"]:
-                search_state["population"] = population
-            self.directory.write_checkpoint(search_state, st, self.task.state_dict())
+            self.directory.write_checkpoint(self.search.state_dict(), st, self.task.state_dict())
         result = GenerationResult(g, evaluations, population, ev, diam, row, index)
         for hook in self.hooks:
             if hasattr(hook, "after_generation"):

@@ -133,11 +133,15 @@ class RunDirectory:
     # -- checkpoint and summary --------------------------------------------------------------
     def write_checkpoint(self, search: dict[str, Any], run: dict[str, Any],
                          task: dict[str, Any]) -> None:
+        """Replace the checkpoint: the search's state (its header and every array as
+        ``search__<name>``), the run's state and the task's, in one ``.npz`` without pickle."""
         arrays: dict[str, Any] = {
-            "search_population": search["population"],
             "search_header": np.array(search["header"]),
             "run_header": np.array(json.dumps(run)),
         }
+        for key, value in search.items():
+            if key != "header":
+                arrays[f"search__{key}"] = _numeric(value, f"search state {key!r}")
         scalars = {}
         for key, value in task.items():
             if isinstance(value, np.ndarray):
@@ -156,8 +160,12 @@ class RunDirectory:
                            f"stopped before its first generation was evaluated)")
         try:
             with np.load(p, allow_pickle=False) as z:
-                search = {"population": z["search_population"],
-                          "header": str(z["search_header"])}
+                search: dict[str, Any] = {"header": str(z["search_header"])}
+                for key in z.files:
+                    if key.startswith("search__"):
+                        search[key[8:]] = z[key]
+                if "search_population" in z.files:  # the format before search__ arrays
+                    search["population"] = z["search_population"]
                 run = json.loads(str(z["run_header"]))
                 task: dict[str, Any] = json.loads(str(z["task_header"]))
                 for key in z.files:
@@ -171,6 +179,14 @@ class RunDirectory:
 
     def write_summary(self, summary: dict[str, Any]) -> None:
         atomic_write_text(self.path / SUMMARY, json.dumps(summary, indent=2) + "\n")
+
+
+def _numeric(value: Any, what: str) -> np.ndarray:
+    """``value`` as a numeric array (a checkpoint holds no objects, so it loads without pickle)."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "biuf":
+        raise TypeError(f"{what}: a checkpoint stores numeric arrays, not {arr.dtype}")
+    return arr
 
 
 def _fmt(v: float) -> str:

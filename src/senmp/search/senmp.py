@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from senmp.config.types import Config
-from senmp.model.genome import initial_population
+from senmp.model.genome import initial_population as _initial_population
+from senmp.search.base import Search, checked_fitness
 from senmp.search.operators import METHODS, MutationParams, mutate
+
+if TYPE_CHECKING:
+    from senmp.config.types import Config
 
 SEARCH_STREAM = 0
 EVALUATION_STREAM = 1
@@ -29,6 +32,7 @@ def evaluation_generator(seed: int, generation: int) -> np.random.Generator:
 
 
 def mutation_params(config: Config) -> MutationParams:
+    """The mutation switches of ``config``'s ``<senmp>`` and system."""
     s = config.senmp
     return MutationParams(
         lambda_=s.lambda_, normalize_phase=s.normalizephase,
@@ -39,9 +43,10 @@ def mutation_params(config: Config) -> MutationParams:
     )
 
 
-class Senmp:
+class Senmp(Search):
     """The SENMP search: ``ask()`` the ensemble to evaluate, ``tell(fitness)`` to migrate it.
 
+    One class for both recombinations, ``method='factoredsampling'`` and ``method='ea'``.
     ``generation`` counts the generations told so far (0 before the first ``tell``), and
     ``evaluations`` the networks evaluated.
     """
@@ -51,6 +56,8 @@ class Senmp:
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r} (known: {', '.join(METHODS)})")
         self.population = np.ascontiguousarray(population, dtype=np.float64)
+        if self.population.ndim != 3 or self.population.shape[2] != 6:
+            raise ValueError(f"an ensemble is (N, n, 6), got shape {self.population.shape}")
         self.rng = rng
         self.params = params
         self.method = method
@@ -58,17 +65,25 @@ class Senmp:
         self.evaluations = 0
 
     @classmethod
-    def from_config(cls, config: Config, n_neurons: int, seed: int) -> Senmp:
-        """A fresh search for ``config`` (an initial ensemble drawn from the seed)."""
+    def from_config(cls, config: Config, n_neurons: int, seed: int,
+                    initial_population: np.ndarray | None = None) -> Senmp:
+        """A fresh search for ``config`` (an initial ensemble drawn from the seed, unless one
+        is given)."""
         rng = search_generator(seed)
         params = mutation_params(config)
         s = config.senmp
-        pop = initial_population(
+        if initial_population is not None:
+            return cls(initial_population, rng, params, s.method)
+        pop = _initial_population(
             s.configs, n_neurons, rng, lambda_=s.lambda_, offset_radius=s.offsetradius,
             offset_sigma=s.offsetsigma, enable_tau=params.enable_tau,
             enable_feedback=params.enable_feedback,
         )
         return cls(pop, rng, params, s.method)
+
+    @property
+    def population_size(self) -> int:
+        return int(self.population.shape[0])
 
     def ask(self) -> np.ndarray:
         """The ensemble to evaluate next, ``(N, n, 6)`` (a copy)."""
@@ -76,10 +91,7 @@ class Senmp:
 
     def tell(self, fitness: np.ndarray) -> None:
         """Resample the ensemble in proportion to ``fitness`` and mutate it."""
-        fitness = np.asarray(fitness, dtype=np.float64)
-        if fitness.shape != (self.population.shape[0],):
-            raise ValueError(f"expected {self.population.shape[0]} fitness values, "
-                             f"got shape {fitness.shape}")
+        fitness = checked_fitness(fitness, self.population_size)
         parents = METHODS[self.method](self.population, fitness, self.rng)
         self.population = mutate(parents, self.rng, self.params)
         self.generation += 1
@@ -100,6 +112,7 @@ class Senmp:
 
     @classmethod
     def from_state_dict(cls, state: dict[str, Any]) -> Senmp:
+        """The search of :meth:`state_dict` (also reads checkpoints of earlier versions)."""
         header = json.loads(str(state["header"]))
         rng = np.random.Generator(np.random.PCG64())
         rng.bit_generator.state = header["rng"]

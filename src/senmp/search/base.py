@@ -1,0 +1,125 @@
+"""What every search method provides to the run loop, and the one list of methods.
+
+A search proposes an ensemble ``(N, n, 6)`` (``ask``), learns its fitness (``tell``) and can be
+written down and restored exactly (``state_dict`` / ``from_state_dict``): arrays plus one JSON
+header, no pickle. The run loop drives any :class:`Search`; the ``method`` attribute of
+``<senmp>`` picks one by its name in :data:`SEARCHES`.
+
+This module imports no configuration or task code, so that ``senmp.config`` can read the
+method names from it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from senmp.errors import RunError, SenmpError
+
+if TYPE_CHECKING:
+    from senmp.config.types import Config
+    from senmp.model.network import NetworkSpec
+
+SEARCHES: dict[str, str] = {
+    "factoredsampling": "senmp.search.senmp:Senmp",
+    "ea": "senmp.search.senmp:Senmp",
+}
+"""The search methods by their ``<senmp method>`` value: ``module:class`` of a :class:`Search`.
+The XML choices, ``senmp validate``, the run loop and the checkpoints all read this table."""
+
+METHOD_NAMES: tuple[str, ...] = tuple(SEARCHES)
+
+
+class Search(ABC):
+    """One search method: ``ask()`` the ensemble to evaluate, ``tell(fitness)`` its fitness.
+
+    ``generation`` counts the generations told so far (0 before the first ``tell``) and
+    ``evaluations`` the networks told. Fitness is maximised, finite and >= 0.
+    """
+
+    method: str
+    generation: int
+    evaluations: int
+
+    @classmethod
+    @abstractmethod
+    def from_config(cls, config: Config, n_neurons: int, seed: int,
+                    initial_population: np.ndarray | None = None) -> Search:
+        """A fresh search for ``config``, every random draw from ``seed``'s search stream."""
+
+    @property
+    @abstractmethod
+    def population_size(self) -> int:
+        """N, the networks of each ``ask()``."""
+
+    @abstractmethod
+    def ask(self) -> np.ndarray:
+        """The ensemble to evaluate next, ``(N, n, 6)`` float64 (a copy; the same until told)."""
+
+    @abstractmethod
+    def tell(self, fitness: np.ndarray) -> None:
+        """The fitness ``(N,)`` of the ensemble last asked; moves to the next generation."""
+
+    @abstractmethod
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue exactly: ``{"header": JSON text, name: ndarray, …}``;
+        the header names the ``method``."""
+
+    @classmethod
+    @abstractmethod
+    def from_state_dict(cls, state: dict[str, Any]) -> Search:
+        """The search that :meth:`state_dict` wrote down, continuing exactly where it was."""
+
+
+def checked_fitness(fitness: np.ndarray, size: int) -> np.ndarray:
+    """``fitness`` as float64 ``(size,)``, finite and >= 0, else ``ValueError``."""
+    f = np.asarray(fitness, dtype=np.float64)
+    if f.shape != (size,):
+        raise ValueError(f"expected {size} fitness values, got shape {f.shape}")
+    if not np.all(np.isfinite(f)) or np.any(f < 0):
+        raise ValueError("fitness must be finite and non-negative")
+    return f
+
+
+def search_class(method: str) -> type[Search]:
+    """The :class:`Search` class registered for ``method``."""
+    target = SEARCHES.get(method)
+    if target is None:
+        raise ValueError(f"unknown method {method!r} (known: {', '.join(SEARCHES)})")
+    module, name = target.split(":")
+    cls: type[Search] = getattr(importlib.import_module(module), name)
+    return cls
+
+
+def make_search(config: Config, spec: NetworkSpec, seed: int,
+                initial_population: np.ndarray | None = None) -> Search:
+    """The search of ``config``'s ``method`` for networks of ``spec``, seeded by ``seed``."""
+    cls = search_class(config.senmp.method)
+    return cls.from_config(config, spec.n, seed, initial_population)
+
+
+def restore_search(state: dict[str, Any], where: str = "checkpoint",
+                   method: str | None = None) -> Search:
+    """The search a checkpoint holds, by the method named in its header (which must be
+    ``method`` when given: the run's configuration).
+
+    A damaged or foreign state is one :class:`RunError` naming ``where``.
+    """
+    try:
+        header = json.loads(str(state["header"]))
+        found = header["method"] if isinstance(header, dict) else None
+        if not isinstance(found, str) or found not in SEARCHES:
+            raise ValueError(f"unknown search method {found!r}")
+        if method is not None and found != method:
+            raise RunError(f"the checkpoint holds a {found!r} search, the configuration "
+                           f"says method={method!r}")
+        return search_class(found).from_state_dict(state)
+    except SenmpError as exc:
+        raise RunError(f"{where}: {exc}") from None
+    except Exception as exc:  # any damage: missing keys, wrong shapes or types
+        raise RunError(f"{where}: the search state cannot be restored "
+                       f"({type(exc).__name__}: {exc})") from None
