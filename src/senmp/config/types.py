@@ -56,6 +56,8 @@ SENMP_ATTRS = (
     Attr("method", "choice", "factoredsampling", choices=METHODS),
     Attr("seed", "int", None, low=0),
     Attr("normalizationradius", "float", None, low=0),
+    Attr("cmasigma", "float", 1.0, low=0, low_open=True,
+         doc="method='cmaes': initial step size in units of the SENMP mutation's steps"),
 )
 XOR_ATTRS = (
     Attr("mseenabled", "bool", False),
@@ -149,6 +151,7 @@ class SenmpConfig:
     method: str
     seed: int | None
     normalizationradius: float | None
+    cmasigma: float
     network: NetworkConfig
 
     @property

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 SEARCHES: dict[str, str] = {
     "factoredsampling": "senmp.search.senmp:Senmp",
     "ea": "senmp.search.senmp:Senmp",
+    "cmaes": "senmp.search.cmaes:CmaEs",
 }
 """The search methods by their ``<senmp method>`` value: ``module:class`` of a :class:`Search`.
 The XML choices, ``senmp validate``, the run loop and the checkpoints all read this table."""
