@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import json
+import re
+import sys
+import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,10 +27,25 @@ from senmp.search import (
 )
 
 SIZE = 6
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "architecture.md"
+EXAMPLE = "random"  # the method that docs/architecture.md adds, "Adding a search method"
 
 
-@pytest.fixture(params=METHOD_NAMES)
-def method(request):
+def _docs_example() -> types.ModuleType:
+    """The ``RandomSearch`` of docs/architecture.md as a module (the code block run as is)."""
+    blocks = re.findall(r"```python\n(.*?)```", DOCS.read_text(), re.S)
+    (code,) = [b for b in blocks if "class RandomSearch(Search)" in b]
+    module = types.ModuleType("senmp_docs_search_example")
+    exec(compile(code, str(DOCS), "exec"), module.__dict__)
+    return module
+
+
+@pytest.fixture(params=(*METHOD_NAMES, EXAMPLE))
+def method(request, monkeypatch):
+    """Every registered method, and the documented example registered as the docs say."""
+    if request.param == EXAMPLE:
+        monkeypatch.setitem(sys.modules, "senmp_docs_search_example", _docs_example())
+        monkeypatch.setitem(SEARCHES, EXAMPLE, "senmp_docs_search_example:RandomSearch")
     return request.param
 
 
