@@ -21,10 +21,12 @@ from senmp.search import (
     METHOD_NAMES,
     SEARCHES,
     Search,
+    Senmp,
     make_search,
     restore_search,
     search_class,
 )
+from senmp.search import METHODS as RECOMBINATIONS
 
 SIZE = 6
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "architecture.md"
@@ -77,6 +79,8 @@ def test_method_names_are_listed_once():
     for name in METHOD_NAMES:
         cls = search_class(name)
         assert issubclass(cls, Search)
+    senmp_family = {name for name in METHOD_NAMES if search_class(name) is Senmp}
+    assert senmp_family == set(RECOMBINATIONS)  # Senmp's recombination by method name
     with pytest.raises(ValueError, match="unknown method 'nope'.*cmaes"):
         search_class("nope")
 
