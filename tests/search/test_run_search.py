@@ -94,7 +94,7 @@ def test_sweep_runs_cmaes_seeds(cmaes_xor, tmp_path):
 
 def test_cli_cmaes_run_resumes_identically_after_ctrl_c(tmp_path):
     """``senmp run`` with method='cmaes', SIGINT after some generations, ``senmp resume``."""
-    epochs = 200
+    epochs = 400
     out = tmp_path / "cli"
     cmd = [sys.executable, "-m", "senmp.cli", "run", str(EXAMPLE), "--seed", "9",
            "--epochs", str(epochs), "--out", str(out), "--quiet"]
