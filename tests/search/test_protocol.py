@@ -206,5 +206,5 @@ def test_a_tampered_search_state_is_one_clear_error(header):
 
 def test_a_state_of_another_method_is_refused(dpv):
     state = _search(dpv, "cmaes").state_dict()
-    with pytest.raises(RunError, match="holds a 'cmaes' search.*method='ea'"):
+    with pytest.raises(RunError, match="holds a search of method='cmaes'.*says method='ea'"):
         restore_search(state, "ckpt", method="ea")

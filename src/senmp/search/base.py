@@ -116,8 +116,8 @@ def restore_search(state: dict[str, Any], where: str = "checkpoint",
         if not isinstance(found, str) or found not in SEARCHES:
             raise ValueError(f"unknown search method {found!r}")
         if method is not None and found != method:
-            raise RunError(f"the checkpoint holds a {found!r} search, the configuration "
-                           f"says method={method!r}")
+            raise RunError(f"the checkpoint holds a search of method={found!r}, the "
+                           f"configuration says method={method!r}")
         return search_class(found).from_state_dict(state)
     except SenmpError as exc:
         raise RunError(f"{where}: {exc}") from None
