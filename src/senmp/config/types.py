@@ -10,11 +10,12 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from senmp.config.schema import Attr
+from senmp.search.base import METHOD_NAMES
 
 NODE_FUNCTIONS = ("linear", "threshold", "tanh", "logistic", "pulsed")
 LAYER_TYPES = ("input", "hidden", "output")
 EDGE_FUNCTIONS = ("forward", "recurrent")
-METHODS = ("factoredsampling", "ea")
+METHODS = METHOD_NAMES  # the search methods, listed once in senmp.search.base.SEARCHES
 
 CONTROLLER_ATTRS = (Attr("epochs", "int", low=1, high=10_000_000,
                          doc="maximum number of generations"),)
@@ -56,6 +57,8 @@ SENMP_ATTRS = (
     Attr("method", "choice", "factoredsampling", choices=METHODS),
     Attr("seed", "int", None, low=0),
     Attr("normalizationradius", "float", None, low=0, high=1000),
+    Attr("cmasigma", "float", 1.0, low=0, low_open=True,
+         doc="method='cmaes': initial step size in units of the SENMP mutation's steps"),
 )
 XOR_ATTRS = (
     Attr("mseenabled", "bool", False),
@@ -150,6 +153,7 @@ class SenmpConfig:
     method: str
     seed: int | None
     normalizationradius: float | None
+    cmasigma: float
     network: NetworkConfig
 
     @property
