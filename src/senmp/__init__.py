@@ -7,6 +7,13 @@ neuron cloud anneals the search.
 
 __version__ = "0.1.0"
 
-from senmp.api import evaluate, load_config, weights  # noqa: E402
-
 __all__ = ["__version__", "evaluate", "load_config", "weights"]
+
+
+def __getattr__(name: str) -> object:
+    """``senmp.evaluate`` etc., imported on first use (``senmp --help`` needs no Numba)."""
+    if name in __all__:
+        from senmp import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'senmp' has no attribute {name!r}")

@@ -3,8 +3,9 @@
 Subcommands of other parts of the package live in their own modules, listed in
 ``EXTENSIONS``; each may define ``register(subparsers)`` (new subcommands, each setting
 ``func=handler`` on its parser), ``add_run_arguments(parser)`` (options of ``senmp run``) and
-``configure_run(args, config) -> config`` (apply those options). A module that is absent or
-whose optional dependencies are missing is skipped.
+``configure_run(args, config) -> config`` (apply those options). Every listed module must
+import (a failure is an internal error); optional third-party dependencies are imported only by
+the subcommand that needs them, which then says what to install.
 """
 
 from __future__ import annotations
@@ -12,82 +13,36 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import sys
+import tempfile
+import traceback
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+from senmp import interrupts
 from senmp.errors import ConfigError, SenmpError
 
 EXTENSIONS = (
-    "senmp.tasks.double_pole.cli",
     "senmp.tasks.navigation.cli",
     "senmp.bench.cli",
     "senmp.viz.cli",
 )
+DEBUG_ENV = "SENMP_DEBUG"
+EXIT_CODES = f"""\
+exit status:
+  0    success
+  1    internal error (a bug: the traceback is saved to a file, or shown with {DEBUG_ENV}=1;
+       please report it)
+  2    bad input: files, arguments, configurations, run directories
+  130  interrupted by Ctrl-C (SIGINT); the run directory can be resumed
+  143  stopped by SIGTERM; the run directory can be resumed
+"""
 
 
 def _extensions() -> list[ModuleType]:
-    mods = []
-    for name in EXTENSIONS:
-        try:
-            mods.append(importlib.import_module(name))
-        except ModuleNotFoundError as exc:
-            missing = exc.name or ""
-            absent = name == missing or name.startswith(missing + ".")
-            optional = missing.split(".")[0] != "senmp"
-            if not (absent or optional):
-                raise
-    return mods
-
-
-# -- progress ---------------------------------------------------------------------------------
-class Progress:
-    """Live display of a run: generation, best/mean fitness, diameter, evaluations (Rich)."""
-
-    def __init__(self, total: int, title: str) -> None:
-        from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
-        from rich.progress import Progress as RichProgress
-
-        self.bar = RichProgress(
-            TextColumn("[bold]{task.description}"), BarColumn(bar_width=20), MofNCompleteColumn(),
-            TextColumn("{task.fields[stats]}"), TimeElapsedColumn(), transient=False,
-        )
-        self.task_id = self.bar.add_task(title, total=total, stats="")
-        self.bar.start()
-
-    def after_generation(self, run: Any, result: Any) -> None:
-        r = result.row
-        stats = (f"best {r['best_fitness']:.4g}  mean {r['mean_fitness']:.4g}  "
-                 f"diameter {r['mean_diameter']:.3g}  evaluations {result.evaluations:,}")
-        if result.solution_index is not None:
-            stats += "  [green]solved"
-        self.bar.update(self.task_id, completed=result.generation, stats=stats)
-
-    def end_of_run(self, run: Any, summary: dict[str, Any]) -> None:
-        self.bar.update(self.task_id, total=summary["generations"],
-                        completed=summary["generations"])
-        self.bar.stop()
-
-    def stop(self) -> None:
-        self.bar.stop()
-
-
-def _print_summary(summary: dict[str, Any], out: Path | None) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
-    table = Table(show_header=False, box=None, pad_edge=False)
-    keys = ("system", "seed", "generations", "evaluations", "solved", "solved_generation",
-            "solved_evaluations", "best_fitness", "wall_seconds")
-    for k in keys:
-        v = summary.get(k)
-        table.add_row(k.replace("_", " "), f"{v:.6g}" if isinstance(v, float) else str(v))
-    for name, g in (summary.get("milestones") or {}).items():
-        table.add_row(f"first {name.replace('_', ' ')}", str(g))
-    if out is not None:
-        table.add_row("run directory", str(out))
-    Console().print(table)
+    return [importlib.import_module(name) for name in EXTENSIONS]
 
 
 # -- commands ---------------------------------------------------------------------------------
@@ -98,27 +53,70 @@ def _default_out(config_path: str, seed: int) -> Path:
     return Path("runs") / f"{Path(config_path).stem}-seed{seed}-{stamp}"
 
 
-def _execute(run: Any, epochs: int | None, quiet: bool, title: str) -> dict[str, Any]:
+def _execute(run: Any, quiet: bool) -> dict[str, Any]:
+    """Run with a progress display; a signal leaves the directory resumable and says so."""
+    from senmp.progress import make_progress, system_name
+
     progress = None
-    if not quiet:
-        progress = Progress(epochs or run.config.epochs, title)
-        progress.bar.update(progress.task_id, completed=run.generation)
-        run.hooks.append(progress)
+    saved = _Saved(run.generation)
+    run.hooks.append(saved)
     try:
-        return run.run(epochs)
-    except KeyboardInterrupt:
+        if not quiet:
+            progress = make_progress(run.config.epochs, system_name(run.config),
+                                     run.generation)
+            run.hooks.append(progress)
+        return run.run()
+    except KeyboardInterrupt as exc:
         if progress is not None:
             progress.stop()
-        where = f"; resume with: senmp resume {run.directory.path}" if run.directory else ""
-        print(f"senmp: interrupted after generation {run.generation}{where}", file=sys.stderr)
-        raise SystemExit(130) from None
+        raise Interrupted(exc, run, saved.generation) from None
+
+
+class _Saved:
+    """The last generation recorded in the run directory (a hook: runs after the checkpoint)."""
+
+    def __init__(self, generation: int) -> None:
+        self.generation = generation
+
+    def after_generation(self, run: Any, result: Any) -> None:
+        self.generation = result.generation
+
+
+class Interrupted(Exception):
+    """A signal ended a run: carries what the one-line message needs."""
+
+    def __init__(self, signal: KeyboardInterrupt, run: Any = None, generation: int = 0) -> None:
+        super().__init__()
+        self.signal = signal
+        self.run = run
+        self.generation = generation
+
+    def message(self) -> str:
+        verb = ("terminated" if isinstance(self.signal, interrupts.Terminated)
+                else "interrupted")
+        run = self.run
+        if run is None:
+            return f"senmp: {verb} before the run started (nothing was written)"
+        where = (f"; resume with: senmp resume {run.directory.path}" if run.directory
+                 else "")
+        return f"senmp: {verb} after generation {self.generation}{where}"
+
+
+def _new_run(task_state: Any = None, **kwargs: Any) -> Any:
+    """``Run(**kwargs)``, its directory created whole or not at all despite a signal."""
+    from senmp.run import Run
+
+    with interrupts.deferred():
+        run = Run(**kwargs)
+        if task_state is not None and hasattr(run.task, "continue_from"):
+            run.task.continue_from(task_state)
+    return run
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from senmp.config import load_config
-    from senmp.run import Run
     from senmp.run.loop import fresh_seed
 
     config = load_config(args.file)
@@ -140,29 +138,31 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise SenmpError(f"{args.from_run}: the run has no evaluated generation to start from")
         initial = np.array(previous.ensembles[-1])
         task_state = RunDirectory(args.from_run).read_checkpoint()[2]
-    run = Run(config, seed=seed, out=out, workers=args.workers, backend=args.backend,
-              initial_population=initial)
-    if task_state is not None and hasattr(run.task, "continue_from"):
-        run.task.continue_from(task_state)
-    summary = _execute(run, None, args.quiet, Path(args.file).stem)
+    run = _new_run(task_state, config=config, seed=seed, out=out, workers=args.workers,
+                   backend=args.backend, initial_population=initial)
+    summary = _execute(run, args.quiet)
     if not args.quiet:
-        _print_summary(summary, out)
+        from senmp.progress import print_summary, system_name
+
+        print_summary(summary, system_name(run.config), out)
     return 0
 
 
 def cmd_resume(args: argparse.Namespace) -> int:
+    from senmp.progress import print_summary, system_name
     from senmp.run import Run
 
-    run = Run.resume(args.dir, workers=args.workers, backend=args.backend)
+    with interrupts.deferred():
+        run = Run.resume(args.dir, workers=args.workers, backend=args.backend)
     if run.finished:
         print(f"senmp: {args.dir} is finished", file=sys.stderr)
         summary = run.summary()
         summary.update(json.loads((Path(args.dir) / "summary.json").read_text())
                        if (Path(args.dir) / "summary.json").exists() else {})
     else:
-        summary = _execute(run, None, args.quiet, Path(args.dir).name)
+        summary = _execute(run, args.quiet)
     if not args.quiet:
-        _print_summary(summary, Path(args.dir))
+        print_summary(summary, system_name(run.config), Path(args.dir))
     return 0
 
 
@@ -244,7 +244,8 @@ def build_parser() -> argparse.ArgumentParser:
     from senmp import __version__
 
     parser = argparse.ArgumentParser(
-        prog="senmp", description="Stochastic Evolutionary Neuron Migration Process")
+        prog="senmp", description="Stochastic Evolutionary Neuron Migration Process",
+        epilog=EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"senmp {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -296,19 +297,66 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _parse(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
+    """Parse ``argv``; an unknown option is reported with the usage of the (sub)command that
+    was given it, e.g. ``usage: senmp run ...`` (exit 2)."""
+    args, extra = parser.parse_known_args(argv)
+    if extra:
+        _subcommand_parser(parser, args).error(f"unrecognized arguments: {' '.join(extra)}")
+    return args
+
+
+def _subcommand_parser(parser: argparse.ArgumentParser,
+                       args: argparse.Namespace) -> argparse.ArgumentParser:
+    """The innermost subcommand's parser that ``args`` went through."""
+    while True:
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        name = getattr(args, subs[0].dest, None) if subs else None
+        if name is None or name not in subs[0].choices:
+            return parser
+        parser = subs[0].choices[name]
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except ConfigError as exc:
-        print(exc, file=sys.stderr)
-        return exc.exit_code
-    except SenmpError as exc:
-        print(f"senmp: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except BrokenPipeError:  # pragma: no cover - e.g. piping into head
-        return 0
+    """Run the command; the exit status follows ``EXIT_CODES``."""
+    with interrupts.handling():
+        try:
+            args = _parse(build_parser(), argv)
+            return int(args.func(args) or 0)
+        except Interrupted as exc:
+            print(exc.message(), file=sys.stderr)
+            return interrupts.exit_code(exc.signal)
+        except KeyboardInterrupt as exc:
+            print(Interrupted(exc).message(), file=sys.stderr)
+            return interrupts.exit_code(exc)
+        except SenmpError as exc:
+            print(f"senmp: {exc}", file=sys.stderr)
+            return exc.exit_code
+        except BrokenPipeError:  # pragma: no cover - e.g. piping into head
+            return 0
+        except Exception as exc:
+            _internal_error(exc)
+            return 1
+
+
+def _internal_error(exc: BaseException) -> None:
+    """One line, and where the traceback is, for a bug report."""
+    first = str(exc).splitlines()[0] if str(exc) else ""
+    print(f"senmp: internal error: {type(exc).__name__}{': ' + first if first else ''}",
+          file=sys.stderr)
+    text = "".join(traceback.format_exception(exc))
+    if os.environ.get(DEBUG_ENV):
+        print(text, file=sys.stderr, end="")
+        where = "the traceback above"
+    else:
+        try:
+            fd, path = tempfile.mkstemp(prefix="senmp-traceback-", suffix=".txt")
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+            where = f"the traceback in {path}"
+        except OSError:
+            where = f"the traceback shown with {DEBUG_ENV}=1"
+    print(f"senmp: this is a bug in senmp; please report it with {where}", file=sys.stderr)
 
 
 if __name__ == "__main__":
