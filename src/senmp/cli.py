@@ -85,16 +85,20 @@ class _Saved:
 class Interrupted(Exception):
     """A signal ended a run: carries what the one-line message needs."""
 
-    def __init__(self, signal: KeyboardInterrupt, run: Any = None, generation: int = 0) -> None:
+    def __init__(self, signal: KeyboardInterrupt, run: Any = None, generation: int = 0,
+                 text: str | None = None) -> None:
         super().__init__()
         self.signal = signal
         self.run = run
         self.generation = generation
+        self.text = text
 
     def message(self) -> str:
         verb = ("terminated" if isinstance(self.signal, interrupts.Terminated)
                 else "interrupted")
         run = self.run
+        if self.text is not None:
+            return f"senmp: {verb} {self.text}"
         if run is None:
             return f"senmp: {verb} before the run started (nothing was written)"
         where = (f"; resume with: senmp resume {run.directory.path}" if run.directory
@@ -181,45 +185,87 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from senmp.config import load_config
+    from senmp.config import config_to_xml, load_config, loads_config
     from senmp.run.evaluators import default_workers
-    from senmp.run.sweep import parse_seeds, sweep
+    from senmp.run.lock import DirectoryLock
+    from senmp.run.sweep import grid, make_directory, parse_seeds, sweep
 
     config = load_config(args.file)
     for mod in _extensions():
         if hasattr(mod, "configure_run"):
             config = mod.configure_run(args, config)
-    from senmp.config import config_to_xml, loads_config
-    from senmp.run.sweep import variants
-
+    if args.epochs is not None:
+        config = config.with_epochs(args.epochs)
     seeds = parse_seeds(args.seeds)
-    cases = variants(config, args.vary) if args.vary else [("", config)]
+    cases = grid(config, args.vary or [])
     for label, case in cases:  # every variant must be a valid configuration before any run
         try:
             loads_config(config_to_xml(case), f"{args.file} with {label}")
         except ConfigError as exc:
             raise SenmpError(f"--vary {label}: {exc.message}") from None
+    total = len(seeds) * len(cases)
     done = {"n": 0}
 
-    def progress(row: dict[str, Any]) -> None:
-        done["n"] += 1
-        if not args.quiet:
-            print(f"[{done['n']}/{len(seeds)}] seed {row['seed']}: solved={row['solved']} "
-                  f"generation={row['solved_generation']} "
-                  f"evaluations={row['solved_evaluations']}", file=sys.stderr)
+    def counter(label: str) -> Any:
+        def progress(row: dict[str, Any]) -> None:
+            done["n"] += 1
+            if not args.quiet:
+                print(f"[{done['n']}/{total}] {label + ' ' if label else ''}"
+                      f"{_sweep_line(row)}", file=sys.stderr)
+        return progress
 
-    for label, case in cases:
-        out = Path(args.out) / label if (args.out and label) else args.out
-        result = sweep(case, seeds, out, workers=args.workers or default_workers(),
-                       epochs=args.epochs, progress=progress)
-        stats = result["statistics"]
-        title = f"{args.file}{' with ' + label if label else ''}"
-        print(f"{title}: {stats['solved']}/{stats['runs']} runs solved")
-        for key, value in stats.items():
-            if isinstance(value, dict) and value["n"]:
-                print(f"  {key:28s} mean {value['mean']:10.2f}  sd {value['sd']:10.2f}  "
-                      f"median {value['median']:10.1f}  (n={value['n']})")
+    base = Path(args.out) if args.out else None
+    if base is not None:
+        make_directory(base)
+    try:
+        with DirectoryLock(base) if base is not None else _nothing():
+            if base is not None and args.vary:
+                _check_grid_directory(base)
+            for label, case in cases:
+                out = base / label if (base is not None and label) else base
+                result = sweep(case, seeds, out, workers=args.workers or default_workers(),
+                               progress=counter(label))
+                _print_sweep(f"{args.file}{' with ' + label if label else ''}",
+                             result["statistics"])
+    except KeyboardInterrupt as exc:
+        again = f"; continue it with the same command (--out {base})" if base else ""
+        raise Interrupted(exc, text=f"after {done['n']} of {total} runs{again}") from None
     return 0
+
+
+def _sweep_line(row: dict[str, Any]) -> str:
+    how = {"reused": " (finished earlier)", "resumed": " (resumed)"}.get(
+        row.get("sweep_run", ""), "")
+    solved = (f"solved in generation {row['solved_generation']} "
+              f"({row['solved_evaluations']:,} evaluations)" if row["solved"]
+              else f"not solved in {row['generations']} generations")
+    return f"seed {row['seed']}: {solved}{how}"
+
+
+def _check_grid_directory(base: Path) -> None:
+    """The --out of a --vary sweep holds only variant sweep directories (each with its
+    config.xml), so that it is never an unrelated directory."""
+    from senmp.errors import RunError
+    from senmp.run.lock import LOCK_FILE
+
+    for entry in base.iterdir():
+        if entry.name != LOCK_FILE and not (entry / "config.xml").is_file():
+            raise RunError(f"{base}: the directory is not empty and is not a --vary sweep "
+                           f"({entry.name} is not a variant's sweep); choose another --out")
+
+
+def _nothing() -> Any:
+    from contextlib import nullcontext
+
+    return nullcontext()
+
+
+def _print_sweep(title: str, stats: dict[str, Any]) -> None:
+    print(f"{title}: {stats['solved']}/{stats['runs']} runs solved")
+    for key, value in stats.items():
+        if isinstance(value, dict) and value["n"]:
+            print(f"  {key:28s} mean {value['mean']:10.2f}  sd {value['sd']:10.2f}  "
+                  f"median {value['median']:10.1f}  (n={value['n']})")
 
 
 def _at_least(low: int) -> Any:
@@ -274,10 +320,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="many seeded runs of one file, with statistics")
     p.add_argument("file")
     p.add_argument("--seeds", default="1-10", help="e.g. 1-100 or 1,5,9 (default 1-10)")
-    p.add_argument("--vary", metavar="ATTR=V1,V2",
+    p.add_argument("--vary", metavar="ATTR=V1,V2", action="append",
                    help="one sweep per value of a <senmp> or system attribute, e.g. "
-                        "configs=12,24,48 (the thesis's Tables 5-8); runs in OUT/ATTR=V/")
-    p.add_argument("--out", help="directory for seed-S/ runs, runs.csv and sweep.json")
+                        "configs=12,24,48 (the thesis's Tables 5-8); runs in OUT/ATTR=V/. "
+                        "Repeat for the cross product: OUT/ATTR1=V1,ATTR2=V2/")
+    p.add_argument("--out", help="directory for seed-S/ runs, runs.csv and sweep.json; an "
+                                 "existing sweep there is continued (finished runs reused)")
     p.add_argument("--epochs", type=_positive)
     p.add_argument("--workers", type=_workers, default=None,
                    help="runs at once (default: all cores)")

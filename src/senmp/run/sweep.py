@@ -3,24 +3,39 @@
 ``senmp sweep FILE --seeds 1-100`` runs every seed in its own process (each run evaluates
 serially), writes one CSV row and one JSON summary per run, and prints the mean, sd and median
 of the generation and evaluations of first solution and of every milestone.
+
+A sweep directory holds the swept ``config.xml`` (with ``--epochs`` applied: what ran) and one
+run directory ``seed-S`` per seed. Sweeping into it again continues the sweep: finished runs
+(``seed-S/summary.json``) are reused, interrupted ones resumed, missing ones started; a directory
+that is not a sweep of the same configuration is refused.
+
+``wall_seconds`` statistics leave out each worker process's first run, which includes compiling
+the kernels; those runs are summarised apart as ``first_run_wall_seconds`` (the row key
+``first_run`` says which runs they are).
 """
 
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import math
 import multiprocessing
 import sys
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from senmp.config import Config, config_to_xml, loads_config
-from senmp.errors import SenmpError
+from senmp.errors import RunError, SenmpError
+from senmp.run.lock import LOCK_FILE, DirectoryLock
+
+CONFIG = "config.xml"
+SUMMARY = "summary.json"
+TABLE = "sweep.json"
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -71,11 +86,36 @@ def variants(config: Config, spec: str) -> list[tuple[str, Config]]:
     return out
 
 
-def _one(xml: str, seed: int, out: str | None, epochs: int | None) -> dict[str, Any]:
+def grid(config: Config, specs: list[str]) -> list[tuple[str, Config]]:
+    """The cross product of several ``--vary`` specs, labelled ``ATTR1=V1,ATTR2=V2``."""
+    names = [spec.partition("=")[0].strip() for spec in specs]
+    for name in names:
+        if names.count(name) > 1:
+            raise SenmpError(f"--vary: '{name}' is varied twice (give all its values in one "
+                             f"--vary {name}=V1,V2,...)")
+    cases: list[tuple[str, Config]] = [("", config)]
+    for spec in specs:
+        variants(config, spec)  # refuse a bad spec once, before the product
+        cases = [(f"{label},{more}" if label else more, changed)
+                 for label, case in cases for more, changed in variants(case, spec)]
+    return cases
+
+
+_RUNS_IN_PROCESS = itertools.count()
+
+
+def _one(xml: str, seed: int, out: str | None, resume: bool) -> dict[str, Any]:
+    """One run in a worker process (new, or resumed from ``out``)."""
     from senmp.run.loop import Run
 
-    config = loads_config(xml, "<sweep config>")
-    return Run(config, seed=seed, out=out, workers=1).run(epochs)
+    first = next(_RUNS_IN_PROCESS) == 0
+    if resume:
+        assert out is not None
+        summary = Run.resume(out, workers=1).run()
+    else:
+        config = loads_config(xml, "<sweep config>")
+        summary = Run(config, seed=seed, out=out, workers=1).run()
+    return {**summary, "first_run": first, "sweep_run": "resumed" if resume else "new"}
 
 
 def describe(values: Iterable[float | None]) -> dict[str, float | int | None]:
@@ -99,7 +139,9 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "success_rate": len(solved) / len(rows) if rows else math.nan,
         "solved_generation": describe(r["solved_generation"] for r in rows),
         "solved_evaluations": describe(r["solved_evaluations"] for r in rows),
-        "wall_seconds": describe(r["wall_seconds"] for r in rows),
+        "wall_seconds": describe(r["wall_seconds"] for r in rows if not r.get("first_run")),
+        "first_run_wall_seconds": describe(r["wall_seconds"] for r in rows
+                                           if r.get("first_run")),
     }
     names = sorted({k for r in rows for k in (r.get("milestones") or {})})
     for name in names:
@@ -110,39 +152,127 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
 def sweep(config: Config, seeds: list[int], out: str | Path | None = None, *,
           workers: int = 1, epochs: int | None = None,
           progress: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
-    """Run ``config`` once per seed; with ``out``, each run in ``out/seed-S`` and the table in
-    ``out/runs.csv`` and ``out/sweep.json``. Returns the statistics and the per-run rows."""
+    """Run ``config`` (with ``epochs``, if given) once per seed; with ``out``, each run in
+    ``out/seed-S`` and the table in ``out/runs.csv`` and ``out/sweep.json``, continuing a sweep
+    found there. Returns the statistics and the per-run rows."""
+    if epochs is not None:
+        config = config.with_epochs(epochs)
     xml = config_to_xml(config)
     base = Path(out) if out is not None else None
-    if base is not None:
-        base.mkdir(parents=True, exist_ok=True)
-    rows: list[dict[str, Any]] = []
+    if base is None:
+        return _sweep(xml, seeds, None, workers, progress)
+    make_directory(base)
+    with DirectoryLock(base):
+        _adopt(base, xml)
+        result = _sweep(xml, seeds, base, workers, progress)
+        _write_table(base / "runs.csv", result["runs"])
+        (base / TABLE).write_text(json.dumps(result, indent=2) + "\n")
+    return result
+
+
+def make_directory(path: Path) -> None:
+    """Create ``path`` (and its parents) or say in one line why not."""
+    if path.exists() and not path.is_dir():
+        raise RunError(f"{path}: exists and is not a directory (--out names a directory)")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RunError(f"{path}: cannot create the directory ({exc.strerror})") from None
+
+
+def _adopt(base: Path, xml: str) -> None:
+    """Make ``base`` this configuration's sweep directory, or refuse one of another sweep."""
+    entries = [p for p in base.iterdir() if p.name != LOCK_FILE]
+    recorded = base / CONFIG
+    if entries and not recorded.exists():
+        raise RunError(f"{base}: the directory is not empty and is not a sweep (no {CONFIG}); "
+                       f"choose another --out")
+    if recorded.exists() and recorded.read_text() != xml:
+        raise RunError(f"{base}: a sweep of another configuration ({base / CONFIG} differs); "
+                       f"choose another --out")
+    if not recorded.exists():
+        from senmp.run.records import atomic_write_text
+
+        atomic_write_text(recorded, xml)
+
+
+def _plan(base: Path | None, seeds: list[int]) -> tuple[dict[int, dict[str, Any]], list[int],
+                                                         list[int]]:
+    """Finished runs (their rows), runs to resume and runs to start, by seed."""
+    if base is None:
+        return {}, [], list(seeds)
+    previous = {}
+    if (base / TABLE).exists():
+        try:
+            previous = {r["seed"]: r for r in json.loads((base / TABLE).read_text())["runs"]}
+        except (ValueError, KeyError, TypeError):
+            previous = {}
+    done: dict[int, dict[str, Any]] = {}
+    resume, start = [], []
+    for s in seeds:
+        d = base / f"seed-{s}"
+        if (d / SUMMARY).exists():
+            try:
+                row = json.loads((d / SUMMARY).read_text())
+            except ValueError:
+                raise RunError(f"{d / SUMMARY}: unreadable summary (remove {d} to rerun "
+                               f"that seed)") from None
+            old = previous.get(s, {})
+            done[s] = {**row, "first_run": old.get("first_run", True), "sweep_run": "reused"}
+        elif d.exists() and any(p.name != LOCK_FILE for p in d.iterdir()):
+            resume.append(s)
+        else:
+            if d.exists():  # stopped while creating it: nothing was run
+                (d / LOCK_FILE).unlink(missing_ok=True)
+                d.rmdir()
+            start.append(s)
+    return done, resume, start
+
+
+def _sweep(xml: str, seeds: list[int], base: Path | None, workers: int,
+           progress: Callable[[dict[str, Any]], None] | None) -> dict[str, Any]:
+    done, resume, start = _plan(base, seeds)
+    rows = list(done.values())
+    if progress is not None:
+        for row in rows:
+            progress(row)
     ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    with ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx) as pool:
-        futures = {
-            pool.submit(_one, xml, s, str(base / f"seed-{s}") if base else None, epochs): s
-            for s in seeds
-        }
+    pool = ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx)
+    try:
+        futures: dict[Future[dict[str, Any]], int] = {}
+        for s in [*resume, *start]:
+            out = str(base / f"seed-{s}") if base else None
+            futures[pool.submit(_one, xml, s, out, s in resume)] = s
         for fut in as_completed(futures):
             row = fut.result()
             rows.append(row)
             if progress is not None:
                 progress(row)
+    except BaseException:
+        _stop(pool)
+        raise
+    pool.shutdown()
     rows.sort(key=lambda r: r["seed"])
-    result = {"statistics": summarise(rows), "runs": rows}
-    if base is not None:
-        _write_table(base / "runs.csv", rows)
-        (base / "sweep.json").write_text(json.dumps(result, indent=2) + "\n")
-    return result
+    return {"statistics": summarise(rows), "runs": rows}
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """End the runs at once (each run directory stays resumable, as after ``kill -9``)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join(5)
 
 
 def _write_table(path: Path, rows: list[dict[str, Any]]) -> None:
     milestones = sorted({k for r in rows for k in (r.get("milestones") or {})})
     cols = ["seed", "solved", "solved_generation", "solved_evaluations", "generations",
-            "evaluations", "best_fitness", "wall_seconds"]
+            "evaluations", "best_fitness", "wall_seconds", "first_run"]
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols + [f"first_{m}" for m in milestones])
         for r in rows:
-            w.writerow([r[c] for c in cols] + [(r.get("milestones") or {}).get(m)
+            w.writerow([r.get(c) for c in cols] + [(r.get("milestones") or {}).get(m)
                                                for m in milestones])
