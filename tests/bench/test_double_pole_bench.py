@@ -266,3 +266,31 @@ def test_cli_errors_are_one_line(capsys):
     assert len(err) == 1 and "unknown preset 'nope'" in err[0]
     assert main(["bench", "double-pole", "--peers", "ga", "--no-save"]) != 0
     assert "unknown peer 'ga'" in capsys.readouterr().err
+
+
+def _fake_evaluate(calls):
+    def fake(self, batch, generation):
+        calls.append(batch.w.shape[0])
+        size = batch.w.shape[0]
+        return Evaluation(np.arange(size, dtype=float), np.zeros(size, bool), {})
+    return fake
+
+
+@pytest.mark.parametrize("budget", [7, 500, 601])
+def test_neat_stops_at_the_evaluation_budget(monkeypatch, budget):
+    neat_peer = pytest.importorskip("senmp.bench.neat_peer")
+    calls: list[int] = []
+    monkeypatch.setattr(neat_peer.PeerProblem, "evaluate", _fake_evaluate(calls))
+    r = neat_peer.run_neat(load_config(DPV), 1, "dpv", max_evaluations=budget, pop_size=150)
+    assert r["evaluations"] == sum(calls) == budget  # never more, and the budget is used
+    assert r["generations"] == len(calls) == -(-budget // 150)
+
+
+@pytest.mark.parametrize("budget", [5, 101])
+def test_cma_stops_at_the_evaluation_budget(monkeypatch, budget):
+    cma_peer = pytest.importorskip("senmp.bench.cma_peer")
+    calls: list[int] = []
+    monkeypatch.setattr(cma_peer.PeerProblem, "evaluate", _fake_evaluate(calls))
+    r = cma_peer.run_cma(load_config(DPV), 1, max_evaluations=budget, hidden=1)
+    assert r["evaluations"] == sum(calls) == budget
+    assert all(c == calls[0] for c in calls[:-1]) and calls[-1] <= calls[0]

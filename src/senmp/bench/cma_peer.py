@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from senmp.bench.peers import DenseBatch, PeerProblem
+from senmp.bench.peers import DenseBatch, PeerProblem, budget_left
 from senmp.config.types import Config
 
 try:
@@ -51,7 +51,9 @@ def batch_from_vectors(x: np.ndarray, n_inputs: int, hidden: int) -> DenseBatch:
 
 def run_cma(config: Config, seed: int, *, max_evaluations: int, hidden: int = DEFAULT_HIDDEN,
             sigma0: float = DEFAULT_SIGMA0, popsize: int | None = None) -> dict[str, Any]:
-    """One seeded CMA-ES run on ``config``'s system; the run's summary."""
+    """One seeded CMA-ES run on ``config``'s system; the run's summary. At most
+    ``max_evaluations`` networks are evaluated: the generation that reaches the budget is
+    evaluated only up to it, and the run ends there."""
     problem = PeerProblem(config, "tanh")
     problem.seed = seed
     dim = weight_count(problem.n_inputs, hidden)
@@ -69,13 +71,16 @@ def run_cma(config: Config, seed: int, *, max_evaluations: int, hidden: int = DE
     while solved_at is None and evaluations < max_evaluations:
         generation += 1
         xs = es.ask()
-        ev = problem.evaluate(batch_from_vectors(np.array(xs), problem.n_inputs, hidden),
+        take = budget_left(evaluations, max_evaluations, len(xs))
+        ev = problem.evaluate(batch_from_vectors(np.array(xs[:take]), problem.n_inputs, hidden),
                               generation)
         best = max(best, float(ev.fitness.max()))
         hits = np.flatnonzero(ev.solved)
         if hits.size:
             solved_at = evaluations + int(hits[0]) + 1
-        evaluations += len(xs)
+        evaluations += take
+        if take < len(xs):  # the budget ends within this generation: the run ends here
+            break
         es.tell(xs, list(-ev.fitness))
     wall = time.perf_counter() - started
     return {

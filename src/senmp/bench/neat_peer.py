@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from senmp.bench.peers import DenseBatch, PeerProblem, pad_networks
+from senmp.bench.peers import DenseBatch, PeerProblem, budget_left, pad_networks
 from senmp.config.types import Config
 
 try:
@@ -174,7 +174,9 @@ def dense_network(genome: Any, config: neat.Config
 
 def run_neat(config: Config, seed: int, kind: str, *, max_evaluations: int,
              pop_size: int | None = None) -> dict[str, Any]:
-    """One seeded neat-python run on ``config``'s system; the run's summary."""
+    """One seeded neat-python run on ``config``'s system; the run's summary. At most
+    ``max_evaluations`` networks are evaluated: the generation that reaches the budget is
+    evaluated only up to it, and the run ends there."""
     problem = PeerProblem(config, "sigmoid")
     problem.seed = seed
     ncfg = neat_config(kind, problem.n_inputs, pop_size)
@@ -184,6 +186,10 @@ def run_neat(config: Config, seed: int, kind: str, *, max_evaluations: int,
 
     def fitness(genomes: list[tuple[int, Any]], cfg: neat.Config) -> None:
         state["generation"] += 1
+        take = budget_left(state["evaluations"], max_evaluations, len(genomes))
+        for _, g in genomes[take:]:
+            g.fitness = 0.0  # past the budget: not evaluated, not counted; the run ends here
+        genomes = genomes[:take]
         batch: DenseBatch = pad_networks([dense_network(g, cfg) for _, g in genomes],
                                          problem.n_inputs)
         ev = problem.evaluate(batch, state["generation"])

@@ -65,6 +65,12 @@ STEPS = {"sigmoid": (sigmoid_step, 0.5), "tanh": (tanh_step, 0.0)}
 """Unit kind → (step kernel, output midpoint of the bang-bang force)."""
 
 
+def budget_left(spent: int, budget: int, size: int) -> int:
+    """How many of a generation of ``size`` networks may still be evaluated: a peer run never
+    spends more than its evaluation budget (the last generation is cut at it)."""
+    return max(0, min(size, budget - spent))
+
+
 @dataclass
 class DenseBatch:
     """N peer networks as dense arrays (see the module docstring)."""
