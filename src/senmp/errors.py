@@ -6,7 +6,7 @@ from __future__ import annotations
 class SenmpError(Exception):
     """Base of every error meant for the user: the message is the whole story."""
 
-    exit_code = 1
+    exit_code = 2  # bad input; internal errors are any other exception (exit 1)
 
 
 class ConfigError(SenmpError):
