@@ -10,19 +10,22 @@ the subcommand that needs them, which then says what to install.
 
 from __future__ import annotations
 
-import argparse
-import importlib
-import json
-import os
-import sys
-import tempfile
-import traceback
-from pathlib import Path
-from types import ModuleType
-from typing import Any
-
 from senmp import interrupts
-from senmp.errors import ConfigError, SenmpError
+
+interrupts.hold()  # a Ctrl-C from here on is answered by main(): rc 130, one line
+
+import argparse  # noqa: E402
+import importlib  # noqa: E402
+import json  # noqa: E402
+import os  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
+import traceback  # noqa: E402
+from pathlib import Path  # noqa: E402
+from types import ModuleType  # noqa: E402
+from typing import Any  # noqa: E402
+
+from senmp.errors import ConfigError, SenmpError  # noqa: E402
 
 EXTENSIONS = (
     "senmp.tasks.navigation.cli",
@@ -369,6 +372,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command; the exit status follows ``EXIT_CODES``."""
     with interrupts.handling():
         try:
+            interrupts.check()  # a Ctrl-C while the command was starting
             args = _parse(build_parser(), argv)
             return int(args.func(args) or 0)
         except Interrupted as exc:
@@ -406,6 +410,8 @@ def _internal_error(exc: BaseException) -> None:
             where = f"the traceback shown with {DEBUG_ENV}=1"
     print(f"senmp: this is a bug in senmp; please report it with {where}", file=sys.stderr)
 
+
+interrupts.release(keep=__name__ == "__main__" or Path(sys.argv[0]).name == "senmp")
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -35,6 +35,33 @@ _SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGALRM)
 _registered = False
 
 
+def hold() -> None:
+    """Defer Ctrl-C while the command line imports (called first thing in ``senmp.cli``)."""
+    global _depth
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _on_signal)
+        signal.signal(signal.SIGALRM, _on_retry)
+    _depth += 1
+
+
+def release(keep: bool) -> None:
+    """End :func:`hold`: a Ctrl-C that came meanwhile is kept for :func:`handling` (``keep``,
+    the ``senmp`` command is starting) or raised now (``senmp.cli`` imported by a program)."""
+    global _depth
+    _depth -= 1
+    if _depth == 0 and _pending is not None:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        if not keep:
+            _raise()
+
+
+def check() -> None:
+    """Raise a signal that is waiting (outside deferred sections)."""
+    if _pending is not None and _depth == 0:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        _raise()
+
+
 @contextmanager
 def handling() -> Iterator[None]:
     """Handle SIGINT and SIGTERM as described above while the block runs (also when SIGINT
@@ -47,7 +74,7 @@ def handling() -> Iterator[None]:
     if not _registered:
         os.register_at_fork(after_in_child=_in_child)
         _registered = True
-    _installed, _pending = True, None
+    _installed = True
     try:
         yield
     finally:
