@@ -184,7 +184,8 @@ def test_sweep_statistics(xor, tmp_path):
     rows = result["runs"]
     assert [r["seed"] for r in rows] == [1, 2, 3]
     single = Run(xor.with_epochs(60), seed=2).run()
-    assert _strip(rows[1]) == _strip(single)  # a sweep's run is the run of that seed
+    row = {k: v for k, v in rows[1].items() if k not in ("first_run", "sweep_run")}
+    assert _strip(row) == _strip(single)  # a sweep's run is the run of that seed
     gens = [r["solved_generation"] for r in rows if r["solved"]]
     stats = summarise(rows)
     assert stats["solved"] == len(gens)
