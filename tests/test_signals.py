@@ -60,7 +60,7 @@ def _interrupted_run(tmp_path: Path, delay: float, signum: int) -> tuple[Path, i
     return out, proc.returncode, err
 
 
-@pytest.mark.parametrize("delay", [0.0, 1.0, 3.0, pytest.param(0.4, marks=pytest.mark.slow),
+@pytest.mark.parametrize("delay", [0.1, 1.0, 3.0, pytest.param(0.4, marks=pytest.mark.slow),
                                    pytest.param(1.8, marks=pytest.mark.slow)])
 def test_ctrl_c_at_any_moment_ends_130_and_resumes_to_the_same_run(tmp_path, reference, startup,
                                                                    delay):

@@ -27,6 +27,7 @@ class Terminated(KeyboardInterrupt):
 
 
 _installed = False
+_holding = False
 _pending: int | None = None
 _depth = 0
 
@@ -37,22 +38,26 @@ _registered = False
 
 def hold() -> None:
     """Defer Ctrl-C while the command line imports (called first thing in ``senmp.cli``)."""
-    global _depth
+    global _depth, _holding
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         signal.signal(signal.SIGINT, _on_signal)
-        signal.signal(signal.SIGALRM, _on_retry)
+        _holding = True
     _depth += 1
 
 
 def release(keep: bool) -> None:
     """End :func:`hold`: a Ctrl-C that came meanwhile is kept for :func:`handling` (``keep``,
-    the ``senmp`` command is starting) or raised now (``senmp.cli`` imported by a program)."""
-    global _depth
+    the ``senmp`` command is starting), or Python's own handling is put back and the Ctrl-C
+    raised now (``senmp.cli`` imported by a program)."""
+    global _depth, _holding
     _depth -= 1
-    if _depth == 0 and _pending is not None:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        if not keep:
-            _raise()
+    if keep or _depth > 0:
+        return
+    if _holding:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        _holding = False
+    if _pending is not None:
+        _raise()
 
 
 def check() -> None:
@@ -121,7 +126,8 @@ def _on_signal(signum: int, frame: FrameType | None) -> None:
     if _pending is None or signum == signal.SIGTERM:
         _pending = signum
     if _must_wait(frame):
-        signal.setitimer(signal.ITIMER_REAL, RETRY_SECONDS)
+        if signal.getsignal(signal.SIGALRM) is _on_retry:
+            signal.setitimer(signal.ITIMER_REAL, RETRY_SECONDS)
         return
     _raise()
 
