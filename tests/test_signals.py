@@ -36,10 +36,10 @@ def _env(tmp_path: Path) -> dict[str, str]:
 
 @pytest.fixture(scope="module")
 def startup(tmp_path_factory) -> float:
-    """Seconds until Python runs the first line of senmp (before it, Python's own default
-    SIGINT behaviour applies: no code of senmp has run)."""
+    """Seconds until Python could run the first line of senmp (before it, Python's own
+    default SIGINT behaviour applies: no code of senmp has run)."""
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "import senmp.interrupts"], check=True,
+    subprocess.run([sys.executable, "-c", "import sys"], check=True,
                    env=_env(tmp_path_factory.mktemp("startup")))
     return time.perf_counter() - t
 

@@ -5,15 +5,12 @@ ensemble of networks evolves by per-neuron fitness-proportional resampling, and 
 neuron cloud anneals the search.
 """
 
+from senmp import interrupts as _interrupts
+
+_interrupts.hold_if_command()  # a Ctrl-C while the senmp command starts: one line, rc 130
+
 __version__ = "0.1.0"
 
+from senmp.api import evaluate, load_config, weights  # noqa: E402
+
 __all__ = ["__version__", "evaluate", "load_config", "weights"]
-
-
-def __getattr__(name: str) -> object:
-    """``senmp.evaluate`` etc., imported on first use (``senmp --help`` needs no Numba)."""
-    if name in __all__:
-        from senmp import api
-
-        return getattr(api, name)
-    raise AttributeError(f"module 'senmp' has no attribute {name!r}")

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from senmp import interrupts
 
-interrupts.hold()  # a Ctrl-C from here on is answered by main(): rc 130, one line
+interrupts.hold_if_command()  # a Ctrl-C from here on is answered by main(): rc 130, one line
 
 import argparse  # noqa: E402
 import importlib  # noqa: E402
@@ -372,6 +372,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command; the exit status follows ``EXIT_CODES``."""
     with interrupts.handling():
         try:
+            interrupts.release()
             interrupts.check()  # a Ctrl-C while the command was starting
             args = _parse(build_parser(), argv)
             return int(args.func(args) or 0)
@@ -410,8 +411,6 @@ def _internal_error(exc: BaseException) -> None:
             where = f"the traceback shown with {DEBUG_ENV}=1"
     print(f"senmp: this is a bug in senmp; please report it with {where}", file=sys.stderr)
 
-
-interrupts.release(keep=__name__ == "__main__" or Path(sys.argv[0]).name == "senmp")
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -8,14 +8,18 @@ section is open; otherwise it records the signal and polls every 50 ms (``SIGALR
 compiler has returned or the section ends, and raises there. SIGTERM raises :class:`Terminated`,
 a ``KeyboardInterrupt``, so cleanup runs the same way for both. Forked worker processes ignore
 SIGINT (a Ctrl-C at the terminal reaches the whole process group; the parent stops them).
+In the ``senmp`` command, ``import senmp`` holds a Ctrl-C from its first line until ``main``
+answers it (:func:`hold_if_command`); in any other program importing senmp changes nothing.
 """
 
 from __future__ import annotations
 
 import os
 import signal
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from types import FrameType
 
 RETRY_SECONDS = 0.05
@@ -27,7 +31,7 @@ class Terminated(KeyboardInterrupt):
 
 
 _installed = False
-_holding = False
+_held = False
 _pending: int | None = None
 _depth = 0
 
@@ -36,28 +40,33 @@ _SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGALRM)
 _registered = False
 
 
-def hold() -> None:
-    """Defer Ctrl-C while the command line imports (called first thing in ``senmp.cli``)."""
-    global _depth, _holding
+def is_command() -> bool:
+    """Whether this process is the ``senmp`` command (its script or ``python -m senmp...``)."""
+    argv = getattr(sys, "orig_argv", sys.argv)
+    if Path(sys.argv[0]).name == "senmp":
+        return True
+    for flag, module in zip(argv, argv[1:], strict=False):
+        if flag == "-m":
+            return module in ("senmp", "senmp.cli")
+    return False
+
+
+def hold_if_command() -> None:
+    """For the ``senmp`` command, defer Ctrl-C from its first import until :func:`handling`
+    (called first thing by ``import senmp``; does nothing in any other program)."""
+    global _held
+    if _held or not is_command():
+        return
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         signal.signal(signal.SIGINT, _on_signal)
-        _holding = True
-    _depth += 1
+    _held = True
 
 
-def release(keep: bool) -> None:
-    """End :func:`hold`: a Ctrl-C that came meanwhile is kept for :func:`handling` (``keep``,
-    the ``senmp`` command is starting), or Python's own handling is put back and the Ctrl-C
-    raised now (``senmp.cli`` imported by a program)."""
-    global _depth, _holding
-    _depth -= 1
-    if keep or _depth > 0:
-        return
-    if _holding:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-        _holding = False
-    if _pending is not None:
-        _raise()
+def release() -> None:
+    """End :func:`hold_if_command`; a Ctrl-C that came meanwhile waits for :func:`check`."""
+    global _held
+    _held = False
+    signal.setitimer(signal.ITIMER_REAL, 0)
 
 
 def check() -> None:
@@ -118,7 +127,7 @@ def _in_compiler(frame: FrameType | None) -> bool:
 
 
 def _must_wait(frame: FrameType | None) -> bool:
-    return _depth > 0 or _in_compiler(frame)
+    return _held or _depth > 0 or _in_compiler(frame)
 
 
 def _on_signal(signum: int, frame: FrameType | None) -> None:
