@@ -156,7 +156,9 @@ def test_cli_prints_one_line_and_exits_2(tmp_path, args):
     assert proc.returncode == 2
     assert proc.stdout == ""
     lines = proc.stderr.strip().splitlines()
-    assert lines == [f"senmp: {bad}:{_line_of(bad.read_text(), 'configs')}: attribute 'configs' of "
+    assert all(line.startswith("senmp: ") for line in lines)  # every error line
+    lines = [line.removeprefix("senmp: ") for line in lines]
+    assert lines == [f"{bad}:{_line_of(bad.read_text(), 'configs')}: attribute 'configs' of "
                      f"<senmp>: -4 is too small (allowed: an integer >= 2)"]
 
 
