@@ -101,13 +101,11 @@ def test_resume_after_ctrl_c_equals_uninterrupted_run(xor, tmp_path):
 def test_resume_after_crash_between_records_and_checkpoint(xor, tmp_path, monkeypatch):
     whole = Run(xor, seed=6).run()
     original = RunDirectory.write_checkpoint
-    calls = {"n": 0}
 
-    def crashing(self, *args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == 23:
+    def crashing(self, search, run, *args, **kwargs):
+        if run["generation"] == 23:
             raise RuntimeError("power cut")
-        return original(self, *args, **kwargs)
+        return original(self, search, run, *args, **kwargs)
 
     monkeypatch.setattr(RunDirectory, "write_checkpoint", crashing)
     with pytest.raises(RuntimeError):
@@ -158,8 +156,8 @@ def test_cli_run_interrupt_and_resume(thesis_file, tmp_path):
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60
     while time.time() < deadline:
-        ckpt = out / "checkpoint.npz"
-        if ckpt.exists() and len((out / "generations.csv").read_text().splitlines()) > 30:
+        rows = out / "generations.csv"
+        if rows.exists() and len(rows.read_text().splitlines()) > 30:
             break
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)

@@ -3,6 +3,11 @@
 The lock is held on an open file descriptor, so the kernel releases it when the process exits,
 however it exits (a crash or ``kill -9`` included); the pid written into the file names the
 holder in the error that a second process gets.
+
+The file is opened close-on-exec, and a forked child (a pool worker of the run) closes its
+inherited copy at once: the lock belongs to the open file, which a child's copy would keep
+alive after the owner released it (or after a ``kill -9`` of the owner, had the child
+lingered). Closing, never unlocking, in the child leaves the owner's lock in place.
 """
 
 from __future__ import annotations
@@ -36,7 +41,7 @@ class DirectoryLock:
             return self
         path = self.directory / LOCK_FILE
         try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
         except OSError as exc:
             raise RunError(f"{self.directory}: cannot create the lock file {LOCK_FILE} "
                            f"({exc.strerror})") from None
@@ -82,6 +87,19 @@ class DirectoryLock:
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
         self.release()
+
+
+def _forget_in_child() -> None:
+    """In a forked child: close the inherited lock files (the parent keeps its locks)."""
+    for fd, _ in DirectoryLock._held.values():
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    DirectoryLock._held.clear()
+
+
+os.register_at_fork(after_in_child=_forget_in_child)
 
 
 def _read_pid(fd: int) -> int | None:

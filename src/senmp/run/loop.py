@@ -2,7 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
+import math
+import signal
+import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -10,12 +15,12 @@ from typing import Any, Protocol
 import numpy as np
 
 from senmp import __version__
-from senmp.config import Config
+from senmp.config import Config, config_to_xml
 from senmp.errors import RunError
 from senmp.model.genome import diameters, population_sha256
 from senmp.model.network import NetworkSpec
 from senmp.run.evaluators import Evaluator, make_evaluator
-from senmp.run.records import LOGS, RunDirectory
+from senmp.run.records import CHECKPOINT, LOGS, SUMMARY, RunDirectory
 from senmp.search.senmp import Senmp, evaluation_generator, mutation_params, search_generator
 from senmp.tasks.base import Evaluation, Task, make_task
 
@@ -53,7 +58,9 @@ class Run:
 
     ``run()`` evaluates generation after generation; with a directory, every evaluated
     generation is appended to the records and checkpointed, and :meth:`resume` continues from
-    the last checkpoint exactly as if the run had never stopped.
+    the last checkpoint exactly as if the run had never stopped. A run with a directory owns
+    it (:class:`~senmp.run.lock.DirectoryLock`) from construction until ``run()`` returns or
+    raises, or until :meth:`close` (also a context manager).
     """
 
     def __init__(
@@ -87,13 +94,14 @@ class Run:
                                 mutation_params(self.config), self.config.senmp.method)
         else:
             self.search = Senmp.from_config(self.config, self.spec.n, seed)
+        self.config_xml = config_to_xml(self.config)
         self.directory = _directory
         if out is not None and _directory is None:
             self.directory = RunDirectory.create(out, self.config)
         self.state: dict[str, Any] = {
             "seed": seed, "generation": 0, "evaluations": 0, "best_fitness": None,
             "solved": False, "solved_generation": None, "solved_evaluations": None,
-            "milestones": {}, "wall_seconds": 0.0, "finished": False,
+            "milestones": {}, "wall_seconds": 0.0, "finished": False, "epochs": None,
         }
         self.final_population: np.ndarray | None = None
 
@@ -101,19 +109,70 @@ class Run:
     @classmethod
     def resume(cls, path: str | Path, *, workers: int | None = 1, backend: str = "local",
                hooks: tuple[Hook, ...] | list[Hook] = ()) -> Run:
-        """The run recorded in ``path``, positioned after its last checkpointed generation."""
-        directory = RunDirectory(path)
-        search_state, run_state, task_state = directory.read_checkpoint()
+        """The run recorded in ``path``, positioned after its last checkpointed generation.
+
+        Takes the directory's lock before reading or cutting anything; a directory whose run
+        stopped before its first checkpoint starts again from generation 1 with its seed.
+        """
+        directory = RunDirectory.open(path)
+        try:
+            if not directory.has_checkpoint():
+                return cls._restart(directory, workers, backend, hooks)
+            return cls._continue(directory, workers, backend, hooks)
+        except BaseException:
+            directory.close()
+            raise
+
+    @classmethod
+    def _restart(cls, directory: RunDirectory, workers: int | None, backend: str,
+                 hooks: tuple[Hook, ...] | list[Hook]) -> Run:
+        """A directory with ``config.xml`` but no checkpoint: the run from its beginning."""
+        if directory.recorded_generations() > 1:  # records a checkpoint should have covered
+            raise RunError(f"{directory.path}: records of several generations but no "
+                           f"{CHECKPOINT}; the run cannot be resumed")
         config = directory.config()
+        if config.senmp.seed is None:
+            raise RunError(f"{directory.path / 'config.xml'}: no seed recorded and no "
+                           f"{CHECKPOINT}; the run cannot be resumed")
+        directory.truncate(0)
+        return cls(config, seed=config.senmp.seed, workers=workers, backend=backend,
+                   hooks=hooks, _directory=directory)
+
+    @classmethod
+    def _continue(cls, directory: RunDirectory, workers: int | None, backend: str,
+                  hooks: tuple[Hook, ...] | list[Hook]) -> Run:
+        search_state, run_state, task_state, stored = directory.read_checkpoint()
+        config = directory.check_config(stored) if stored is not None else directory.config()
+        where = directory.path / CHECKPOINT
+        _check_run_state(where, run_state, config, directory.recorded_generations())
         run = cls(config, seed=run_state["seed"], workers=workers, backend=backend,
                   hooks=hooks, _directory=directory)
-        run.search = Senmp.from_state_dict(search_state)
-        run.state = run_state
-        run.task.load_state_dict(task_state)
+        run.search = _search_from_state(where, search_state, run)
+        run.state = {"epochs": None, **run_state}
+        try:
+            run.task.load_state_dict(task_state)
+        except Exception as exc:
+            raise RunError(f"{where}: task state does not fit this configuration "
+                           f"({type(exc).__name__}: {exc}); the run cannot be resumed "
+                           f"from it") from None
         if run_state["finished"]:
             run.final_population = run.search.population.copy()
         directory.truncate(run_state["generation"])
+        if run.finished and not (directory.path / SUMMARY).exists():
+            directory.write_summary(run.summary())  # a write that failed at the end
         return run
+
+    # -- ownership -----------------------------------------------------------------------------
+    def close(self) -> None:
+        """Give up the run directory (``run()`` does so when it returns or raises)."""
+        if self.directory is not None:
+            self.directory.close()
+
+    def __enter__(self) -> Run:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     # -- the loop ------------------------------------------------------------------------------
     @property
@@ -125,8 +184,33 @@ class Run:
         return bool(self.state["finished"])
 
     def run(self, epochs: int | None = None) -> dict[str, Any]:
-        """Run until solved (with ``stopifoptimal``) or ``epochs`` generations; the summary."""
-        epochs = epochs or self.config.epochs
+        """Run until solved (with ``stopifoptimal``) or ``epochs`` generations; the summary.
+
+        ``epochs`` defaults to the bound of the run so far (the configuration's for a new
+        run); the bound used is recorded in the state and the summary.
+        """
+        epochs = int(epochs or self.state.get("epochs") or self.config.epochs)
+        self.state["epochs"] = epochs
+        try:
+            with _file_size_limit_as_error():
+                if self.directory is not None:
+                    self.directory.acquire()
+                    if self.generation == 0:  # resumable before the first generation ends
+                        self._checkpoint(self.search.state_dict())
+                self._loop(epochs)
+                if not self.finished:  # epochs lowered below the configured ones on a resume
+                    self.state["finished"] = True
+                summary = self.summary()
+                if self.directory is not None:
+                    self.directory.write_summary(summary)
+        finally:
+            self.close()
+        for hook in self.hooks:
+            if hasattr(hook, "end_of_run"):
+                hook.end_of_run(self, summary)
+        return summary
+
+    def _loop(self, epochs: int) -> None:
         evaluator = make_evaluator(self.config, self.task, self.workers, self.backend)
         wall0, started = self.state["wall_seconds"], time.perf_counter()
         try:
@@ -134,15 +218,11 @@ class Run:
                 self._generation(evaluator, epochs, wall0, started)
         finally:
             evaluator.close()
-        if not self.finished:  # epochs lowered below the configured ones on a resume
-            self.state["finished"] = True
-        summary = self.summary()
-        if self.directory is not None:
-            self.directory.write_summary(summary)
-        for hook in self.hooks:
-            if hasattr(hook, "end_of_run"):
-                hook.end_of_run(self, summary)
-        return summary
+
+    def _checkpoint(self, search_state: dict[str, Any]) -> None:
+        assert self.directory is not None
+        self.directory.write_checkpoint(search_state, self.state, self.task.state_dict(),
+                                        self.config_xml)
 
     def _generation(self, evaluator: Evaluator, epochs: int, wall0: float,
                     started: float) -> None:
@@ -191,7 +271,7 @@ class Run:
             search_state = self.search.state_dict()
             if st["finished"]:
                 search_state["population"] = population
-            self.directory.write_checkpoint(search_state, st, self.task.state_dict())
+            self._checkpoint(search_state)
         result = GenerationResult(g, evaluations, population, ev, diam, row, index)
         for hook in self.hooks:
             if hasattr(hook, "after_generation"):
@@ -205,7 +285,7 @@ class Run:
             "system": self.config.system.tag,
             "method": self.config.senmp.method,
             "seed": st["seed"],
-            "epochs": self.config.epochs,
+            "epochs": st.get("epochs") or self.config.epochs,
             "population_size": self.config.senmp.configs,
             "generations": st["generation"],
             "evaluations": st["evaluations"],
@@ -223,3 +303,67 @@ def run(config: Config, **kwargs: Any) -> dict[str, Any]:
     """Run ``config`` to the end and return its summary (see :class:`Run` for the options)."""
     epochs = kwargs.pop("epochs", None)
     return Run(config, **kwargs).run(epochs)
+
+
+@contextlib.contextmanager
+def _file_size_limit_as_error() -> Iterator[None]:
+    """A write beyond ``ulimit -f`` fails with EFBIG (a :class:`RunError` saying how to resume)
+    instead of SIGXFSZ killing the process (main thread only: signals live there)."""
+    if not hasattr(signal, "SIGXFSZ") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGXFSZ, previous if previous is not None else signal.SIG_DFL)
+
+
+def _bad_checkpoint(where: Path, what: str) -> RunError:
+    return RunError(f"{where}: {what}; the run cannot be resumed from it")
+
+
+def _check_run_state(where: Path, st: dict[str, Any], config: Config, recorded: int) -> None:
+    """Refuse a run state that a checkpoint written by :class:`Run` cannot hold."""
+    def count(key: str) -> int:
+        v = st.get(key)
+        if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+            raise _bad_checkpoint(where, f"'{key}' is {v!r}, not a count")
+        return v
+
+    for key in ("seed", "generation", "evaluations"):
+        count(key)
+    for key in ("finished", "solved"):
+        if not isinstance(st.get(key), bool):
+            raise _bad_checkpoint(where, f"'{key}' is {st.get(key)!r}, not true or false")
+    if not isinstance(st.get("milestones"), dict):
+        raise _bad_checkpoint(where, "'milestones' is missing")
+    for key in ("best_fitness", "wall_seconds"):
+        v = st.get(key)
+        if v is not None and (not isinstance(v, (int, float)) or not math.isfinite(v)):
+            raise _bad_checkpoint(where, f"'{key}' is {v!r}, not a finite number")
+    if config.senmp.seed is not None and st["seed"] != config.senmp.seed:
+        raise _bad_checkpoint(where, f"seed {st['seed']} but config.xml says "
+                                     f"{config.senmp.seed}")
+    if st["generation"] > recorded:
+        raise _bad_checkpoint(where, f"generation {st['generation']} but the records hold "
+                                     f"only {recorded}")
+
+
+def _search_from_state(where: Path, state: dict[str, Any], run: Run) -> Senmp:
+    """The search of a checkpoint, if its ensemble and parameters fit the run's configuration."""
+    pop = state["population"]
+    expected = (run.config.senmp.configs, run.spec.n, 6)
+    if pop.dtype != np.float64 or pop.shape != expected:
+        raise _bad_checkpoint(where, f"ensemble of shape {pop.shape} and dtype {pop.dtype}, "
+                                     f"this configuration needs {expected} float64")
+    if not np.isfinite(pop).all():
+        raise _bad_checkpoint(where, "the ensemble holds non-finite genes")
+    try:
+        search = Senmp.from_state_dict(state)
+    except Exception as exc:
+        raise _bad_checkpoint(where, f"unreadable search state ({type(exc).__name__}: "
+                                     f"{exc})") from None
+    if search.method != run.config.senmp.method or search.params != mutation_params(run.config):
+        raise _bad_checkpoint(where, "search parameters differ from the configuration's")
+    return search

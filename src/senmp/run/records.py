@@ -1,27 +1,34 @@
 """The run directory: what a run leaves behind, written so that a crash loses nothing.
 
-Per evaluated generation the run appends a row to ``generations.csv``, the ensemble to
-``ensembles.f64`` and its fitness to ``fitness.f64`` (raw float64, C order), then replaces
+Per evaluated generation the run appends its blocks to ``ensembles.f64`` and ``fitness.f64``
+(raw float64, C order) and a row to ``generations.csv`` (``\\n`` line endings), then replaces
 ``checkpoint.npz`` atomically. The checkpoint says how many generations count: on resume, rows
-and blocks written after it are cut off, so the files always agree with the checkpoint.
+and blocks written after it are cut off, so the files always agree with the checkpoint. One
+process at a time owns a directory (:class:`~senmp.run.lock.DirectoryLock`); a write that fails
+(disk full, file-size limit, permissions) is a :class:`RunError` saying that the run can be
+resumed, and leaves the directory as its last checkpoint describes it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
 import os
-import tempfile
+import secrets
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from senmp.config import Config, config_to_xml, load_config
-from senmp.errors import RunError
+from senmp.config import Config, config_to_xml, load_config, loads_config
+from senmp.config.xmltree import Node, parse_xml
+from senmp.errors import ConfigError, RunError
 from senmp.model.network import NetworkSpec
+from senmp.run.lock import LOCK_FILE, DirectoryLock
 
 CONFIG = "config.xml"
 GENERATIONS = "generations.csv"
@@ -32,14 +39,25 @@ CHECKPOINT = "checkpoint.npz"
 SUMMARY = "summary.json"
 BASE_COLUMNS = ("generation", "evaluations", "best_fitness", "mean_fitness", "min_fitness",
                 "mean_diameter")
-_UMASK = os.umask(0)
-os.umask(_UMASK)
 LOGS = {"node_outputs": "node_outputs.f64", "action_potentials": "action_potentials.f64"}
+CHECKPOINT_KEYS = ("search_population", "search_header", "run_header", "task_header")
 
 
 def log_file(name: str) -> str:
     """File of a per-generation log: the node logs by their thesis names, others by key."""
     return LOGS.get(name, f"{name}.f64")
+
+
+def _temp_file(path: Path) -> tuple[int, Path]:
+    """A new, exclusive file beside ``path``, created with mode 0o666 less the umask (as
+    ``open`` would create ``path`` itself) without touching the process's umask."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC
+    while True:
+        tmp = path.parent / f".{path.name}.{secrets.token_hex(6)}"
+        try:
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:  # pragma: no cover - 48 random bits
+            continue
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
@@ -48,14 +66,13 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     (Atomic against a crash of the process; no fsync, which would cost more than a whole XOR
     generation.)
     """
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    fd, tmp = _temp_file(path)
     try:
-        os.chmod(tmp, 0o666 & ~_UMASK)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
 
 
@@ -63,22 +80,97 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode())
 
 
+def _append_bytes(path: Path, data: bytes) -> None:
+    """Append ``data`` to ``path`` (every record append goes through here)."""
+    with open(path, "ab") as fh:
+        fh.write(data)
+
+
+def _csv_line(values: list[Any]) -> bytes:
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(values)
+    return buf.getvalue().encode()
+
+
 class RunDirectory:
-    """Writer of one run directory."""
+    """Writer of one run directory; :meth:`create` and :meth:`open` take its lock, which
+    :meth:`close` gives back."""
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
+        self.lock: DirectoryLock | None = None
 
     @classmethod
     def create(cls, path: str | Path, config: Config) -> RunDirectory:
-        """A new run directory for ``config`` (which must carry its seed)."""
+        """A new run directory for ``config`` (which must carry its seed), owned by this
+        process; missing parent directories are created."""
         out = cls(path)
-        if out.path.exists() and any(out.path.iterdir()):
-            raise RunError(f"{out.path}: the directory exists and is not empty (resume it with "
-                           f"'senmp resume {out.path}' or choose another --out)")
-        out.path.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(out.path / CONFIG, config_to_xml(config))
+        with out._failing("cannot create the run directory"):
+            if out.path.exists() and not out.path.is_dir():
+                raise RunError(f"{out.path}: exists and is not a directory (--out names the "
+                               f"run directory to create)")
+            if out.path.exists() and out._entries():
+                out._refuse_not_empty()
+            out.path.mkdir(parents=True, exist_ok=True)
+        out.acquire()
+        try:
+            if out._entries():  # filled by another process since we looked
+                out._refuse_not_empty()
+            with out._failing(f"cannot write {CONFIG}"):
+                atomic_write_text(out.path / CONFIG, config_to_xml(config))
+        except BaseException:
+            out.close()
+            raise
         return out
+
+    @classmethod
+    def open(cls, path: str | Path) -> RunDirectory:
+        """An existing run directory, owned by this process (for resuming it)."""
+        out = cls(path)
+        with out._failing("cannot read the run directory"):
+            if not out.path.is_dir():
+                what = "is not a directory" if out.path.exists() else "no such run directory"
+                raise RunError(f"{out.path}: {what}")
+            if not (out.path / CONFIG).is_file():
+                raise RunError(f"{out.path}: not a run directory (no {CONFIG})")
+        out.acquire()
+        return out
+
+    def acquire(self) -> None:
+        """Own the directory (:class:`RunError` naming the holder's pid if another process
+        does)."""
+        if self.lock is None:
+            self.lock = DirectoryLock(self.path).acquire()
+
+    def close(self) -> None:
+        """Give up ownership of the directory (idempotent)."""
+        lock, self.lock = self.lock, None
+        if lock is not None:
+            lock.release()
+
+    def _entries(self) -> list[Path]:
+        return [e for e in self.path.iterdir() if e.name != LOCK_FILE]
+
+    def _refuse_not_empty(self) -> None:
+        if (self.path / LOCK_FILE).exists():
+            with DirectoryLock(self.path):  # a directory in use: name its owner
+                pass
+        hint = (f"resume it with 'senmp resume {self.path}' or choose another --out"
+                if (self.path / CONFIG).exists() else "choose another --out")
+        raise RunError(f"{self.path}: the directory exists and is not empty ({hint})")
+
+    @contextlib.contextmanager
+    def _failing(self, what: str, name: str | None = None,
+                 resumable: bool = False) -> Iterator[None]:
+        """Turn an ``OSError`` inside into one :class:`RunError` line."""
+        try:
+            yield
+        except OSError as exc:
+            where = self.path / name if name else self.path
+            reason = exc.strerror or type(exc).__name__
+            tail = (f"; the directory still agrees with its last checkpoint: resume with: "
+                    f"senmp resume {self.path}" if resumable else "")
+            raise RunError(f"{where}: {what} ({reason}){tail}") from None
 
     def config(self) -> Config:
         return load_config(self.path / CONFIG)
@@ -87,57 +179,89 @@ class RunDirectory:
     def append(self, row: dict[str, float], population: np.ndarray, fitness: np.ndarray,
                logs: dict[str, np.ndarray] | None = None) -> None:
         """Append one evaluated generation (before the checkpoint that makes it count)."""
+        blocks = {ENSEMBLES: population, FITNESS: fitness}
+        blocks.update({log_file(k): arr for k, arr in (logs or {}).items()})
+        rec = self.path / RECORDS
+        if not rec.exists():  # first, so that a cut-back knows every block file
+            shapes = {name: list(np.shape(arr)) for name, arr in blocks.items()}
+            with self._failing("cannot write", RECORDS, resumable=True):
+                atomic_write_text(rec, json.dumps({"dtype": "float64", "order": "C",
+                                                   "block_shapes": shapes}, indent=2))
+        for name, arr in blocks.items():
+            with self._failing("cannot append", name, resumable=True):
+                _append_bytes(self.path / name,
+                              np.ascontiguousarray(arr, dtype=np.float64).tobytes())
         csv_path = self.path / GENERATIONS
-        new = not csv_path.exists()
-        with open(csv_path, "a", newline="") as fh:
-            writer = csv.writer(fh)
-            if new:
-                writer.writerow(list(row))
-            writer.writerow([_fmt(v) for v in row.values()])
-        self._append_raw(ENSEMBLES, population)
-        self._append_raw(FITNESS, fitness)
-        shapes = {ENSEMBLES: list(population.shape), FITNESS: list(fitness.shape)}
-        for key, arr in (logs or {}).items():
-            self._append_raw(log_file(key), arr)
-            shapes[log_file(key)] = list(np.shape(arr))
+        with self._failing("cannot append", GENERATIONS, resumable=True):
+            new = not csv_path.exists() or csv_path.stat().st_size == 0
+            header = _csv_line(list(row)) if new else b""
+            _append_bytes(csv_path, header + _csv_line([_fmt(v) for v in row.values()]))
+
+    def _block_shapes(self) -> dict[str, list[int]]:
         rec = self.path / RECORDS
         if not rec.exists():
-            atomic_write_text(rec, json.dumps({"dtype": "float64", "order": "C",
-                                               "block_shapes": shapes}, indent=2))
+            return {}
+        try:
+            shapes = json.loads(rec.read_text())["block_shapes"]
+            return {str(k): [int(d) for d in v] for k, v in shapes.items()}
+        except (ValueError, KeyError, TypeError, AttributeError):
+            raise RunError(f"{rec}: unreadable records index; the run cannot be "
+                           f"resumed") from None
 
-    def _append_raw(self, name: str, arr: np.ndarray) -> None:
-        with open(self.path / name, "ab") as fh:
-            fh.write(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
+    def _csv_lines(self) -> list[bytes]:
+        """The complete lines of ``generations.csv`` (a partial last line is not one)."""
+        csv_path = self.path / GENERATIONS
+        if not csv_path.exists():
+            return []
+        lines = csv_path.read_bytes().splitlines(keepends=True)
+        return lines if not lines or lines[-1].endswith(b"\n") else lines[:-1]
+
+    def recorded_generations(self) -> int:
+        """How many whole generations every record file holds."""
+        with self._failing("cannot read the records"):
+            counts = [max(0, len(self._csv_lines()) - 1)]
+            for name, shape in self._block_shapes().items():
+                p = self.path / name
+                size = p.stat().st_size if p.exists() else 0
+                counts.append(size // (max(1, int(np.prod(shape))) * 8))
+        return min(counts)
 
     def truncate(self, generations: int) -> None:
         """Cut records back to the first ``generations`` generations (resume after a crash)."""
-        rec = self.path / RECORDS
-        if rec.exists():
-            shapes = json.loads(rec.read_text())["block_shapes"]
-            for name, shape in shapes.items():
-                size = int(np.prod(shape)) * 8 * generations
-                p = self.path / name
-                if p.exists() and p.stat().st_size > size:
-                    with open(p, "r+b") as fh:
-                        fh.truncate(size)
+        with self._failing("cannot cut the records back", resumable=True):
+            self._truncate(generations)
+
+    def _truncate(self, generations: int) -> None:
+        shapes = self._block_shapes()
+        if generations == 0:
+            for name in (GENERATIONS, RECORDS, ENSEMBLES, FITNESS, *LOGS.values(), *shapes):
+                (self.path / name).unlink(missing_ok=True)
+            return
+        for name, shape in shapes.items():
+            size = int(np.prod(shape)) * 8 * generations
+            p = self.path / name
+            if p.exists() and p.stat().st_size > size:
+                with open(p, "r+b") as fh:
+                    fh.truncate(size)
         csv_path = self.path / GENERATIONS
         if csv_path.exists():
-            lines = csv_path.read_text().splitlines(keepends=True)
-            if len(lines) > generations + 1:
-                atomic_write_text(csv_path, "".join(lines[: generations + 1]))
-        if generations == 0:
-            logged = json.loads(rec.read_text())["block_shapes"] if rec.exists() else {}
-            for name in (GENERATIONS, RECORDS, ENSEMBLES, FITNESS, *LOGS.values(), *logged):
-                (self.path / name).unlink(missing_ok=True)
+            data = csv_path.read_bytes()
+            lines = data.splitlines(keepends=True)[: generations + 1]
+            if sum(map(len, lines)) < len(data):  # bytes kept as written: one line ending
+                atomic_write_bytes(csv_path, b"".join(lines))
 
     # -- checkpoint and summary --------------------------------------------------------------
     def write_checkpoint(self, search: dict[str, Any], run: dict[str, Any],
-                         task: dict[str, Any]) -> None:
+                         task: dict[str, Any], config: str | None = None) -> None:
+        """Replace the checkpoint (after the generation's records are written); ``config``
+        is the resolved configuration (``config_to_xml``) that resume checks against."""
         arrays: dict[str, Any] = {
             "search_population": search["population"],
             "search_header": np.array(search["header"]),
             "run_header": np.array(json.dumps(run)),
         }
+        if config is not None:
+            arrays["config"] = np.array(config)
         scalars = {}
         for key, value in task.items():
             if isinstance(value, np.ndarray):
@@ -147,30 +271,113 @@ class RunDirectory:
         arrays["task_header"] = np.array(json.dumps(scalars))
         buf = io.BytesIO()
         np.savez(buf, **arrays)
-        atomic_write_bytes(self.path / CHECKPOINT, buf.getvalue())
+        with self._failing("cannot write", CHECKPOINT, resumable=True):
+            atomic_write_bytes(self.path / CHECKPOINT, buf.getvalue())
 
-    def read_checkpoint(self) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    def has_checkpoint(self) -> bool:
+        return (self.path / CHECKPOINT).exists()
+
+    def read_checkpoint(
+        self,
+    ) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any], str | None]:
+        """Search state, run state, task state and the stored configuration (``None`` in
+        checkpoints of older versions)."""
         p = self.path / CHECKPOINT
         if not p.exists():
             raise RunError(f"{self.path}: no {CHECKPOINT} (not a run directory, or the run "
                            f"stopped before its first generation was evaluated)")
         try:
             with np.load(p, allow_pickle=False) as z:
+                missing = [k for k in CHECKPOINT_KEYS if k not in z.files]
+                if missing:
+                    raise RunError(f"{p}: checkpoint without {', '.join(missing)}; the run "
+                                   f"cannot be resumed from it")
                 search = {"population": z["search_population"],
                           "header": str(z["search_header"])}
                 run = json.loads(str(z["run_header"]))
                 task: dict[str, Any] = json.loads(str(z["task_header"]))
+                config = str(z["config"]) if "config" in z.files else None
                 for key in z.files:
                     if key.startswith("task__"):
                         task[key[6:]] = z[key]
+        except RunError:
+            raise
         except Exception as exc:  # any damage: truncated, foreign or garbled file
             reason = type(exc).__name__ if "pickle" in str(exc) else str(exc)
             raise RunError(f"{p}: unreadable checkpoint, not one written by senmp ({reason}); "
                            f"the run cannot be resumed from it") from None
-        return search, run, task
+        if not isinstance(run, dict) or not isinstance(task, dict):
+            raise RunError(f"{p}: unreadable checkpoint (headers are not JSON objects); the "
+                           f"run cannot be resumed from it")
+        return search, run, task, config
 
     def write_summary(self, summary: dict[str, Any]) -> None:
-        atomic_write_text(self.path / SUMMARY, json.dumps(summary, indent=2) + "\n")
+        with self._failing("cannot write", SUMMARY, resumable=True):
+            atomic_write_text(self.path / SUMMARY, json.dumps(summary, indent=2) + "\n")
+
+    def check_config(self, stored: str) -> Config:
+        """The configuration in ``config.xml``, if it resolves to ``stored`` (the one the run
+        started with); else a :class:`RunError` naming the first changed attribute."""
+        current = self.config()
+        try:
+            before = loads_config(stored, f"{self.path / CHECKPOINT} (stored configuration)")
+        except ConfigError as exc:
+            raise RunError(f"{self.path / CHECKPOINT}: damaged stored configuration "
+                           f"({exc}); the run cannot be resumed from it") from None
+        old, new = config_to_xml(before), config_to_xml(current)
+        if old != new:
+            raise RunError(f"{first_change(old, new, self.path / CONFIG)}; a run resumes "
+                           f"only the configuration it started with (start a new run from "
+                           f"the edited file with: senmp run {self.path / CONFIG} --out NEW)")
+        return current
+
+
+def _preorder(node: Node) -> Iterator[Node]:
+    yield node
+    for child in node.children:
+        yield from _preorder(child)
+
+
+def first_change(old_xml: str, new_xml: str, source: Path) -> str:
+    """``FILE:LINE: <element> attribute 'a' changed 'x' -> 'y'`` for the first difference
+    between two resolved configurations (``config_to_xml`` texts); the line is ``source``'s."""
+    old_nodes = list(_preorder(parse_xml("<old>", old_xml.encode())))
+    new_nodes = list(_preorder(parse_xml("<new>", new_xml.encode())))
+    seen: dict[str, int] = {}
+    for a, b in zip(old_nodes, new_nodes, strict=False):
+        if a.tag != b.tag:
+            return f"{_where(source, b.tag, seen.get(b.tag, 0), None)}: <{a.tag}> became <{b.tag}>"
+        index = seen.get(b.tag, 0)
+        seen[b.tag] = index + 1
+        for name in (*a.attrs, *(k for k in b.attrs if k not in a.attrs)):
+            x, y = a.attrs.get(name), b.attrs.get(name)
+            if x != y:
+                return (f"{_where(source, b.tag, index, name)}: attribute '{name}' of "
+                        f"<{b.tag}> changed {_quote(x)} -> {_quote(y)}")
+    if len(old_nodes) != len(new_nodes):
+        extra = (new_nodes if len(new_nodes) > len(old_nodes) else old_nodes)[
+            min(len(old_nodes), len(new_nodes))]
+        verb = "added" if len(new_nodes) > len(old_nodes) else "removed"
+        return f"{source}: <{extra.tag}> {verb}"
+    return f"{source}: the configuration changed"  # pragma: no cover - texts differ somewhere
+
+
+def _where(source: Path, tag: str, index: int, attr: str | None) -> str:
+    """``source:LINE`` of the ``index``-th ``<tag>`` (and its attribute) in the file."""
+    try:
+        nodes = [n for n in _preorder(parse_xml(source)) if n.tag == tag]
+    except ConfigError:  # pragma: no cover - the file loaded a moment ago
+        return str(source)
+    if index >= len(nodes):
+        return str(source)
+    node = nodes[index]
+    return f"{source}:{node.attr_lines.get(attr, node.line) if attr else node.line}"
+
+
+def _quote(value: str | None) -> str:
+    if value is None:
+        return "(absent)"
+    return repr(value if len(value) <= 40 else value[:37] + "...")
 
 
 def _fmt(v: float) -> str:
