@@ -49,12 +49,12 @@ def test_same_seed_same_run_different_seed_different_run(xor, tmp_path):
 
 
 def test_run_directory_contents(xor, tmp_path):
-    summary = Run(xor, seed=3, out=tmp_path / "r").run()
+    summary = Run(xor, seed=12, out=tmp_path / "r").run()  # solved in generation 25
     assert REQUIRED <= set(summary)
     on_disk = json.loads((tmp_path / "r/summary.json").read_text())
     assert on_disk == summary
     rec = load_run(tmp_path / "r")
-    assert rec.config.senmp.seed == 3  # the config as run carries the seed
+    assert rec.config.senmp.seed == 12  # the config as run carries the seed
     assert rec.ensembles.shape == (40, 24, 5, 6) and rec.fitness.shape == (40, 24)
     assert rec.generations["generation"].tolist() == list(range(1, 41))
     assert rec.generations["evaluations"].tolist() == [24 * g for g in range(1, 41)]
@@ -64,11 +64,11 @@ def test_run_directory_contents(xor, tmp_path):
     assert summary["best_fitness"] == pytest.approx(float(rec.fitness.max()))
     assert summary["generations"] == 40 and summary["evaluations"] == 960
     # XOR's file has stopifoptimal='false': it runs on after the ensemble MSE criterion
-    if summary["solved"]:
-        g = summary["solved_generation"]
-        assert summary["solved_evaluations"] == 24 * g
-        mse = rec.generations["mean_mse"]
-        assert mse[g - 1] <= 0.1 < mse[: g - 1].min()
+    assert summary["solved"]
+    g = summary["solved_generation"]
+    assert 1 < g < 40 and summary["solved_evaluations"] == 24 * g
+    mse = rec.generations["mean_mse"]
+    assert mse[g - 1] <= 0.1 < mse[: g - 1].min()
 
 
 def test_stop_if_optimal_counts_evaluations_to_the_solver(xor):

@@ -50,7 +50,9 @@ class Hook(Protocol):
 
 def fresh_seed() -> int:
     """A seed from fresh OS entropy (recorded in the run so that it can be repeated)."""
-    return int(np.random.SeedSequence().entropy % (2**63))
+    entropy = np.random.SeedSequence().entropy  # an int when drawn from the OS
+    assert isinstance(entropy, int)
+    return entropy % (2**63)
 
 
 class Run:
