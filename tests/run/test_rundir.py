@@ -3,6 +3,7 @@ one line ending, failed writes and tampered checkpoints as one clear line."""
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import io
 import json
@@ -74,12 +75,25 @@ def _env():
     return env
 
 
+def _slow_run(thesis_file, d: Path, workers: int) -> subprocess.Popen:
+    """A process running XOR into ``d``, slowed to 50 ms a generation (never finishing)."""
+    code = ("import sys, time, senmp\n"
+            "from senmp.run import Run\n"
+            "class Slow:\n"
+            "    def after_generation(self, run, result):\n"
+            "        time.sleep(0.05)\n"
+            f"config = senmp.load_config({str(thesis_file('xor'))!r}).with_epochs(10**6)\n"
+            "try:\n"
+            f"    Run(config, seed=7, out={str(d)!r}, workers={workers}, hooks=[Slow()]).run()\n"
+            "except KeyboardInterrupt:\n"
+            "    sys.exit(130)\n")
+    return subprocess.Popen([sys.executable, "-c", code], env=_env())
+
+
 # -- 1. one process owns a run directory ----------------------------------------------------------
 def test_a_second_process_is_refused_naming_the_holder(thesis_file, tmp_path):
     d = tmp_path / "d"
-    holder = subprocess.Popen([*CLI, "run", str(thesis_file("xor")), "--seed", "7", "--epochs",
-                               "100000", "--out", str(d), "--quiet", "--workers", "1"],
-                              stderr=subprocess.PIPE, text=True, env=_env())
+    holder = _slow_run(thesis_file, d, workers=1)
     try:
         deadline = time.time() + 90
         while time.time() < deadline and not (
@@ -108,21 +122,24 @@ def test_a_second_process_is_refused_naming_the_holder(thesis_file, tmp_path):
 
 def test_kill_9_releases_the_directory(thesis_file, tmp_path):
     d = tmp_path / "k"
-    holder = subprocess.Popen([*CLI, "run", str(thesis_file("xor")), "--seed", "7", "--epochs",
-                               "100000", "--out", str(d), "--quiet", "--workers", "2"],
-                              env=_env())
+    holder = _slow_run(thesis_file, d, workers=2)
     deadline = time.time() + 90  # until the pool of workers has evaluated generations
     while time.time() < deadline and not (
             (d / "generations.csv").exists()
             and (d / "generations.csv").read_bytes().count(b"\n") > 3):
         time.sleep(0.05)
     assert not _lock_is_free(d)
+    workers = [int(p) for t in Path(f"/proc/{holder.pid}/task").iterdir()
+               for p in (t / "children").read_text().split()]
+    assert len(workers) >= 2
     holder.kill()
     holder.wait()
-    deadline = time.time() + 10  # forked pool workers notice and exit
-    while time.time() < deadline and not _lock_is_free(d):
-        time.sleep(0.1)
-    assert _lock_is_free(d)
+    try:  # the orphaned pool workers live on, but hold no lock
+        assert _lock_is_free(d)
+    finally:
+        for pid in workers:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
 
 
 def test_resume_of_a_held_directory_changes_nothing(xor, tmp_path, monkeypatch):
