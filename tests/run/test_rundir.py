@@ -425,7 +425,7 @@ def _run_header(**changes):
 
 def _population(fn):
     def change(arrays):
-        arrays["search_population"] = fn(arrays["search_population"])
+        arrays["search__population"] = fn(arrays["search__population"])
     return change
 
 
@@ -437,7 +437,7 @@ def _nan(pop):
 
 @pytest.mark.parametrize("change, message", [
     (lambda a: a.pop("run_header"), "checkpoint without run_header"),
-    (lambda a: a.pop("search_population"), "checkpoint without search_population"),
+    (lambda a: a.pop("search__population"), "search state cannot be restored"),
     (_run_header(generation=-1), "'generation' is -1, not a count"),
     (_run_header(generation=2.5), "'generation' is 2.5, not a count"),
     (_run_header(generation=9), "generation 9 but the records hold only 4"),
@@ -447,7 +447,7 @@ def _nan(pop):
     (_population(lambda p: p[:12]), r"ensemble of shape \(12, 5, 6\)"),
     (_population(lambda p: p.astype(np.float32)), "dtype float32"),
     (_population(_nan), "non-finite genes"),
-    (lambda a: a.update(search_header=np.array("{}")), "unreadable search state"),
+    (lambda a: a.update(search_header=np.array("{}")), "search state cannot be restored"),
     (lambda a: a.update(run_header=np.array("[1]")), "headers are not JSON objects"),
     (lambda a: a.update(config=np.array("<controller/>")), "damaged stored configuration"),
 ])

@@ -350,6 +350,10 @@ def _check_run_state(where: Path, st: dict[str, Any], config: Config, recorded: 
 
 def _search_from_state(where: Path, state: dict[str, Any], run: Run) -> Search:
     """The search of a checkpoint, if its ensemble and parameters fit the run's configuration."""
+    for key, value in state.items():
+        if isinstance(value, np.ndarray) and value.dtype.kind == "f" and value.dtype != np.float64:
+            raise _bad_checkpoint(where, f"search state {key!r} of dtype {value.dtype}, "
+                                         f"not float64")
     search = restore_search(state, str(where), run.config.senmp.method)
     pop = search.ask()
     expected = (run.config.senmp.configs, run.spec.n, 6)
