@@ -29,7 +29,9 @@ def cmaes_xor():
 
 
 def _strip(summary):
-    return {k: v for k, v in summary.items() if k != "wall_seconds"}
+    """A summary without its timing and the sweep's bookkeeping (first_run, sweep_run)."""
+    return {k: v for k, v in summary.items()
+            if k not in ("wall_seconds", "first_run", "sweep_run")}
 
 
 class _StopAt:
