@@ -78,4 +78,4 @@ def configure() -> None:
     os.environ["NUMBA_CACHE_DIR"] = path
     config = sys.modules.get("numba.core.config")
     if config is not None:
-        config.CACHE_DIR = path
+        config.CACHE_DIR = path  # type: ignore[attr-defined]

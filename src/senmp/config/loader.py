@@ -232,6 +232,7 @@ def _check_system(config: Config, sys_node: Node, senmp_node: Node, path: str) -
     inp = next(la for la in net.layers if la.type == "input")
     out = next(la for la in net.layers if la.type == "output")
     sysc = config.system
+    outs: tuple[int, ...]
     if isinstance(sysc, XorSystemConfig):
         n_in, outs = 2, (1,)
     elif isinstance(sysc, DoublePoleSystemConfig):

@@ -121,7 +121,7 @@ def parse_xml(source: str | Path, raw: bytes | None = None) -> Node:
         parser.feed(raw)
         root = parser.close()
     except ParseError as exc:
-        line = exc.position[0] if exc.position else None
+        line: int | None = exc.position[0] if exc.position else None
         msg = re.sub(r": line \d+, column \d+$", "", str(exc))
         raise ConfigError(path, line, f"malformed XML: {msg}") from None
     except DefusedXmlException as exc:

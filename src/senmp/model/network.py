@@ -110,12 +110,15 @@ class NetworkSpec:
                       for b in bl]
             events.append((slot, op, _merge_blocks(n, blocks, others)))
         events.sort(key=lambda e: (e[0], e[1], e[2] if isinstance(e[2], int) else 0))
-        ops, all_blocks = [], []
+        ops: list[tuple[int, int, int]] = []
+        all_blocks: list[tuple[int, int, int, int]] = []
         for _, op, payload in events:
             if op == OP_LAYER:
+                assert isinstance(payload, int)
                 ops.append((OP_LAYER, payload, 0))
             else:
                 first = len(all_blocks)
+                assert isinstance(payload, list)
                 all_blocks.extend(payload)
                 ops.append((op, first, len(all_blocks)))
         layers = np.array(

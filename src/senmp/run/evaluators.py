@@ -115,7 +115,7 @@ class RayEvaluator:
             def evaluate(self, population, draws):  # type: ignore[no-untyped-def]
                 return _evaluate_chunk(population, draws)
 
-        self.actors = [_Worker.remote(xml) for _ in range(workers)]
+        self.actors = [_Worker.remote(xml) for _ in range(workers)]  # type: ignore[attr-defined]
 
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
         bounds = chunk_bounds(population.shape[0], len(self.actors))

@@ -63,7 +63,7 @@ def standard_ea(population: np.ndarray, fitness: np.ndarray,
         q = np.delete(p, a)
         q = q / q.sum() if q.sum() > 0 else np.full(size - 1, 1.0 / (size - 1))
         b = rest[rng.choice(size - 1, p=q)]
-        take_a = rng.random(neurons) < 0.5
+        take_a = np.less(rng.random(neurons), 0.5)
         out[i] = np.where(take_a[:, None], population[a], population[b])
     return out
 

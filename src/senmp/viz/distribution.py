@@ -9,6 +9,7 @@ plane is drawn in its own units (positions are never normalised) with equal aspe
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -99,7 +100,7 @@ def draw_neuron_distribution(
         ))
         direction = np.stack([np.cos(st.phase), np.sin(st.phase)], axis=1) * st.sigma[:, None]
         ax.add_collection(LineCollection(
-            np.stack([st.centre - direction, st.centre + direction], axis=1),
+            list(np.stack([st.centre - direction, st.centre + direction], axis=1)),
             colors=SIGMA_COLOUR, linewidths=1.1, zorder=3,
         ))
     radius = st.feedback_radius
@@ -174,7 +175,8 @@ def neuron_distribution_figure(
     if not rows or not rows[0]:
         raise SenmpError("a neuron-distribution figure needs at least one ensemble")
     n_rows, n_cols = len(rows), max(len(r) for r in rows)
-    gens = [list(g) for g in generations] if np.ndim(generations[0]) else None
+    gens = ([list(g) for g in cast(Sequence[Sequence[int]], generations)]
+            if np.ndim(generations[0]) else None)
     fig = new_figure(panel_inches * n_cols + 0.6, panel_inches * n_rows + 1.1)
     axes = fig.subplots(n_rows, n_cols, squeeze=False)
     feedback_seen = False

@@ -67,12 +67,12 @@ def replay_generation(record: RunRecord, generation: int, task=None):  # -> (Tra
     from senmp.tasks.navigation.task import robot_of
 
     if task is None:
-        world = load_world(record.config.system.world)
+        world = load_world(getattr(record.config.system, "world", None))
         robot = Simulator(world, robot_of(record.config, record.spec))
         task = NavigationTask(record.config, record.spec, robot=robot)
     i = generation - 1
     if replay_is_exact(record, generation):
-        task.take_over(*(np.array(record.log(k)[i]) for k in TAKE_OVER_LOGS))
+        task.take_over(*(np.array(_log(record, k)[i]) for k in TAKE_OVER_LOGS))
     else:
         cols = record.generations
         if all(k in cols for k in ("start_x", "start_y", "start_heading")):
@@ -86,6 +86,12 @@ def replay_generation(record: RunRecord, generation: int, task=None):  # -> (Tra
     turns = task.drive(ensemble(record, generation), trace=True)
     positions, handovers = join_turns(turns.trace, turns.steps)
     return Trace(positions=positions, handovers=handovers), turns, task
+
+
+def _log(record: RunRecord, key: str) -> np.ndarray:
+    log = record.log(key)
+    assert log is not None, key
+    return log
 
 
 def replay_is_exact(record: RunRecord, generation: int) -> bool:
@@ -114,6 +120,7 @@ def navigation_of_run(
             note = " (neurons from rest)"
         titles.append(f"mean {turns.fitness.mean():.2f} m per turn{note}; "
                       f"{int(turns.onsets.sum())} contact onsets")
+    assert task is not None
     fig = navigation_trace_figure(world_outline(task.world), traces, gens,
                                   title=f"Trace of the robot in {task.world.name}: the "
                                         f"{record.config.senmp.configs} networks of each "

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -115,8 +116,13 @@ def fitness_of_runs(runs: Sequence[RunRecord]) -> Figure:
                             ylabel="fitness: distance per turn (m)", value_label="mean fitness",
                             best_label="best fitness", show_cubic=len(runs) > 1)
         ax = fig.axes[0]
-        right = ax.secondary_yaxis("right", functions=(lambda m: m / NOMAD_UNIT,
-                                                       lambda u: u * NOMAD_UNIT))
+        def to_units(m: Any) -> Any:
+            return m / NOMAD_UNIT
+
+        def to_metres(u: Any) -> Any:
+            return u * NOMAD_UNIT
+
+        right = ax.secondary_yaxis("right", functions=(to_units, to_metres))
         right.set_ylabel("Nomad units (0.1 inch)")
         return fig
     ylabel = {
@@ -227,11 +233,13 @@ def double_pole_of_run(record: RunRecord, steps: int = 500) -> Figure | None:
     """
     if system_tag(record) != "doublepolesystem":
         return None
+    from senmp.config.types import DoublePoleSystemConfig
     from senmp.tasks.double_pole import physics
     from senmp.tasks.double_pole.task import DoublePoleTask
     from senmp.viz.trajectories import double_pole_figure
 
     system = record.config.system
+    assert isinstance(system, DoublePoleSystemConfig)
     task = DoublePoleTask(record.config, record.spec)
     g, i = best_network(record)
     theta1 = None if system.protocol == "gruau" else physics.ONE_DEGREE

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from matplotlib.collections import LineCollection
@@ -139,7 +140,7 @@ def navigation_trace_figure(
         if world.goal is not None:
             ax.add_patch(Polygon(np.asarray(world.goal), closed=True, facecolor="#c7e9c0",
                                  edgecolor="#41ab5d", linewidth=0.6, label="goal region"))
-        ax.add_collection(LineCollection(walls, colors="#111111", linewidths=1.6))
+        ax.add_collection(LineCollection(list(walls), colors="#111111", linewidths=1.6))
         ax.plot(pos[:, 0], pos[:, 1], color="#1f4e9c", linewidth=0.9, label="robot trace")
         if trace.handovers is not None and len(trace.handovers):
             h = pos[np.asarray(trace.handovers, dtype=np.int64)]
@@ -159,7 +160,7 @@ def navigation_trace_figure(
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.set_title(f"GEN {gen}", fontsize=9)
-    seen: dict[str, object] = {}
+    seen: dict[str, Any] = {}
     for ax in axes:
         for hd, lb in zip(*ax.get_legend_handles_labels(), strict=True):
             seen.setdefault(lb, hd)

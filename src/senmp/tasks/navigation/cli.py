@@ -99,7 +99,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def configure_run(args: argparse.Namespace, config: Config) -> Config:
-    world = getattr(args, "world", None)
+    world: str | None = getattr(args, "world", None)
     connect = getattr(args, "connect", False)
     if not (world or connect):
         return _anchor_world(config)
@@ -110,7 +110,7 @@ def configure_run(args: argparse.Namespace, config: Config) -> Config:
     if world and connect:
         raise SenmpError("--world chooses the embedded simulator's world; with --connect the "
                          "robot server's world is used (give --world to 'senmp robot-server')")
-    if connect:
+    if connect or world is None:
         return config.with_system(connect=True)
     from senmp.tasks.navigation.world import load_world, shipped_worlds
 

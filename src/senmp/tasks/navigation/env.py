@@ -84,7 +84,8 @@ class NavigationEnv(gym.Env):
         """Start at the world's start pose, or ``options={'pose': (x, y, heading)}``."""
         super().reset(seed=seed)
         pose = (options or {}).get("pose")
-        self.sim.reset(None if pose is None else tuple(float(p) for p in pose))
+        x, y, heading = (float(p) for p in pose) if pose is not None else (0.0, 0.0, 0.0)
+        self.sim.reset(None if pose is None else (x, y, heading))
         self._origin = self.sim.pose[:2].copy()
         self._onsets0 = self.sim.onsets
         self._steps = 0

@@ -158,7 +158,8 @@ def _numbers(args: list[Token], path: str, keyword: str) -> list[float]:
 def _count(values: list[float], path: str, line: int, keyword: str, usage: str,
            allowed: tuple[int, ...] | None = None, pairs_from: int | None = None) -> None:
     n = len(values)
-    ok = (n in allowed) if allowed else (n >= 2 * pairs_from and n % 2 == 0)
+    least = pairs_from or 0
+    ok = (n in allowed) if allowed else (n >= 2 * least and n % 2 == 0)
     if not ok:
         raise WorldError(path, line, f"{keyword} takes {usage}, got {n} numbers")
 
@@ -269,7 +270,8 @@ def parse_world(text: str, path: str | Path = "<world>", name: str | None = None
                 _count(values, path, line, keyword, "cx cy w h [angle]", allowed=(4, 5))
                 if values[2] <= 0 or values[3] <= 0:
                     raise WorldError(path, line, "box: width and height must be positive")
-                corners = _box_corners(*values[:4], values[4] if len(values) == 5 else 0.0)
+                cx, cy, w, h = values[:4]
+                corners = _box_corners(cx, cy, w, h, values[4] if len(values) == 5 else 0.0)
                 boxes.append((corners, line))
                 add(_ring(corners, closed=True), line)
             elif keyword == "door":
