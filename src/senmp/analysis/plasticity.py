@@ -240,8 +240,9 @@ def experiment_row(spec: NetworkSpec, old_outputs: np.ndarray, new_outputs: np.n
     """One row of Tables 9–11 from the run's arrays.
 
     ``old_outputs``/``new_outputs``: the node-output logs ``(N, T, n)`` of the old world's last
-    generation and of the new world's generation 1; ``base``/``later``: the new world's
-    ensembles ``(N, n, 6)`` of generation 2 and of generation g.
+    generation and of the new world's generation 1 (of a run directory: ``load_run(path).log(
+    "node_outputs")[generation - 1]``); ``base``/``later``: the new world's ensembles
+    ``(N, n, 6)`` of generation 2 and of generation g.
     """
     fire = integrate_and_fire(spec)
     if not fire.any():
