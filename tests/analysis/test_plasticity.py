@@ -294,9 +294,14 @@ def test_bad_inputs_are_one_line_errors():
         edge_row(np.zeros(2), np.zeros(3), 0.01)
     with pytest.raises(SenmpError, match="threshold"):
         edge_row(np.zeros(2), np.zeros(2), math.nan)
-    tanh = NetworkSpec.from_config(loads_config(_SMALL.replace("pulsed", "tanh")).network)
+    with pytest.raises(SenmpError, match="at least 2"):
+        correlation(np.array([[1.0, np.nan], [0.0, 1.0]]))
     base, _ = _ensembles()
     y = outputs_of(ALT, ALT, ALT, ALT, ALT, ALT)
+    with pytest.raises(SenmpError, match=r"new_outputs must be an array \(N, T, 6\)"):
+        experiment_row(spec, y, y[:, :, :5], base, base, 0.01)
+    with pytest.raises(SenmpError, match=r"later must be an array \(N, 6, 6\)"):
+        experiment_row(spec, y, y, base, base[:, :, :5], 0.01)
+    tanh = NetworkSpec.from_config(loads_config(_SMALL.replace("pulsed", "tanh")).network)
     with pytest.raises(SenmpError, match="no integrate-and-fire"):
         experiment_row(tanh, y, y, base, base, 0.01)
-    assert spec.n == 6

@@ -27,7 +27,7 @@ docs/analyses.md.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -143,22 +143,24 @@ def correlation(activity: np.ndarray, neurons: np.ndarray | None = None) -> Corr
     steps = np.isfinite(x[chosen]).all(axis=0)
     sub = x[chosen][:, steps]
     n = x.shape[0]
+    if sub.shape[1] < 2:
+        raise SenmpError(f"the recording has {sub.shape[1]} time step(s) where every chosen "
+                         f"neuron's output is finite: a correlation needs at least 2")
+    centred = sub - sub.mean(axis=1, keepdims=True)
+    ss = centred @ centred.T
+    ss_xx = np.diag(ss)
+    varies = np.ptp(sub, axis=1) > 0  # exact: a constant output has no variance
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = ss * ss / np.outer(ss_xx, ss_xx)
+    ratio[~(varies[:, None] & varies[None, :])] = np.nan
+    np.fill_diagonal(ratio, np.nan)
+    idx = np.flatnonzero(chosen)
     ss_xy = np.full((n, n), np.nan)
     ss_xx_all = np.full(n, np.nan)
     r2 = np.full((n, n), np.nan)
-    if sub.shape[1] >= 2:
-        centred = sub - sub.mean(axis=1, keepdims=True)
-        ss = centred @ centred.T
-        ss_xx = np.diag(ss)
-        varies = np.ptp(sub, axis=1) > 0  # exact: a constant output has no variance
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = ss * ss / np.outer(ss_xx, ss_xx)
-        ratio[~(varies[:, None] & varies[None, :])] = np.nan
-        np.fill_diagonal(ratio, np.nan)
-        idx = np.flatnonzero(chosen)
-        ss_xy[np.ix_(idx, idx)] = ss
-        ss_xx_all[idx] = ss_xx
-        r2[np.ix_(idx, idx)] = ratio
+    ss_xy[np.ix_(idx, idx)] = ss
+    ss_xx_all[idx] = ss_xx
+    r2[np.ix_(idx, idx)] = ratio
     return Correlation(ss_xy=ss_xy, ss_xx=ss_xx_all, r2=r2, samples=int(sub.shape[1]))
 
 
@@ -244,6 +246,11 @@ def experiment_row(spec: NetworkSpec, old_outputs: np.ndarray, new_outputs: np.n
     "node_outputs")[generation - 1]``); ``base``/``later``: the new world's ensembles
     ``(N, n, 6)`` of generation 2 and of generation g.
     """
+    n = spec.n
+    _fits("old_outputs", old_outputs, n, lambda a: a[2] == n, f"(N, T, {n})")
+    _fits("new_outputs", new_outputs, n, lambda a: a[2] == n, f"(N, T, {n})")
+    _fits("base", base, n, lambda a: a[1:] == (n, N_GENES), f"(N, {n}, {N_GENES})")
+    _fits("later", later, n, lambda a: a[1:] == (n, N_GENES), f"(N, {n}, {N_GENES})")
     fire = integrate_and_fire(spec)
     if not fire.any():
         raise SenmpError("the network has no integrate-and-fire (pulsed) hidden or output "
@@ -362,6 +369,14 @@ def _ensemble(population: np.ndarray) -> np.ndarray:
         raise SenmpError(f"an ensemble must be an array (N, n, {N_GENES}) with N, n >= 1, got "
                          f"shape {tuple(pop.shape)}")
     return pop
+
+
+def _fits(name: str, arr: np.ndarray, n: int, ok: Callable[[tuple[int, ...]], bool],
+          want: str) -> None:
+    shape = tuple(np.shape(arr))
+    if len(shape) != 3 or not ok(shape):
+        raise SenmpError(f"{name} must be an array {want} for this network of {n} neurons, got "
+                         f"shape {shape}")
 
 
 def _mask(neurons: np.ndarray, n: int) -> np.ndarray:
