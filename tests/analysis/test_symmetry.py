@@ -9,6 +9,7 @@ import pytest
 
 from senmp.analysis.symmetry import (
     axis_segment,
+    config_pairs,
     ensemble_symmetry,
     mirror_axis,
     navigation_pairs,
@@ -16,6 +17,7 @@ from senmp.analysis.symmetry import (
     pairs_by_angle,
     reflect,
     robot_input_groups,
+    symmetry_by_generation,
 )
 from senmp.config import loads_config
 from senmp.errors import SenmpError
@@ -186,3 +188,30 @@ def test_navigation_pairs_and_a_symmetric_ensemble():
     assert set(axis.summary()) >= {"angle_deg", "offset", "mean_residual", "relative_residual"}
     with pytest.raises(SenmpError, match="the network has 9"):
         navigation_pairs(spec, robot_input_groups(7, 4))
+
+
+def test_pairs_of_the_thesis_navigation_file(thesis_file):
+    import senmp
+
+    config = senmp.load_config(thesis_file("navigation"))  # 7 sonars, 2 bumpers, 2 bias, 2 out
+    spec = NetworkSpec.from_config(config.network)
+    pairs = config_pairs(config, spec)
+    assert pairs.tolist() == [[0, 6], [1, 5], [2, 4], [3, 3], [7, 8], [71, 72]]
+    with pytest.raises(SenmpError, match="navigation ensembles, not <xorsystem>"):
+        config_pairs(senmp.load_config(thesis_file("xor")), spec)
+
+
+def test_symmetry_of_the_first_and_last_generation():
+    spec = NetworkSpec.from_config(loads_config(_NAV).network)
+    pairs = navigation_pairs(spec, robot_input_groups(7, 2))
+    rng = np.random.default_rng(4)
+    run = rng.normal(size=(3, 2, spec.n, 6))  # 3 generations; the last one made symmetric
+    for i, j in pairs:
+        run[2, :, j, X] = -run[2, :, i, X] if i != j else 0.0
+        run[2, :, j, Y] = run[2, :, i, Y]
+    axes = symmetry_by_generation(run, pairs)
+    assert list(axes) == [1, 3]
+    assert axes[3].mean_residual < 1e-12 < axes[1].mean_residual
+    assert list(symmetry_by_generation(run, pairs, [2, 2])) == [2]
+    with pytest.raises(SenmpError, match="generation 4 is outside the run's 1..3"):
+        symmetry_by_generation(run, pairs, [4])

@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from senmp.analysis.clusters import centre_of_gravity
+from senmp.config.types import Config, RobotServerConfig
 from senmp.errors import SenmpError
 from senmp.model.network import NetworkSpec
 
@@ -220,3 +221,27 @@ def navigation_pairs(spec: NetworkSpec, input_groups: Sequence[Sequence[float]])
 def ensemble_symmetry(population: np.ndarray, pairs: np.ndarray) -> MirrorAxis:
     """The mirror axis of an ensemble's cluster means (centres of gravity) over ``pairs``."""
     return mirror_axis(centre_of_gravity(population), pairs)
+
+
+def config_pairs(config: Config, spec: NetworkSpec) -> np.ndarray:
+    """The mirror pairs of a ``<robotserver>`` experiment's network: its sonars and bumpers
+    (:func:`robot_input_groups`) and its wheel outputs."""
+    system = config.system
+    if not isinstance(system, RobotServerConfig):
+        raise SenmpError(f"the symmetry axis is for navigation ensembles, not <{system.tag}>")
+    return navigation_pairs(spec, robot_input_groups(system.sonarcount, system.bumpers))
+
+
+def symmetry_by_generation(ensembles: np.ndarray, pairs: np.ndarray,
+                           generations: Sequence[int] | None = None) -> dict[int, MirrorAxis]:
+    """The mirror axis of each listed generation (1-based) of a run's ensembles ``(G, N, n, 6)``;
+    by default the first and the last (Fig. 46: generation 1 and the end of the run)."""
+    count = len(ensembles)
+    if count < 1:
+        raise SenmpError("the run has no generations")
+    wanted = [1, count] if generations is None else list(generations)
+    bad = [g for g in wanted if not 1 <= g <= count]
+    if bad:
+        raise SenmpError(f"generation {bad[0]} is outside the run's 1..{count}")
+    return {g: ensemble_symmetry(np.asarray(ensembles[g - 1]), pairs)
+            for g in dict.fromkeys(wanted)}
