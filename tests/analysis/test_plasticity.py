@@ -101,6 +101,16 @@ def test_delta_r2_keeps_only_pairs_positive_in_the_old_world():
     assert np.isnan(d[:, 3]).all()  # D: negatively correlated before, constant after
 
 
+def test_positive_correlation_is_judged_in_the_old_world():
+    # old: A=ALT, B=FIRST (r² 1/3, positive), C=ANTI (negative with A and with B)
+    # new: A=ALT, B=ANTI (r² 1, negative), C=ALT (r² 1, positive with A)
+    old = correlation(np.array([ALT, FIRST, ANTI]))
+    new = correlation(np.array([ALT, ANTI, ALT]))
+    d = delta_r2(old, new)
+    assert d[0, 1] == pytest.approx(1 - 1 / 3)  # kept: positive before, whatever after
+    assert np.isnan(d[0, 2]) and np.isnan(d[1, 2])  # negative before: left out
+
+
 def test_edge_row_counts_by_hand():
     # Δr² of the test above: AB +2/3, AC −2/3, BC 0, anything with D excluded (NaN).
     # Edges (receiving ← sending) with ΔW:
