@@ -360,7 +360,7 @@ def plasticity_table(rows: Sequence[PlasticityRow], table: int | None = None,
                            notes=notes)
 
 
-# -- helpers -------------------------------------------------------------------------------------
+# -- internals -----------------------------------------------------------------------------------
 
 
 def _ensemble(population: np.ndarray) -> np.ndarray:
