@@ -198,7 +198,7 @@ def robot_input_groups(sonarcount: int, bumpers: int) -> list[np.ndarray]:
     return [sonar_angles(sonarcount), bumper_sectors(bumpers).mean(axis=1)]
 
 
-def navigation_pairs(spec: NetworkSpec, input_groups: Sequence[Sequence[float]]) -> np.ndarray:
+def navigation_pairs(spec: NetworkSpec, input_groups: Sequence[Sequence[float] | np.ndarray]) -> np.ndarray:
     """The mirror pairs ``(m, 2)`` of a navigation network's input and output neurons.
 
     ``input_groups`` are the mounting angles of the sensory inputs in order, one sequence per
