@@ -160,7 +160,7 @@ def axis_segment(axis: MirrorAxis, points: np.ndarray, margin: float = 0.1) -> n
 # -- the robot's twins ---------------------------------------------------------------------------
 
 
-def pairs_by_angle(angles: Sequence[float], start: int = 0) -> list[tuple[int, int]]:
+def pairs_by_angle(angles: Sequence[float] | np.ndarray, start: int = 0) -> list[tuple[int, int]]:
     """Mirror pairs within one group of sensors given their mounting angles (rad, 0 ahead).
 
     The sensor at angle a pairs with the one at −a (itself when a is 0 or π); a sensor without
@@ -198,7 +198,8 @@ def robot_input_groups(sonarcount: int, bumpers: int) -> list[np.ndarray]:
     return [sonar_angles(sonarcount), bumper_sectors(bumpers).mean(axis=1)]
 
 
-def navigation_pairs(spec: NetworkSpec, input_groups: Sequence[Sequence[float] | np.ndarray]) -> np.ndarray:
+def navigation_pairs(spec: NetworkSpec,
+                     input_groups: Sequence[Sequence[float] | np.ndarray]) -> np.ndarray:
     """The mirror pairs ``(m, 2)`` of a navigation network's input and output neurons.
 
     ``input_groups`` are the mounting angles of the sensory inputs in order, one sequence per
