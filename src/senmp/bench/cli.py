@@ -34,12 +34,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=_positive, default=1,
                    help="evaluation processes per SENMP run (default 1)")
     p.add_argument("--epochs", type=_positive, help="maximum generations (default: the file's)")
-    p.add_argument("--peers", default="", help="comma list of peers: neat, cma (default none)")
+    p.add_argument("--peers", default="",
+                   help="comma list of peers: neat, cma, cosyne (default none)")
     p.add_argument("--peer-runs", type=_positive, default=10, help="runs per peer (default 10)")
     p.add_argument("--peer-max-evaluations", type=_positive, default=100_000,
                    help="evaluation budget of a peer run (default 100000)")
     p.add_argument("--cma-hidden", type=int,
-                   help="CMA-ES network: hidden units (default 2 with velocities, 3 without)")
+                   help="CMA-ES and CoSyNE network: hidden units (default 2 with velocities, "
+                        "3 without)")
     p.add_argument("--cma-sigma0", type=float, default=1.0, help="CMA-ES initial step size")
     p.add_argument("--cma-popsize", type=_positive, help="CMA-ES population (default: cma's)")
     p.add_argument("--neat-pop-size", type=_positive,
@@ -61,8 +63,8 @@ def cmd_double_pole(args: argparse.Namespace) -> int:
         raise SenmpError(f"unknown preset {unknown[0]!r} (known: {', '.join(PRESETS)}, all)")
     peers = [p for p in args.peers.split(",") if p]
     for peer in peers:
-        if peer not in ("neat", "cma"):
-            raise SenmpError(f"unknown peer {peer!r} (known: neat, cma)")
+        if peer not in ("neat", "cma", "cosyne"):
+            raise SenmpError(f"unknown peer {peer!r} (known: neat, cma, cosyne)")
     options = PeerOptions(runs=args.peer_runs, max_evaluations=args.peer_max_evaluations,
                           cma_hidden=args.cma_hidden, cma_sigma0=args.cma_sigma0,
                           cma_popsize=args.cma_popsize, neat_pop_size=args.neat_pop_size)

@@ -24,7 +24,13 @@ import numpy as np
 from senmp.config import Config, load_config
 from senmp.errors import SenmpError
 
-PEER_UNITS = {"neat-python": "sigmoid", "cma-es": "tanh"}
+PEER_UNITS = {"neat-python": "sigmoid", "cma-es": "tanh", "cosyne": "tanh"}
+
+S_M_2002 = "Stanley & Miikkulainen 2002"
+GOMEZ_2008 = "Gomez, Schmidhuber & Miikkulainen 2008"
+COSYNE_FORCE = 10.0 / 256.0
+"""The CoSyNE paper's smallest force magnitude, N."""
+ONE_DEGREE = 0.0174532
 
 
 @dataclass(frozen=True)
@@ -42,9 +48,14 @@ class Preset:
     """Mean evaluations of an independent implementation of the model (docs/decisions.md)."""
     neat: str = "dpv"
     """Which of the NEAT paper's parameter sets the neat-python peer uses."""
+    folder: str = "thesis"
+    """The examples' subdirectory of ``file`` (``benchmark`` for the literature files)."""
+    published: tuple[tuple[str, float, str], ...] = ()
+    """(method, mean evaluations, paper and table) of the published rows comparable with it."""
 
     def config(self, examples: Path) -> Config:
-        path = examples / self.file
+        path = examples / self.file if self.folder == "thesis" else (
+            examples.parent / self.folder / self.file)
         if not path.exists():
             raise SenmpError(f"{path}: thesis file not found (pass --examples DIR)")
         config = load_config(path)
@@ -71,6 +82,34 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
     Preset("dpv-gruau", "dpv.xml", "DPV, Gruau protocol", system={"protocol": "gruau"}),
     Preset("dpnv-gruau", "dpnv.xml", "DPNV (thesis file), Gruau protocol",
            system={"protocol": "gruau"}, neat="dpnv"),
+    *(Preset(name, f"{base}.xml", description, folder="benchmark", system=system,
+             neat="dpnv" if "dpnv" in base else "dpv", published=published)
+      for name, base, description, system, published in (
+        ("literature-dpv", "literature-dpv",
+         "DPV, NEAT's pole2 protocol: continuous force, θ1 = 0.07 rad, steps, 100,000-step test",
+         {}, (("NEAT, P = 150", 3600, f"{S_M_2002}, Table 1"),
+              ("ESP", 3800, f"{S_M_2002}, Table 1"))),
+        ("literature-dpv-cosyne", "literature-dpv",
+         "DPV, the CoSyNE paper's variant: θ1 = 1°, |F| ≥ 10/256 N",
+         {"starttheta1": ONE_DEGREE, "minforce": COSYNE_FORCE},
+         (("CoSyNE", 954, f"{GOMEZ_2008}, Table 3"), ("CMA-ES", 895, f"{GOMEZ_2008}, Table 3"),
+          ("NEAT", 3600, f"{GOMEZ_2008}, Table 3"), ("ESP", 3800, f"{GOMEZ_2008}, Table 3"))),
+        ("literature-dpnv", "literature-dpnv",
+         "DPNV, NEAT's pole2 protocol: continuous force, θ1 = 0.07 rad, damping fitness, "
+         "100,000 steps and ≥ 200/625 starts",
+         {}, (("NEAT, P = 1,000", 33184, f"{S_M_2002}, Table 2"),
+              ("CoSyNE (its own test)", 3416, f"{GOMEZ_2008}, Table 4"),
+              ("CMA-ES (its own test)", 6061, f"{GOMEZ_2008}, Table 4"))),
+        ("literature-dpnv-cosyne", "literature-dpnv",
+         "DPNV, the CoSyNE paper's variant: θ1 = 1°, |F| ≥ 10/256 N, 100,000-step test only",
+         {"starttheta1": ONE_DEGREE, "minforce": COSYNE_FORCE, "solutiontest": "long"},
+         (("CoSyNE", 3416, f"{GOMEZ_2008}, Table 4"), ("CMA-ES", 6061, f"{GOMEZ_2008}, Table 4"),
+          ("NEAT", 6929, f"{GOMEZ_2008}, Table 4"))),
+        ("literature-dpnv-cosyne4.5", "literature-dpnv",
+         "DPNV, the CoSyNE variant from θ1 = 4.5°",
+         {"starttheta1": 4.5 * ONE_DEGREE, "minforce": COSYNE_FORCE, "solutiontest": "long"},
+         ()),
+      )),
 )}
 
 
@@ -175,8 +214,19 @@ def peer_runners(names: Iterable[str], preset: Preset, options: PeerOptions
                                popsize=options.cma_popsize)
 
             runners["cma-es"] = cma_run
+        elif name == "cosyne":
+            from senmp.bench.cosyne_peer import run_cosyne
+
+            def cosyne_run(config: Config, seed: int) -> dict[str, Any]:
+                hidden = options.cma_hidden
+                if hidden is None:
+                    hidden = 3 if getattr(config.system, "nonmarkov", False) else 2
+                return run_cosyne(config, seed, max_evaluations=options.max_evaluations,
+                                  hidden=hidden)
+
+            runners["cosyne"] = cosyne_run
         else:
-            raise SenmpError(f"unknown peer {name!r} (known: neat, cma)")
+            raise SenmpError(f"unknown peer {name!r} (known: neat, cma, cosyne)")
     return runners
 
 
@@ -196,7 +246,7 @@ def summarise(records: list[RunRecord], preset: Preset) -> dict[str, Any]:
     wall time of all runs; the thesis's and the reference figures."""
     out: dict[str, Any] = {"preset": preset.name, "description": preset.description,
                            "thesis": preset.thesis, "reference": preset.reference,
-                           "methods": {}}
+                           "published": [list(p) for p in preset.published], "methods": {}}
     for method in dict.fromkeys(r.method for r in records):
         rs = [r for r in records if r.method == method]
         solved = [r for r in rs if r.solved]
@@ -239,6 +289,8 @@ def format_table(summary: dict[str, Any]) -> str:
         lines.append(f"| thesis (SENMP) | – | {mean:,.0f} ± {sd:,.0f} | – | – | – | 48 |")
     if summary["reference"]:
         lines.append(f"| independent | – | {summary['reference']:,.0f} | – | – | – | 48 |")
+    for method, mean, source in summary.get("published", ()):
+        lines.append(f"| published: {method} ({source}) | – | {mean:,.0f} | – | – | – | – |")
     senmp = summary["methods"].get("senmp", {})
     if "over_thesis" in senmp:
         lines += ["", f"SENMP mean / thesis mean = {senmp['over_thesis']:.2f} (target ≤ 1.25)"]

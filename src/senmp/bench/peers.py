@@ -118,7 +118,7 @@ class PeerProblem:
         self.seed = 0
 
     def draw(self, count: int, generation: int) -> np.ndarray | None:
-        if self.setup.protocol == "gruau":
+        if self.setup.protocol != "thesis":
             return None
         return physics.draw_theta1(count, evaluation_generator(self.seed, generation))
 

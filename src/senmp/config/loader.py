@@ -253,6 +253,15 @@ def _check_system(config: Config, sys_node: Node, senmp_node: Node, path: str) -
         raise attr_error(layer_node[out.id], path, "size", f"<{sysc.tag}> reads "
                          f"{' or '.join(map(str, outs))} outputs, the output layer has {out.size}",
                          "allowed: " + " or ".join(map(str, outs)))
+    if config.senmp.elite >= config.senmp.configs:
+        raise attr_error(senmp_node, path, "elite", f"{config.senmp.elite} elite networks of "
+                         f"{config.senmp.configs}", f"allowed: 0..{config.senmp.configs - 1}")
+    if isinstance(sysc, DoublePoleSystemConfig) and sysc.protocol == "thesis":
+        for name, default in (("starttheta1", None), ("solutiontest", "generalisation")):
+            if getattr(sysc, name) != default:
+                raise attr_error(sys_node, path, name, "protocol='thesis' draws its own start "
+                                 "and tests every network", "allowed: with protocol='gruau' or "
+                                 "'literature'")
     if config.senmp.method == "ea" and config.senmp.configs < 2:  # pragma: no cover - low=2
         raise attr_error(senmp_node, path, "configs", "the EA needs two parents")
 

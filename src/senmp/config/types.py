@@ -59,6 +59,12 @@ SENMP_ATTRS = (
     Attr("normalizationradius", "float", None, low=0, high=1000),
     Attr("cmasigma", "float", 1.0, low=0, low_open=True,
          doc="method='cmaes': initial step size in units of the SENMP mutation's steps"),
+    Attr("selection", "choice", "proportional", choices=("proportional", "rank", "boltzmann"),
+         doc="factored sampling's pi: f/sum f (thesis), linear rank, or exp(beta*z-score)"),
+    Attr("beta", "float", 2.0, low=0, low_open=True, high=100,
+         doc="selection='boltzmann': inverse temperature on the z-scored fitness"),
+    Attr("elite", "int", 0, low=0, high=10_000_000,
+         doc="networks of highest fitness carried over whole and unmutated"),
 )
 XOR_ATTRS = (
     Attr("mseenabled", "bool", False),
@@ -74,7 +80,15 @@ DOUBLE_POLE_ATTRS = (
     Attr("nonmarkov", "bool", False),
     Attr("stopifoptimal", "bool", True),
     Attr("tracklimit", "float", 2.4, low=0.1, high=100, doc="half-length of the track (m)"),
-    Attr("protocol", "choice", "thesis", choices=("thesis", "gruau")),
+    Attr("protocol", "choice", "thesis", choices=("thesis", "gruau", "literature")),
+    Attr("force", "choice", "bangbang", choices=("bangbang", "continuous"),
+         doc="+-10 N from the more active output (thesis), or 10 N times their difference"),
+    Attr("minforce", "float", 0.0, low=0, high=10,
+         doc="force='continuous': smallest force magnitude (N)"),
+    Attr("starttheta1", "float", None, low=-0.628329, high=0.628329,
+         doc="gruau/literature: start angle of pole 1 (rad); default 0.07"),
+    Attr("solutiontest", "choice", "generalisation", choices=("generalisation", "long"),
+         doc="damping fitness: the champion's test, long run and 625 starts, or long run only"),
 )
 ROBOT_ATTRS = (
     Attr("host", "str", "localhost"),
@@ -155,6 +169,9 @@ class SenmpConfig:
     normalizationradius: float | None
     cmasigma: float
     network: NetworkConfig
+    selection: str = "proportional"
+    beta: float = 2.0
+    elite: int = 0
 
     @property
     def population_size(self) -> int:
@@ -184,6 +201,10 @@ class DoublePoleSystemConfig:
     stopifoptimal: bool
     tracklimit: float
     protocol: str
+    force: str = "bangbang"
+    minforce: float = 0.0
+    starttheta1: float | None = None
+    solutiontest: str = "generalisation"
     enabletau = True
     enablefeedback = True
     tag = "doublepolesystem"

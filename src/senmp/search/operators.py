@@ -22,40 +22,88 @@ class MutationParams:
     enable_tau: bool = True
     enable_feedback: bool = True
     normalization_radius: float | None = None
+    selection: str = "proportional"
+    """How fitness becomes the resampling probability π (:func:`selection_probabilities`)."""
+    beta: float = 2.0
+    elite: int = 0
+    """Networks of highest fitness carried into the next generation whole and unmutated."""
 
 
-def selection_probabilities(fitness: np.ndarray) -> np.ndarray:
-    """π_i = f_i / Σf, uniform when every fitness is 0. Fitness must be finite and >= 0."""
+SELECTIONS = ("proportional", "rank", "boltzmann")
+
+
+def selection_probabilities(fitness: np.ndarray, selection: str = "proportional",
+                            beta: float = 2.0) -> np.ndarray:
+    """The resampling probability π of each network.
+
+    ``proportional`` (thesis §6.2.1): π_i = f_i / Σf, uniform when every fitness is 0.
+    ``rank``: π_i ∝ r_i, the rank from 1 (lowest fitness) to N, tied networks sharing the mean
+    of their ranks. ``boltzmann``: π_i ∝ exp(β·(f_i − max f)/sd f) with the population's sd,
+    uniform when sd = 0 — a selection pressure that does not depend on the fitness's scale (the
+    damping fitness of balancing networks differs by a few percent). Fitness must be finite
+    and >= 0.
+    """
     f = np.asarray(fitness, dtype=np.float64)
     if f.ndim != 1 or f.size == 0:
         raise ValueError("fitness must be a non-empty 1-D array")
     if not np.all(np.isfinite(f)) or np.any(f < 0):
         raise ValueError("fitness must be finite and non-negative for fitness-proportional "
                          "selection")
+    if selection == "rank":
+        return _normalised(_mean_ranks(f))
+    if selection == "boltzmann":
+        sd = f.std()
+        if not sd > 0.0:
+            return np.full(f.size, 1.0 / f.size)
+        return _normalised(np.exp(beta * (f - f.max()) / sd))
+    if selection != "proportional":
+        raise ValueError(f"unknown selection {selection!r} (known: {', '.join(SELECTIONS)})")
     total = f.sum()
     if total <= 0.0:
         return np.full(f.size, 1.0 / f.size)
     return f / total
 
 
+def _normalised(w: np.ndarray) -> np.ndarray:
+    return w / w.sum()
+
+
+def _mean_ranks(f: np.ndarray) -> np.ndarray:
+    """Ranks 1…N in ascending fitness, ties given the mean rank of their group."""
+    order = np.argsort(f, kind="stable")
+    ranks = np.empty(f.size)
+    ranks[order] = np.arange(1, f.size + 1, dtype=np.float64)
+    values, group = np.unique(f, return_inverse=True)
+    sums = np.bincount(group, weights=ranks)
+    counts = np.bincount(group)
+    return (sums / counts)[group]
+
+
+def elite_indices(fitness: np.ndarray, k: int) -> np.ndarray:
+    """The ``k`` networks of highest fitness, best first (the lower index first on ties)."""
+    order = np.argsort(-np.asarray(fitness, dtype=np.float64), kind="stable")
+    return order[:k]
+
+
 def factored_sampling(population: np.ndarray, fitness: np.ndarray,
-                      rng: np.random.Generator) -> np.ndarray:
+                      rng: np.random.Generator, p: np.ndarray | None = None) -> np.ndarray:
     """For each neuron k independently, draw N states of cluster k with probability π.
 
-    A new network is thus a recombination of 1 to N old networks (thesis §6.2.1).
+    A new network is thus a recombination of 1 to N old networks (thesis §6.2.1). ``p`` is π
+    when shaped by the caller (default: fitness-proportional).
     """
     size, neurons = population.shape[:2]
-    p = selection_probabilities(fitness)
+    p = selection_probabilities(fitness) if p is None else p
     idx = rng.choice(size, size=(neurons, size), p=p)  # idx[k, i]: parent of neuron k of net i
     return population[idx.T, np.arange(neurons)[None, :]]
 
 
 def standard_ea(population: np.ndarray, fitness: np.ndarray,
-                rng: np.random.Generator) -> np.ndarray:
+                rng: np.random.Generator, p: np.ndarray | None = None) -> np.ndarray:
     """Two different roulette-wheel parents per new network, each neuron's whole gene taken
     from one or the other with probability ½, no elitism (thesis §6.2.1)."""
     size, neurons = population.shape[:2]
-    p = selection_probabilities(fitness)
+    p = selection_probabilities(fitness) if p is None else p
     out = np.empty_like(population)
     for i in range(size):
         a = rng.choice(size, p=p)
@@ -105,10 +153,34 @@ def mutate(population: np.ndarray, rng: np.random.Generator, params: MutationPar
     return out
 
 
-Recombination = Callable[[np.ndarray, np.ndarray, np.random.Generator], np.ndarray]
+Recombination = Callable[..., np.ndarray]
 
 METHODS: dict[str, Recombination] = {
     "factoredsampling": factored_sampling,
     "ea": standard_ea,
 }
 """Registry of search methods by their ``method`` attribute value."""
+
+
+def next_generation(population: np.ndarray, fitness: np.ndarray, rng: np.random.Generator,
+                    params: MutationParams, method: str = "factoredsampling") -> np.ndarray:
+    """Resampling (``method``) and mutation of the whole ensemble, shaped by ``params``.
+
+    With the defaults this is the thesis's step exactly (the same draws in the same order).
+    With ``params.elite`` = k > 0 the k best networks of the old ensemble stand, whole and
+    unmutated — every neuron's six genes as they were, so also the network's weights and
+    diameter — at indices 0…k−1 of the new one, and the other N − k networks are resampled
+    (each neuron's cluster drawn from all N old networks with probability π) and mutated.
+    """
+    p = None
+    if params.selection != "proportional":
+        p = selection_probabilities(fitness, params.selection, params.beta)
+    size = population.shape[0]
+    k = params.elite
+    if k == 0:
+        return mutate(METHODS[method](population, fitness, rng, p), rng, params)
+    if p is None:
+        p = selection_probabilities(fitness)
+    children = METHODS[method](population, fitness, rng, p)[: size - k]
+    elite = population[elite_indices(fitness, k)]
+    return np.concatenate([elite, mutate(children, rng, params)])

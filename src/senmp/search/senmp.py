@@ -10,7 +10,7 @@ import numpy as np
 
 from senmp.model.genome import initial_population as _initial_population
 from senmp.search.base import Search, checked_fitness, network_size
-from senmp.search.operators import METHODS, MutationParams, mutate
+from senmp.search.operators import METHODS, MutationParams, next_generation
 
 if TYPE_CHECKING:
     from senmp.config.types import Config
@@ -39,7 +39,8 @@ def mutation_params(config: Config) -> MutationParams:
         normalize_feedback=s.normalizefeedback, normalize_tau=s.normalizetau,
         lock_sigma=s.locksigma, enable_tau=bool(getattr(config.system, "enabletau", True)),
         enable_feedback=bool(getattr(config.system, "enablefeedback", True)),
-        normalization_radius=s.normalizationradius,
+        normalization_radius=s.normalizationradius, selection=s.selection, beta=s.beta,
+        elite=s.elite,
     )
 
 
@@ -96,10 +97,11 @@ class Senmp(Search):
         return self.population.copy()
 
     def tell(self, fitness: np.ndarray) -> None:
-        """Resample the ensemble in proportion to ``fitness`` and mutate it."""
+        """Resample the ensemble in proportion to ``fitness`` (or as ``selection`` shapes it)
+        and mutate it, the elite excepted."""
         fitness = checked_fitness(fitness, self.population_size)
-        parents = METHODS[self.method](self.population, fitness, self.rng)
-        self.population = mutate(parents, self.rng, self.params)
+        self.population = next_generation(self.population, fitness, self.rng, self.params,
+                                          self.method)
         self.generation += 1
         self.evaluations += fitness.size
 

@@ -17,16 +17,27 @@ from senmp.tasks.double_pole.physics import (
     act,
     all_finite,
     bang_bang,
+    continuous_force,
     failed,
     scaled_inputs,
 )
 
 
 @njit(inline="always")
-def _force(y, out0, n_out, midpoint):
-    """The bang-bang force of the outputs, NaN when an output is NaN or infinite: a comparison
-    would turn such an output into a finite force; the NaN instead reaches the state, where
-    :func:`failed` ends the episode. (``(a + b) * 0.0`` is 0 exactly for finite outputs.)"""
+def _force(y, out0, n_out, midpoint, continuous, min_force):
+    """The force of the outputs: bang-bang (thesis §7.2), or with ``continuous`` 10 N times the
+    outputs' drive — (y₀ − y₁)/(2·(1 − midpoint)) for two outputs, (y₀ − midpoint)/(1 − midpoint)
+    for one (5·(y₀ − y₁) for tanh, NEAT's (y − 0.5)·20 for a logistic unit).
+
+    NaN when an output is NaN or infinite: a comparison would turn such an output into a
+    finite force; the NaN instead reaches the state, where :func:`failed` ends the episode.
+    (``(a + b) * 0.0`` is 0 exactly for finite outputs.)"""
+    if continuous:
+        if n_out == 2:
+            drive = (y[out0] - y[out0 + 1]) / (2.0 * (1.0 - midpoint))
+        else:
+            drive = (y[out0] - midpoint) / (1.0 - midpoint)
+        return continuous_force(drive, min_force)
     if n_out == 2:
         return bang_bang(y[out0], y[out0 + 1]) + (y[out0] + y[out0 + 1]) * 0.0
     return (FORCE_MAG if y[out0] >= midpoint else -FORCE_MAG) + y[out0] * 0.0
@@ -45,13 +56,14 @@ def _finished_finite(state, v, y, reset_on_nonfinite):
 
 @njit
 def episode(step, wf, wr, tau, v, y, state, markov, max_steps, track_limit, half_length_1,
-            out0, n_out, midpoint, jiggles, record):
+            out0, n_out, midpoint, jiggles, record, continuous=False, min_force=0.0):
     """Balance from ``state`` (changed in place) for at most ``max_steps`` actions.
 
     Returns the number of balanced steps: actions after which neither the cart nor a pole has
     failed. ``jiggles[t]`` receives the damping term of the state after balanced step t + 1 (for
     ``t < jiggles.shape[0]``); ``record[t]`` the state before action t and its force (7 columns)
-    for ``t < record.shape[0]``, and the final state after the last action.
+    for ``t < record.shape[0]``, and the final state after the last action. ``continuous``
+    and ``min_force`` choose the force law (:func:`_force`; default the thesis's bang-bang).
     """
     inputs = np.empty(6 if markov else 3)
     n_jiggle = jiggles.shape[0]
@@ -59,7 +71,7 @@ def episode(step, wf, wr, tau, v, y, state, markov, max_steps, track_limit, half
     for t in range(max_steps):
         scaled_inputs(state, markov, inputs)
         step(wf, wr, tau, v, y, inputs)
-        force = _force(y, out0, n_out, midpoint)
+        force = _force(y, out0, n_out, midpoint, continuous, min_force)
         if t < n_record:
             record[t, :6] = state
             record[t, 6] = force
@@ -79,7 +91,7 @@ def episode(step, wf, wr, tau, v, y, state, markov, max_steps, track_limit, half
 
 @njit
 def thesis_population(step, wf, wr, tau, theta1, markov, max_steps, track_limit, half_length_1,
-                      out0, n_out, midpoint, reset, v, y):
+                      out0, n_out, midpoint, reset, v, y, continuous=False, min_force=0.0):
     """Balanced steps of every network ``(N,)`` from θ1 = ``theta1[i]``, the thesis protocol,
     and which episodes met a NaN or infinity ``(N,)`` bool.
 
@@ -101,14 +113,14 @@ def thesis_population(step, wf, wr, tau, theta1, markov, max_steps, track_limit,
         state[2] = theta1[i]
         steps[i] = episode(step, wf[i], wr[i], tau[i], v, y, state, markov, max_steps,
                            track_limit, half_length_1, out0, n_out, midpoint, no_jiggles,
-                           no_record)
+                           no_record, continuous, min_force)
         nonfinite[i] = not _finished_finite(state, v, y, True)
     return steps, nonfinite
 
 
 @njit
 def gruau_population(step, wf, wr, tau, start_theta1, markov, track_limit, half_length_1,
-                     out0, n_out, midpoint, reset, v, y):
+                     out0, n_out, midpoint, reset, v, y, continuous=False, min_force=0.0):
     """Damping fitness and balanced steps of every network's 1,000-step episode from
     θ1 = ``start_theta1`` (Gruau protocol), and which episodes met a NaN or infinity."""
     size = wf.shape[0]
@@ -126,7 +138,7 @@ def gruau_population(step, wf, wr, tau, start_theta1, markov, track_limit, half_
         state[2] = start_theta1
         steps[i] = episode(step, wf[i], wr[i], tau[i], v, y, state, markov, EPISODE_STEPS,
                            track_limit, half_length_1, out0, n_out, midpoint, jiggles,
-                           no_record)
+                           no_record, continuous, min_force)
         fitness[i] = damping_fitness(jiggles, steps[i])
         nonfinite[i] = not _finished_finite(state, v, y, True)
     return fitness, steps, nonfinite
@@ -134,11 +146,12 @@ def gruau_population(step, wf, wr, tau, start_theta1, markov, track_limit, half_
 
 @njit
 def gruau_solution_test(step, wf, wr, tau, start_theta1, long_steps, starts, markov,
-                        track_limit, half_length_1, out0, n_out, midpoint):
+                        track_limit, half_length_1, out0, n_out, midpoint, continuous=False,
+                        min_force=0.0):
     """NEAT's solution test of one network: balanced steps of the long run from θ1 =
-    ``start_theta1`` and, if it lasted all ``long_steps``, how many of ``starts`` it balances
-    for 1,000 steps (−1 when the long run failed). The network is reset before every trial; a
-    trial that meets a NaN or infinity fails."""
+    ``start_theta1`` and, if it lasted all ``long_steps``, how many of ``starts`` (possibly
+    none) it balances for 1,000 steps (−1 when the long run failed). The network is reset
+    before every trial; a trial that meets a NaN or infinity fails."""
     n = tau.shape[0]
     v = np.zeros(n)
     y = np.zeros(n)
@@ -147,7 +160,8 @@ def gruau_solution_test(step, wf, wr, tau, start_theta1, long_steps, starts, mar
     no_jiggles = np.empty(0)
     no_record = np.empty((0, 7))
     lasted = episode(step, wf, wr, tau, v, y, state, markov, long_steps, track_limit,
-                     half_length_1, out0, n_out, midpoint, no_jiggles, no_record)
+                     half_length_1, out0, n_out, midpoint, no_jiggles, no_record, continuous,
+                     min_force)
     if lasted < long_steps or not _finished_finite(state, v, y, False):
         return lasted, -1
     score = 0
@@ -156,7 +170,7 @@ def gruau_solution_test(step, wf, wr, tau, start_theta1, long_steps, starts, mar
         y[:] = 0.0
         state[:] = starts[s]
         if episode(step, wf, wr, tau, v, y, state, markov, EPISODE_STEPS, track_limit,
-                   half_length_1, out0, n_out, midpoint, no_jiggles,
-                   no_record) == EPISODE_STEPS and _finished_finite(state, v, y, False):
+                   half_length_1, out0, n_out, midpoint, no_jiggles, no_record, continuous,
+                   min_force) == EPISODE_STEPS and _finished_finite(state, v, y, False):
             score += 1
     return lasted, score

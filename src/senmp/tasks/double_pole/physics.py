@@ -157,6 +157,23 @@ def bang_bang(out0, out1):
     return FORCE_MAG if out0 >= out1 else -FORCE_MAG
 
 
+@njit(cache=True, inline="always")
+def continuous_force(drive, min_force):
+    """F = 10 N · ``drive`` with ``drive`` clipped to [−1, 1], its magnitude raised to at least
+    ``min_force`` (a drive of exactly 0 pushes +``min_force``); NaN for a NaN or infinite drive.
+
+    NEAT's ``pole2`` code applies (output − 0.5)·20 N from one logistic output; the network's
+    outputs are turned into ``drive`` by the task (:func:`~senmp.tasks.double_pole.episode`).
+    The CoSyNE paper's controllers push with at least 10/256 N (``min_force``).
+    """
+    if not math.isfinite(drive):
+        return math.nan
+    force = FORCE_MAG * max(-1.0, min(1.0, drive))
+    if abs(force) < min_force:
+        return min_force if force >= 0.0 else -min_force
+    return force
+
+
 def initial_state(theta1: float = 0.0) -> np.ndarray:
     """All zero but the long pole at ``theta1`` radians."""
     state = np.zeros(6)

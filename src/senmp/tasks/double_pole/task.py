@@ -9,6 +9,12 @@ lowest index on ties; see :meth:`DoublePoleTask.solution_index`) takes the solut
 ``time`` (100,000) steps from the same start, then the 625 generalisation starts; it is a
 solution when it balances at least 200 of them for 1,000 steps. The run then counts
 ``(g − 1)·N + champion + 1`` evaluations; the tests are not counted.
+
+``protocol='literature'``: NEAT's ``pole2`` code path as the papers ran it — with velocities,
+fitness = balanced steps from θ1 = 0.07 rad up to ``time``, solved at ``time`` (every network
+takes the long run, the first to last it solves); without velocities, the Gruau protocol.
+The force law (``force``, ``minforce``), the start (``starttheta1``) and the champion's test
+(``solutiontest='long'``: the long run only) are attributes of their own (docs/benchmark.md).
 """
 
 from __future__ import annotations
@@ -42,6 +48,19 @@ class Setup:
     out0: int
     n_out: int
     midpoint: float
+    continuous: bool = False
+    """The force law: bang-bang (thesis) or continuous (``force='continuous'``)."""
+    min_force: float = 0.0
+    start_theta1: float = gruau.START_THETA1
+    """Start angle of pole 1 under the Gruau and literature protocols."""
+    long_test_only: bool = False
+    """The champion's solution test without the 625 generalisation starts."""
+
+    @property
+    def damping(self) -> bool:
+        """Scored by the damping fitness, the generation's champion tested (NEAT's DPNV path;
+        the Gruau protocol with and without velocities)."""
+        return self.protocol == "gruau" or (self.protocol == "literature" and not self.markov)
 
     @classmethod
     def from_config(cls, config: Config, spec: NetworkSpec) -> Setup:
@@ -54,6 +73,10 @@ class Setup:
             half_length_1=0.5 * system.polelength, protocol=system.protocol,
             reset=config.senmp.resetactionpotential, out0=out.start, n_out=out.stop - out.start,
             midpoint=_MIDPOINTS[output_layer.function],
+            continuous=system.force == "continuous", min_force=system.minforce,
+            start_theta1=(gruau.START_THETA1 if system.starttheta1 is None
+                          else system.starttheta1),
+            long_test_only=system.solutiontest == "long",
         )
 
 
@@ -71,38 +94,58 @@ def evaluate_networks(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.nd
     weights_finite = finite_networks(wf, wr, tau)
     if genes_finite is not None:
         weights_finite &= genes_finite
-    if s.protocol == "gruau":
-        fitness, steps, nonfinite = kernels.gruau_population(
-            step, wf, wr, tau, gruau.START_THETA1, s.markov, s.track_limit, s.half_length_1,
-            s.out0, s.n_out, s.midpoint, s.reset, v, y,
-        )
-        size = len(fitness)
-        ev = Evaluation(fitness=fitness, solved=np.zeros(size, dtype=bool),
-                        extras={"steps": steps, "nonfinite": nonfinite | ~weights_finite})
-        ev = ev.sanitised()
-        long_steps = np.full(size, -1, np.int64)
-        score = np.full(size, -1, np.int64)
-        champ = int(np.argmax(ev.fitness))
-        if not ev.extras["nonfinite"][champ]:
-            long_steps[champ], score[champ] = kernels.gruau_solution_test(
-                step, wf[champ], wr[champ], tau[champ], gruau.START_THETA1, s.time,
-                gruau.GENERALISATION_STARTS, s.markov, s.track_limit, s.half_length_1, s.out0,
-                s.n_out, s.midpoint,
-            )
-        ev.solved = score >= gruau.GENERALISATION_PASS
-        ev.extras.update(long_test_steps=long_steps, generalisation=score)
-        return ev
-    if draws is None or len(draws) != len(wf):
+    if s.damping:
+        return _damping_evaluation(step, wf, wr, tau, s, v, y, weights_finite)
+    if s.protocol == "literature":
+        theta1 = np.full(len(wf), s.start_theta1)
+    elif draws is None or len(draws) != len(wf):
         raise ValueError("the thesis protocol needs one start angle per network (draw())")
-    theta1 = np.ascontiguousarray(draws, dtype=np.float64)
+    else:
+        theta1 = np.ascontiguousarray(draws, dtype=np.float64)
     steps, nonfinite = kernels.thesis_population(
         step, wf, wr, tau, theta1, s.markov, s.time, s.track_limit, s.half_length_1, s.out0,
-        s.n_out, s.midpoint, s.reset, v, y,
+        s.n_out, s.midpoint, s.reset, v, y, s.continuous, s.min_force,
     )
     return Evaluation(
         fitness=steps.astype(np.float64), solved=steps >= s.time,
         extras={"steps": steps, "theta1": theta1, "nonfinite": nonfinite | ~weights_finite},
     ).sanitised()
+
+
+NO_STARTS = np.zeros((0, 6))
+
+
+def _damping_evaluation(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray,
+                        s: Setup, v: np.ndarray, y: np.ndarray, weights_finite: np.ndarray
+                        ) -> Evaluation:
+    """The damping fitness of every network and NEAT's solution test of the champion."""
+    fitness, steps, nonfinite = kernels.gruau_population(
+        step, wf, wr, tau, s.start_theta1, s.markov, s.track_limit, s.half_length_1,
+        s.out0, s.n_out, s.midpoint, s.reset, v, y, s.continuous, s.min_force,
+    )
+    size = len(fitness)
+    ev = Evaluation(fitness=fitness, solved=np.zeros(size, dtype=bool),
+                    extras={"steps": steps, "nonfinite": nonfinite | ~weights_finite})
+    ev = ev.sanitised()
+    long_steps = np.full(size, -1, np.int64)
+    score = np.full(size, -1, np.int64)
+    champ = int(np.argmax(ev.fitness))
+    starts = NO_STARTS if s.long_test_only else gruau.GENERALISATION_STARTS
+    if not ev.extras["nonfinite"][champ]:
+        long_steps[champ], score[champ] = kernels.gruau_solution_test(
+            step, wf[champ], wr[champ], tau[champ], s.start_theta1, s.time, starts, s.markov,
+            s.track_limit, s.half_length_1, s.out0, s.n_out, s.midpoint, s.continuous,
+            s.min_force,
+        )
+    ev.solved = score >= pass_mark(s)
+    ev.extras.update(long_test_steps=long_steps, generalisation=score)
+    return ev
+
+
+def pass_mark(setup: Setup) -> int:
+    """Generalisation starts a champion must balance: 200 of 625, or none with the long test
+    only (its score is then 0 after a passed long run, −1 after a failed one)."""
+    return 0 if setup.long_test_only else gruau.GENERALISATION_PASS
 
 
 @register("doublepolesystem")
@@ -127,7 +170,7 @@ class DoublePoleTask(Task):
     # -- the Task interface ------------------------------------------------------------------
 
     def draw(self, count: int, rng: np.random.Generator) -> np.ndarray | None:
-        if self.setup.protocol == "gruau":
+        if self.setup.protocol != "thesis":
             return None
         return physics.draw_theta1(count, rng)
 
@@ -145,10 +188,10 @@ class DoublePoleTask(Task):
         evaluates chunks apart); the generation's champion is always among them, and only its
         result counts, so the run is the same for any number of processes.
         """
-        if self.setup.protocol != "gruau":
+        if not self.setup.damping:
             return super().solution_index(evaluation)
         champ = int(np.argmax(evaluation.fitness))
-        passed = evaluation.extras["generalisation"][champ] >= gruau.GENERALISATION_PASS
+        passed = evaluation.extras["generalisation"][champ] >= pass_mark(self.setup)
         return champ if passed else None
 
     def milestones(self, evaluation: Evaluation) -> dict[str, bool]:
@@ -158,7 +201,7 @@ class DoublePoleTask(Task):
                 "solved": self.solution_index(evaluation) is not None}
 
     def metrics(self, evaluation: Evaluation) -> dict[str, float]:
-        if self.setup.protocol != "gruau":
+        if not self.setup.damping:
             return {"solved_networks": float(evaluation.solved.sum())}
         steps = evaluation.extras["steps"]
         champ = int(np.argmax(evaluation.fitness))
@@ -190,7 +233,7 @@ class DoublePoleTask(Task):
         s = self.setup
         if start is None:
             if theta1 is None:
-                theta1 = gruau.START_THETA1 if s.protocol == "gruau" else 0.0
+                theta1 = s.start_theta1 if s.protocol != "thesis" else 0.0
             start = physics.initial_state(theta1)
         state = np.array(start, dtype=np.float64)
         wf, wr = lateral_weights(self.spec, genome[None])
@@ -199,6 +242,7 @@ class DoublePoleTask(Task):
         v, y = np.zeros(self.spec.n), np.zeros(self.spec.n)
         done = kernels.episode(
             self.spec.step, wf[0], wr[0], tau, v, y, state, s.markov, steps, s.track_limit,
-            s.half_length_1, s.out0, s.n_out, s.midpoint, np.empty(0), record,
+            s.half_length_1, s.out0, s.n_out, s.midpoint, np.empty(0), record, s.continuous,
+            s.min_force,
         )
         return record[: done + 1]

@@ -1,0 +1,116 @@
+"""CoSyNE, Cooperative Synapse Neuroevolution (Gomez, Schmidhuber & Miikkulainen, JMLR 9, 2008).
+
+No maintained implementation installs here without PyTorch (EvoTorch's needs it), so this is
+one written after the paper's Algorithm 1. The network's n weights each have a subpopulation
+of m values; row j of the m × n matrix P is the j-th network. Per generation:
+
+1. evaluate the m networks (rows);
+2. recombine: the top quarter of the rows by fitness (l = m/4 parents) make l offspring by
+   one-point crossover of two parents drawn from them, every offspring weight mutated with
+   probability ``mutation_rate`` by adding Cauchy noise of scale ``mutation_scale``;
+3. per subpopulation (column) i: sort by the fitness of the network each weight last took part
+   in, replace the l worst with the offspring's weights, then permute: every surviving weight is
+   marked with probability 1 − ((f − f_min)/(f_max − f_min))^(1/n) (the paper's probabilistic
+   marking, so the best network is never broken up) and the marked weights of the column are
+   shuffled among themselves.
+
+Taken from the paper: the weight-wise subpopulations, the top-quarter recombination with
+crossover and mutation replacing the worst quarter, the permutation of each subpopulation with
+the fitness-dependent marking probability, Cauchy mutation noise. Choices of ours (the paper
+leaves them to its code or gives them per experiment): m = 40, one-point crossover, mutation
+rate 0.3 and Cauchy scale 0.3, initial weights N(0, 1), the offspring kept out of the permutation
+of the generation that makes them, and the network — the CMA-ES peer's fully recurrent tanh
+network (:mod:`senmp.bench.cma_peer`: 2 hidden + 1 output with velocities, 3 + 1 without).
+All draws come from a generator seeded by the run seed.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from senmp.bench.cma_peer import batch_from_vectors, weight_count
+from senmp.bench.peers import PeerProblem, budget_left
+from senmp.config.types import Config
+
+SUBPOPULATION = 40
+MUTATION_RATE = 0.3
+MUTATION_SCALE = 0.3
+
+
+def permutation_marks(fitness: np.ndarray, n_weights: int, rng: np.random.Generator
+                      ) -> np.ndarray:
+    """Which networks' weights a subpopulation permutes, ``(m,)`` bool: each with probability
+    1 − ((f − f_min)/(f_max − f_min))^(1/n); all when every fitness is equal."""
+    f = np.asarray(fitness, dtype=np.float64)
+    spread = f.max() - f.min()
+    if not spread > 0.0:
+        return np.ones(f.size, dtype=bool)
+    prob = 1.0 - ((f - f.min()) / spread) ** (1.0 / n_weights)
+    return rng.random(f.size) < prob
+
+
+def offspring(parents: np.ndarray, count: int, rng: np.random.Generator,
+              rate: float = MUTATION_RATE, scale: float = MUTATION_SCALE) -> np.ndarray:
+    """``count`` children of the rows of ``parents``: one-point crossover of two parents drawn
+    at random, then Cauchy noise on each weight with probability ``rate``."""
+    n = parents.shape[1]
+    kids = np.empty((count, n))
+    for c in range(count):
+        a, b = rng.integers(parents.shape[0], size=2)
+        cut = int(rng.integers(1, n)) if n > 1 else 1
+        kids[c, :cut] = parents[a, :cut]
+        kids[c, cut:] = parents[b, cut:]
+    mutate = rng.random(kids.shape) < rate
+    return kids + mutate * scale * rng.standard_cauchy(kids.shape)
+
+
+def cosyne_generation(P: np.ndarray, fitness: np.ndarray, rng: np.random.Generator
+                      ) -> np.ndarray:
+    """The next matrix P after the rows' ``fitness`` (Algorithm 1, steps 2–3)."""
+    m, n = P.shape
+    quarter = max(1, m // 4)
+    order = np.argsort(-fitness, kind="stable")
+    kids = offspring(P[order[:quarter]], quarter, rng)
+    # rows sorted best first: a column sorted by its weights' networks is the same order
+    survivors = P[order[: m - quarter]].copy()
+    f_surv = fitness[order[: m - quarter]]
+    for i in range(n):
+        marked = np.flatnonzero(permutation_marks(f_surv, n, rng))
+        survivors[marked, i] = survivors[rng.permutation(marked), i]
+    return np.concatenate([survivors, kids])
+
+
+def run_cosyne(config: Config, seed: int, *, max_evaluations: int, hidden: int = 2,
+               subpopulation: int = SUBPOPULATION) -> dict[str, Any]:
+    """One seeded CoSyNE run on ``config``'s system, at most ``max_evaluations`` networks."""
+    problem = PeerProblem(config, "tanh")
+    problem.seed = seed
+    n = weight_count(problem.n_inputs, hidden)
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(2,))))
+    P = rng.standard_normal((subpopulation, n))
+    evaluations, generation, solved_at, best = 0, 0, None, 0.0
+    started = time.perf_counter()
+    while solved_at is None and evaluations < max_evaluations:
+        generation += 1
+        take = budget_left(evaluations, max_evaluations, subpopulation)
+        ev = problem.evaluate(batch_from_vectors(P[:take], problem.n_inputs, hidden), generation)
+        best = max(best, float(ev.fitness.max()))
+        hits = np.flatnonzero(ev.solved)
+        if hits.size:
+            solved_at = evaluations + int(hits[0]) + 1
+        evaluations += take
+        if take < subpopulation:
+            break
+        P = cosyne_generation(P, ev.fitness, rng)
+    return {
+        "solved": solved_at is not None,
+        "evaluations": solved_at if solved_at is not None else evaluations,
+        "generations": generation,
+        "wall_seconds": time.perf_counter() - started,
+        "population_size": subpopulation,
+        "best_fitness": best,
+        "network": f"{hidden} hidden + 1 output, fully recurrent, {n} weights, m = {subpopulation}",
+    }
