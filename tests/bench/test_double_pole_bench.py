@@ -299,3 +299,67 @@ def test_cma_stops_at_the_evaluation_budget(monkeypatch, budget):
     r = cma_peer.run_cma(load_config(DPV), 1, max_evaluations=budget, hidden=1)
     assert r["evaluations"] == sum(calls) == budget
     assert all(c == calls[0] for c in calls[:-1]) and calls[-1] <= calls[0]
+
+
+# -- the literature presets and the CoSyNE peer ------------------------------------------------
+
+
+def test_literature_presets_load_their_files_and_variants():
+    examples = bench.default_examples()
+    dpnv = bench.PRESETS["literature-dpnv"].config(examples).system
+    assert (dpnv.protocol, dpnv.force, dpnv.nonmarkov) == ("literature", "continuous", True)
+    assert dpnv.starttheta1 is None and dpnv.solutiontest == "generalisation"
+    cosyne = bench.PRESETS["literature-dpnv-cosyne"].config(examples).system
+    assert cosyne.starttheta1 == pytest.approx(0.0174532) and cosyne.solutiontest == "long"
+    assert cosyne.minforce == 10.0 / 256.0
+    dpv = bench.PRESETS["literature-dpv"].config(examples)
+    assert dpv.system.protocol == "literature" and not dpv.system.nonmarkov
+    assert dpv.senmp.selection == "boltzmann"
+    for name in ("dpv", "dpnv", "dpv-gruau", "dpnv-gruau"):  # the thesis presets keep bang-bang
+        assert bench.PRESETS[name].config(examples).system.force == "bangbang"
+
+
+def test_published_rows_in_the_table():
+    preset = bench.PRESETS["literature-dpnv"]
+    records = [bench.RunRecord("literature-dpnv", "senmp", 1, True, 3000, 100, 1.0, 24, 0.2)]
+    table = bench.format_table(bench.summarise(records, preset))
+    assert "published: NEAT, P = 1,000 (Stanley & Miikkulainen 2002, Table 2) | – | 33,184" in table
+    assert "CoSyNE (its own test) (Gomez, Schmidhuber & Miikkulainen 2008, Table 4) | – | 3,416" \
+        in table
+
+
+def test_cosyne_permutation_marks_spare_the_best():
+    from senmp.bench.cosyne_peer import permutation_marks
+
+    rng = np.random.default_rng(0)
+    f = np.array([0.0, 0.5, 1.0, 0.25])
+    marks = np.array([permutation_marks(f, 8, rng) for _ in range(4000)])
+    assert not marks[:, 2].any()  # the best network is never broken up
+    assert marks[:, 0].all()  # the worst always
+    want = 1.0 - 0.5 ** (1 / 8)
+    assert marks[:, 1].mean() == pytest.approx(want, abs=0.03)
+    assert permutation_marks(np.ones(3), 8, rng).all()
+
+
+def test_cosyne_generation_permutes_within_subpopulations():
+    from senmp.bench.cosyne_peer import cosyne_generation
+
+    rng = np.random.default_rng(1)
+    P = rng.normal(size=(8, 5))
+    f = np.arange(8.0)
+    new = cosyne_generation(P, f, rng)
+    assert new.shape == P.shape
+    survivors = P[np.argsort(-f)[:6]]
+    np.testing.assert_array_equal(new[0], P[7])  # the best row intact
+    for i in range(5):  # each weight's subpopulation: the survivors' values, permuted
+        assert sorted(new[:6, i]) == sorted(survivors[:, i])
+
+
+def test_cosyne_run_counts_within_its_budget():
+    from senmp.bench.cosyne_peer import run_cosyne
+
+    config = bench.PRESETS["literature-dpv"].config(bench.default_examples())
+    result = run_cosyne(config, 1, max_evaluations=50, subpopulation=20)
+    assert result["evaluations"] <= 50 and result["generations"] == 3
+    again = run_cosyne(config, 1, max_evaluations=50, subpopulation=20)
+    assert again["best_fitness"] == result["best_fitness"]
