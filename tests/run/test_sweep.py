@@ -117,14 +117,21 @@ def test_a_second_sweep_on_one_directory_exits_2_naming_the_pid(tmp_path, capsys
 
 
 @pytest.mark.parametrize("case", ["file", "under-a-file", "unwritable"])
-def test_a_bad_out_is_one_line_exit_2(tmp_path, capsys, case):
+def test_a_bad_out_is_one_line_exit_2(tmp_path, capsys, monkeypatch, case):
     blocker = tmp_path / "f"
     blocker.write_text("")
     out = {"file": blocker, "under-a-file": blocker / "x", "unwritable": tmp_path / "ro/x"}[case]
     if case == "unwritable":
-        if os.geteuid() == 0:
-            pytest.skip("root writes anywhere")
         (tmp_path / "ro").mkdir(mode=0o500)
+        if os.geteuid() == 0:  # root writes anywhere: the refusal a user would get, simulated
+            real_mkdir = Path.mkdir
+
+            def refuse(self, *args, **kwargs):
+                if str(self).startswith(str(tmp_path / "ro")):
+                    raise PermissionError(13, "Permission denied", str(self))
+                return real_mkdir(self, *args, **kwargs)
+
+            monkeypatch.setattr(Path, "mkdir", refuse)
     assert main(["sweep", str(XOR), "--seeds", "1", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"senmp: {out}")
