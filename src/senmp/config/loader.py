@@ -17,6 +17,7 @@ from senmp.config.types import (
     Config,
     Connection,
     DoublePoleSystemConfig,
+    GymnasiumSystemConfig,
     Interval,
     Layer,
     NetworkConfig,
@@ -198,6 +199,7 @@ def _check_system(config: Config, sys_node: Node, senmp_node: Node, path: str) -
     inp = next(la for la in net.layers if la.type == "input")
     out = next(la for la in net.layers if la.type == "output")
     sysc = config.system
+    feeds = reads = ""
     if isinstance(sysc, XorSystemConfig):
         n_in, outs = 2, (1,)
     elif isinstance(sysc, DoublePoleSystemConfig):
@@ -207,16 +209,25 @@ def _check_system(config: Config, sys_node: Node, senmp_node: Node, path: str) -
             raise attr_error(sys_node, path, "bumpers", f"{sysc.bumpers} bumpers",
                              "allowed: 0, 2 or 4")
         n_in, outs = sysc.sonarcount + sysc.bumpers, (2, 4)
+    elif isinstance(sysc, GymnasiumSystemConfig):
+        from senmp.tasks.gymnasium.spaces import EnvError, network_sizes  # gymnasium on demand
+
+        try:
+            n_in, n_out, feeds, reads = network_sizes(sysc, out.function)
+        except EnvError as exc:
+            raise attr_error(sys_node, path, exc.attribute, str(exc), exc.allowed) from None
+        outs, feeds, reads = (n_out,), f" ({feeds})", f" ({reads})"
     else:  # pragma: no cover - SYSTEMS and this function are kept in step
         return
     net_node = senmp_node.children[0]
     layer_node = {c.attrs.get("id"): c for c in net_node.children if c.tag == "layer"}
     if inp.size != n_in:
         raise attr_error(layer_node[inp.id], path, "size", f"<{sysc.tag}> feeds {n_in} sensory "
-                         f"inputs, the input layer has {inp.size}", f"allowed: {n_in}")
+                         f"inputs{feeds}, the input layer has {inp.size}", f"allowed: {n_in}")
     if out.size not in outs:
         raise attr_error(layer_node[out.id], path, "size", f"<{sysc.tag}> reads "
-                         f"{' or '.join(map(str, outs))} outputs, the output layer has {out.size}",
+                         f"{' or '.join(map(str, outs))} outputs{reads}, the output layer has "
+                         f"{out.size}",
                          "allowed: " + " or ".join(map(str, outs)))
     if config.senmp.method == "ea" and config.senmp.configs < 2:  # pragma: no cover - low=2
         raise attr_error(senmp_node, path, "configs", "the EA needs two parents")

@@ -88,6 +88,17 @@ ROBOT_ATTRS = (
     Attr("connect", "bool", False, doc="drive the robot server at host:port, not the simulator"),
 )
 
+GYMNASIUM_ATTRS = (
+    Attr("env", "str", doc="Gymnasium environment id, e.g. CartPole-v1"),
+    Attr("envargs", "str", None, doc="keyword arguments of gymnasium.make: key=value,..."),
+    Attr("episodes", "int", 5, low=1, doc="episodes per network and generation"),
+    Attr("maxsteps", "int", None, low=1, doc="steps per episode (default: the env's limit)"),
+    Attr("minreturn", "float", None, doc="return of fitness 0 (default: the env's floor)"),
+    Attr("threshold", "float", None, doc="solving mean return (default: the env's)"),
+    Attr("testepisodes", "int", 100, low=1, doc="episodes of the champion's solution test"),
+    Attr("stopifoptimal", "bool", True),
+)
+
 
 @dataclass(frozen=True)
 class Layer:
@@ -206,12 +217,31 @@ class RobotServerConfig:
     tag = "robotserver"
 
 
-SystemConfig = XorSystemConfig | DoublePoleSystemConfig | RobotServerConfig
+@dataclass(frozen=True)
+class GymnasiumSystemConfig:
+    """``<gymnasiumsystem>``: any Gymnasium environment (docs/gymnasium.md)."""
+
+    env: str
+    envargs: str | None
+    episodes: int
+    maxsteps: int | None
+    minreturn: float | None
+    threshold: float | None
+    testepisodes: int
+    stopifoptimal: bool
+    enabletau = True
+    enablefeedback = True
+    tag = "gymnasiumsystem"
+
+
+SystemConfig = (XorSystemConfig | DoublePoleSystemConfig | RobotServerConfig
+                | GymnasiumSystemConfig)
 
 SYSTEMS: dict[str, tuple[type, tuple[Attr, ...]]] = {
     "xorsystem": (XorSystemConfig, XOR_ATTRS),
     "doublepolesystem": (DoublePoleSystemConfig, DOUBLE_POLE_ATTRS),
     "robotserver": (RobotServerConfig, ROBOT_ATTRS),
+    "gymnasiumsystem": (GymnasiumSystemConfig, GYMNASIUM_ATTRS),
 }
 
 

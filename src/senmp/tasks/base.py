@@ -92,6 +92,7 @@ _MODULES = {
     "xorsystem": "senmp.tasks.xor",
     "doublepolesystem": "senmp.tasks.double_pole",
     "robotserver": "senmp.tasks.navigation",
+    "gymnasiumsystem": "senmp.tasks.gymnasium",
 }
 
 

@@ -1,0 +1,276 @@
+"""Episodes of many networks in lockstep on Gymnasium environments.
+
+A *lane* is one episode of one network on its own environment instance. All lanes of a
+generation advance together: one compiled call (:func:`act_lanes`) scales every live lane's
+observation, runs one network step — the whole slot program once per environment step — and
+writes the actions; then each live lane's environment takes its step in Python. Lanes whose
+episode ended drop out. ``gymnasium.vector.SyncVectorEnv`` would step every sub-environment
+each time (auto-resetting the finished ones), so lanes that ended early would keep costing
+environment steps; the task keeps its own list of environments instead.
+
+Running normalisation: components of an unbounded observation space are scaled by
+``(x − mean)/sd`` (clipped to ±:data:`CLIP`) with the mean and standard deviation of all
+training observations seen before the generation. The statistics are frozen during a
+generation; each lane accumulates Welford statistics of what it saw, lanes are merged per
+network in episode order and networks in ensemble order (Chan et al.'s pairwise update), so
+one process and many give the same statistics bit for bit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from senmp.errors import RunError
+from senmp.tasks.base import Evaluation
+from senmp.tasks.gymnasium.spaces import ActionMap, ObservationMap
+
+CLIP = 5.0
+"""Running-normalised inputs are clipped to ±5 standard deviations."""
+SD_FLOOR = 1e-8
+"""Below this standard deviation a component is only centred."""
+SEED_BOUND = 2**32
+
+
+@njit
+def act_lanes(step, wf, wr, tau, lanes, nets, v, y, raw, centre, gain, unbounded, count,
+              mean, m2, track, out0, n_out, discrete, y_low, y_high, a_low, a_high, inputs,
+              actions):
+    """One network step for each lane in ``lanes``: inputs from ``raw[lane]``, action into
+    ``actions[lane]``; with ``track``, Welford statistics of the raw unbounded inputs."""
+    n_in = raw.shape[1]
+    for j in range(lanes.shape[0]):
+        lane = lanes[j]
+        i = nets[lane]
+        if track:
+            count[lane] += 1.0
+        for k in range(n_in):
+            x = raw[lane, k]
+            u = (x - centre[k]) * gain[k]
+            if unbounded[k]:
+                if track:
+                    d = x - mean[lane, k]
+                    mean[lane, k] += d / count[lane]
+                    m2[lane, k] += d * (x - mean[lane, k])
+                u = min(max(u, -CLIP), CLIP)
+            inputs[k] = u
+        step(wf[i], wr[i], tau[i], v[lane], y[lane], inputs)
+        if discrete:
+            best = 0
+            for k in range(1, n_out):
+                if y[lane, out0 + k] > y[lane, out0 + best]:
+                    best = k
+            actions[lane, 0] = best
+        else:
+            for k in range(n_out):
+                u = min(max(y[lane, out0 + k], y_low), y_high)
+                actions[lane, k] = a_low[k] + (u - y_low) * (a_high[k] - a_low[k]) / (
+                    y_high - y_low)
+
+
+def merge_stats(a: tuple[float, np.ndarray, np.ndarray], b: tuple[float, np.ndarray,
+                np.ndarray]) -> tuple[float, np.ndarray, np.ndarray]:
+    """Chan et al.'s pairwise update: count, mean and sum of squared deviations of a ∪ b."""
+    na, ma, sa = a
+    nb, mb, sb = b
+    n = na + nb
+    if nb == 0.0:
+        return a
+    if na == 0.0:
+        return b
+    delta = mb - ma
+    return n, ma + delta * (nb / n), sa + sb + delta * delta * (na * nb / n)
+
+
+@dataclass
+class RunningStats:
+    """Count, mean and summed squared deviations of the raw observations seen so far."""
+
+    count: float
+    mean: np.ndarray
+    m2: np.ndarray
+
+    @classmethod
+    def empty(cls, size: int) -> RunningStats:
+        return cls(0.0, np.zeros(size), np.zeros(size))
+
+    def scaling(self, obs: ObservationMap) -> tuple[np.ndarray, np.ndarray]:
+        """``centre``, ``gain`` of the generation: the bounds' scaling, and for unbounded
+        components the statistics (mean 0, sd 1 before any observation)."""
+        sd = np.sqrt(self.m2 / self.count) if self.count > 0 else np.ones(obs.size)
+        sd = np.where(sd < SD_FLOOR, 1.0, sd)
+        centre = np.where(obs.unbounded, self.mean, obs.centre)
+        gain = np.where(obs.unbounded, 1.0 / sd, obs.gain)
+        return centre, gain
+
+    def absorb(self, count: np.ndarray, mean: np.ndarray, m2: np.ndarray) -> None:
+        """Add per-network statistics ``(N,)``, ``(N, d)``, ``(N, d)``, in network order."""
+        acc = (self.count, self.mean, self.m2)
+        for i in range(count.shape[0]):
+            acc = merge_stats(acc, (float(count[i]), mean[i], m2[i]))
+        self.count, self.mean, self.m2 = float(acc[0]), np.array(acc[1]), np.array(acc[2])
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        return {"obs_count": np.array(self.count), "obs_mean": self.mean.copy(),
+                "obs_m2": self.m2.copy()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.count = float(state["obs_count"])
+        self.mean = np.array(state["obs_mean"], np.float64)
+        self.m2 = np.array(state["obs_m2"], np.float64)
+
+
+def draw_dtype(episodes: int, test_episodes: int, size: int) -> np.dtype:
+    """Per-network draws: episode seeds, the generation's test seeds, its frozen scaling."""
+    return np.dtype([("seeds", np.int64, (episodes,)), ("test_seeds", np.int64, (test_episodes,)),
+                     ("centre", np.float64, (size,)), ("gain", np.float64, (size,))])
+
+
+@dataclass
+class Lanes:
+    """What a batch of lanes gave: returns, steps and the raw-observation statistics."""
+
+    returns: np.ndarray
+    steps: np.ndarray
+    count: np.ndarray
+    mean: np.ndarray
+    m2: np.ndarray
+
+
+class EpisodeRunner:
+    """Episodes of an environment for networks given as arrays for a ``step`` kernel.
+
+    ``step(wf[i], wr[i], tau[i], v, y, inputs)`` has the signature of
+    :attr:`senmp.model.NetworkSpec.step`; its network's outputs are ``y[out0:out0 + n_out]``.
+    SENMP's networks and the benchmark's peer networks both run through here.
+    """
+
+    def __init__(self, env_factory: Callable[[], Any], obs: ObservationMap, act: ActionMap,
+                 max_steps: int, env_id: str) -> None:
+        self.env_factory = env_factory
+        self.obs = obs
+        self.act = act
+        self.max_steps = max_steps
+        self.env_id = env_id
+        self.envs: list[Any] = []
+
+    def _envs(self, count: int) -> list[Any]:
+        while len(self.envs) < count:
+            self.envs.append(self.env_factory())
+        return self.envs[:count]
+
+    def run(self, step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray,
+            nets: np.ndarray, seeds: np.ndarray, v: np.ndarray, y: np.ndarray, out0: int,
+            centre: np.ndarray, gain: np.ndarray, track: bool) -> Lanes:
+        """Episode ``lane`` of network ``nets[lane]`` from ``reset(seed=seeds[lane])``, all in
+        lockstep; ``v``/``y`` ``(lanes, n)`` the neuron states (changed in place)."""
+        size = len(seeds)
+        envs = self._envs(size)
+        d, obs, act = self.obs.size, self.obs, self.act
+        raw = np.zeros((size, d))
+        for lane in range(size):
+            first, _ = envs[lane].reset(seed=int(seeds[lane]))
+            obs.write(first, raw[lane])
+        out = Lanes(np.zeros(size), np.zeros(size, np.int64), np.zeros(size),
+                    np.zeros((size, d)), np.zeros((size, d)))
+        actions = np.zeros((size, max(act.size, 1)))
+        inputs = np.zeros(d)
+        live = np.arange(size)
+        for _ in range(self.max_steps):
+            if not np.all(np.isfinite(raw[live])):
+                raise RunError(f"{self.env_id} gave a non-finite observation")
+            act_lanes(step, wf, wr, tau, live, nets, v, y, raw, centre, gain, obs.unbounded,
+                      out.count, out.mean, out.m2, track, out0, act.size, act.discrete,
+                      act.y_low, act.y_high, act.low, act.high, inputs, actions)
+            still = []
+            for lane in live:
+                o, r, terminated, truncated, _ = envs[lane].step(act.to_env(actions[lane]))
+                out.returns[lane] += float(r)
+                out.steps[lane] += 1
+                if not (terminated or truncated):
+                    obs.write(o, raw[lane])
+                    still.append(lane)
+            if not still:
+                break
+            live = np.array(still, np.int64)
+        if not np.all(np.isfinite(out.returns)):
+            raise RunError(f"{self.env_id} gave a non-finite reward")
+        return out
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+        self.envs = []
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """Training episodes, fitness shift and the champion's solution test."""
+
+    episodes: int
+    min_return: float
+    threshold: float | None
+    test_episodes: int
+    reset: bool
+
+
+def evaluate_networks(runner: EpisodeRunner, protocol: Protocol, step: Callable,
+                      wf: np.ndarray, wr: np.ndarray, tau: np.ndarray, n_state: int, out0: int,
+                      draws: np.ndarray, carried: tuple[np.ndarray, np.ndarray] | None = None
+                      ) -> Evaluation:
+    """Fitness, solution test and observation statistics of N networks.
+
+    fitness = max(mean return over ``episodes`` − ``min_return``, 0). With
+    ``protocol.reset`` all N·episodes lanes run in lockstep from a zero state; otherwise
+    ``carried`` ``(v, y)`` is the state carried from episode to episode and network to
+    network (one lane at a time). The chunk's champion (highest fitness, lowest index) takes
+    ``test_episodes`` episodes from the test seeds, reset before each; they feed no statistics.
+    """
+    size, e = wf.shape[0], protocol.episodes
+    if draws is None or len(draws) != size:
+        raise ValueError("a gymnasium task needs one draw per network (draw())")
+    centre, gain = draws["centre"][0], draws["gain"][0]
+    nets = np.repeat(np.arange(size, dtype=np.int64), e)
+    seeds = draws["seeds"].reshape(-1)
+    if protocol.reset:
+        lanes = runner.run(step, wf, wr, tau, nets, seeds, np.zeros((size * e, n_state)),
+                           np.zeros((size * e, n_state)), out0, centre, gain, True)
+    else:
+        assert carried is not None
+        v, y = carried
+        parts = [runner.run(step, wf, wr, tau, nets[j : j + 1], seeds[j : j + 1], v[None],
+                            y[None], out0, centre, gain, True) for j in range(size * e)]
+        lanes = Lanes(*(np.concatenate([getattr(p, f) for p in parts]) for f in
+                        ("returns", "steps", "count", "mean", "m2")))
+        lanes.steps = lanes.steps.astype(np.int64)
+    per_net = lanes.returns.reshape(size, e).mean(axis=1)
+    fitness = np.maximum(per_net - protocol.min_return, 0.0)
+    count, mean, m2 = _per_network(lanes, size, e)
+    test = np.full(size, np.nan)
+    solved = np.zeros(size, bool)
+    if protocol.threshold is not None and size:
+        champ = int(np.argmax(fitness))
+        t = protocol.test_episodes
+        trial = runner.run(step, wf, wr, tau, np.full(t, champ, np.int64),
+                           draws["test_seeds"][champ], np.zeros((t, n_state)),
+                           np.zeros((t, n_state)), out0, centre, gain, False)
+        test[champ] = trial.returns.mean()
+        solved[champ] = test[champ] >= protocol.threshold
+    return Evaluation(fitness=fitness, solved=solved, extras={
+        "mean_return": per_net, "mean_steps": lanes.steps.reshape(size, e).mean(axis=1),
+        "test_return": test, "obs_count": count, "obs_mean": mean, "obs_m2": m2})
+
+
+def _per_network(lanes: Lanes, size: int, e: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    d = lanes.mean.shape[1]
+    count, mean, m2 = np.zeros(size), np.zeros((size, d)), np.zeros((size, d))
+    for i in range(size):
+        acc: tuple[float, np.ndarray, np.ndarray] = (0.0, np.zeros(d), np.zeros(d))
+        for j in range(i * e, (i + 1) * e):
+            acc = merge_stats(acc, (float(lanes.count[j]), lanes.mean[j], lanes.m2[j]))
+        count[i], mean[i], m2[i] = acc
+    return count, mean, m2

@@ -1,0 +1,261 @@
+"""A Gymnasium environment seen from an SENMP network: making it, and mapping its spaces.
+
+Observations become the sensory inputs: a ``Box`` is flattened and each component scaled
+from its bounds onto [−1, 1] where both bounds are finite (and within ±1e9: Gymnasium marks
+"unbounded" also by the float32 maximum), otherwise normalised by running statistics (see
+:mod:`senmp.tasks.gymnasium.episodes`); a ``Discrete(n)`` observation is one-hot over ``n``
+inputs. Outputs become the action: ``Discrete(n)`` by argmax over ``n`` output neurons (the
+lowest on ties), a ``Box`` by mapping each output neuron's range (tanh and linear, clipped:
+[−1, 1]; logistic, threshold and pulsed: [0, 1]) onto the action's [low, high].
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from senmp.config.types import GymnasiumSystemConfig
+
+UNBOUNDED = 1e9
+"""An observation bound beyond ±1e9 counts as none (CartPole's velocities: ±inf)."""
+OUTPUT_RANGES = {"tanh": (-1.0, 1.0), "linear": (-1.0, 1.0), "logistic": (0.0, 1.0),
+                 "threshold": (0.0, 1.0), "pulsed": (0.0, 1.0)}
+"""The range of each node function, the part of it that is mapped onto a Box action."""
+STEP_REWARD_FLOOR = {
+    "CartPole-v0": 0.0, "CartPole-v1": 0.0,  # +1 per step
+    "Acrobot-v1": -1.0, "MountainCar-v0": -1.0,  # −1 per step
+    "MountainCarContinuous-v0": -0.1,  # −0.1·a², |a| <= 1 (+100 at the goal)
+    "Pendulum-v1": -(math.pi ** 2 + 0.1 * 8.0 ** 2 + 0.001 * 2.0 ** 2),  # −(θ² + .1θ̇² + .001u²)
+    "FrozenLake-v1": 0.0, "FrozenLake8x8-v1": 0.0,  # 0 or 1
+}
+"""Lowest reward one step of these environments can give (their default rewards), so that
+``maxsteps`` times it bounds an episode's return from below."""
+THRESHOLDS = {"Pendulum-v1": -200.0}
+"""Solving marks where the registry has no ``reward_threshold`` (Pendulum-v1: common practice)."""
+_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+class EnvError(ValueError):
+    """What is wrong with the environment of a ``<gymnasiumsystem>``; ``attribute`` names the
+    attribute to blame."""
+
+    def __init__(self, attribute: str, message: str, allowed: str = "") -> None:
+        super().__init__(message)
+        self.attribute = attribute
+        self.allowed = allowed
+
+
+def parse_envargs(text: str | None) -> dict[str, Any]:
+    """``'key=value,key=value'`` → keyword arguments of ``gymnasium.make``.
+
+    Values are ``true``/``false``, integers, numbers, or else plain words (no commas, quotes
+    or spaces): enough for the classic switches (``continuous=true``, ``g=9.81``).
+    """
+    out: dict[str, Any] = {}
+    if text is None or not text.strip():
+        return out
+    for item in text.split(","):
+        key, eq, value = (p.strip() for p in item.partition("="))
+        if not eq or not _KEY.match(key) or not value:
+            raise EnvError("envargs", f"'{item.strip()}' is not key=value",
+                           "allowed: comma-separated key=value, keys Python names")
+        if key in out:
+            raise EnvError("envargs", f"'{key}' is given twice")
+        out[key] = _value(value)
+    return out
+
+
+def _value(text: str) -> Any:
+    if text in ("true", "false"):
+        return text == "true"
+    for kind in (int, float):
+        try:
+            v = kind(text)
+        except ValueError:
+            continue
+        if isinstance(v, float) and not math.isfinite(v):
+            raise EnvError("envargs", f"'{text}' is not a finite number")
+        return v
+    if not re.fullmatch(r"[A-Za-z0-9_.:/+-]+", text):
+        raise EnvError("envargs", f"'{text}' is not a plain value",
+                       "allowed: true, false, a number or a word of letters, digits and _.:/+-")
+    return text
+
+
+def make_env(system: GymnasiumSystemConfig, max_steps: int | None = None) -> Any:
+    """``gymnasium.make(env, max_episode_steps=…, **envargs)``, or :class:`EnvError`."""
+    import gymnasium
+
+    kwargs = parse_envargs(system.envargs)
+    steps = max_steps or system.maxsteps
+    if steps is not None:
+        kwargs["max_episode_steps"] = steps
+    try:
+        return gymnasium.make(system.env, **kwargs)
+    except gymnasium.error.DependencyNotInstalled as exc:
+        raise EnvError("env", f"{system.env} needs a package that is not installed: "
+                       f"{_first_line(exc)}") from None
+    except gymnasium.error.Error as exc:
+        raise EnvError("env", f"no Gymnasium environment '{system.env}': {_first_line(exc)}",
+                       "allowed: a registered id, e.g. CartPole-v1") from None
+    except TypeError as exc:
+        raise EnvError("envargs", f"{system.env} does not accept these arguments: "
+                       f"{_first_line(exc)}") from None
+
+
+def _first_line(exc: BaseException) -> str:
+    return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+
+
+def spec_steps(system: GymnasiumSystemConfig) -> int:
+    """Steps per episode: ``maxsteps``, else the registered ``max_episode_steps``."""
+    import gymnasium
+
+    if system.maxsteps is not None:
+        return system.maxsteps
+    try:
+        steps = gymnasium.spec(system.env).max_episode_steps
+    except gymnasium.error.Error:
+        steps = None
+    if steps is None:
+        raise EnvError("maxsteps", f"{system.env} has no registered episode limit",
+                       "allowed: give maxsteps, an integer >= 1")
+    return int(steps)
+
+
+def min_return(system: GymnasiumSystemConfig, steps: int) -> float:
+    """The return that counts as fitness 0: ``minreturn``, else the known floor."""
+    if system.minreturn is not None:
+        return system.minreturn
+    if system.env in STEP_REWARD_FLOOR:
+        return STEP_REWARD_FLOOR[system.env] * steps
+    raise EnvError("minreturn", f"no lower bound of {system.env}'s return is known "
+                   "(fitness = mean return − minreturn, at least 0)",
+                   "allowed: a number, e.g. the lowest return an episode can give")
+
+
+def threshold(system: GymnasiumSystemConfig) -> float | None:
+    """The solving mean return: ``threshold``, else the registry's ``reward_threshold``, else
+    :data:`THRESHOLDS`; ``None`` where none is known (the run then never counts solved)."""
+    import gymnasium
+
+    if system.threshold is not None:
+        return system.threshold
+    try:
+        mark = gymnasium.spec(system.env).reward_threshold
+    except gymnasium.error.Error:
+        mark = None
+    return float(mark) if mark is not None else THRESHOLDS.get(system.env)
+
+
+@dataclass(frozen=True, eq=False)
+class ObservationMap:
+    """Observation → float64 row of ``size`` raw inputs, and the affine scaling of the row.
+
+    ``centre``/``gain`` scale the bounded components, ``(x − centre)·gain`` in [−1, 1];
+    ``unbounded`` marks those normalised by running statistics instead.
+    """
+
+    size: int
+    discrete_start: int | None
+    centre: np.ndarray
+    gain: np.ndarray
+    unbounded: np.ndarray
+    description: str
+
+    @classmethod
+    def from_space(cls, space: Any) -> ObservationMap:
+        from gymnasium import spaces
+
+        if isinstance(space, spaces.Discrete):
+            n = int(space.n)
+            return cls(n, int(space.start), np.zeros(n), np.ones(n), np.zeros(n, bool),
+                       f"Discrete({n}), one-hot")
+        if isinstance(space, spaces.Box):
+            low = np.asarray(space.low, np.float64).reshape(-1)
+            high = np.asarray(space.high, np.float64).reshape(-1)
+            finite = (np.isfinite(low) & np.isfinite(high) & (np.abs(low) < UNBOUNDED)
+                      & (np.abs(high) < UNBOUNDED) & (high > low))
+            lo, hi = np.where(finite, low, -1.0), np.where(finite, high, 1.0)
+            centre, gain = 0.5 * (lo + hi), 2.0 / (hi - lo)
+            centre[~finite], gain[~finite] = 0.0, 1.0
+            return cls(low.size, None, centre, gain, ~finite,
+                       f"Box of shape {tuple(space.shape)}")
+        raise EnvError("env", f"observation space {space} is not supported",
+                       "allowed: Box or Discrete observations")
+
+    def write(self, obs: Any, row: np.ndarray) -> None:
+        """The raw inputs of ``obs`` into ``row`` (flattened Box, or one-hot)."""
+        if self.discrete_start is None:
+            row[:] = np.asarray(obs, np.float64).reshape(-1)
+        else:
+            row[:] = 0.0
+            row[int(obs) - self.discrete_start] = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class ActionMap:
+    """Output neurons → action: ``discrete`` argmax + ``start``, or Box bounds ``low``/``high``
+    that the output range ``(y_low, y_high)`` is mapped onto."""
+
+    size: int
+    discrete: bool
+    start: int
+    low: np.ndarray
+    high: np.ndarray
+    y_low: float
+    y_high: float
+    shape: tuple[int, ...]
+    dtype: Any
+    description: str
+
+    @classmethod
+    def from_space(cls, space: Any, output_function: str) -> ActionMap:
+        from gymnasium import spaces
+
+        y_low, y_high = OUTPUT_RANGES[output_function]
+        if isinstance(space, spaces.Discrete):
+            n = int(space.n)
+            return cls(n, True, int(space.start), np.zeros(n), np.zeros(n), y_low, y_high, (),
+                       np.int64, f"Discrete({n}), argmax over the outputs")
+        if isinstance(space, spaces.Box):
+            low = np.asarray(space.low, np.float64).reshape(-1)
+            high = np.asarray(space.high, np.float64).reshape(-1)
+            if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
+                raise EnvError("env", f"action space {space} has unbounded components",
+                               "allowed: Box actions with finite bounds, or Discrete")
+            return cls(low.size, False, 0, low, high, y_low, y_high, tuple(space.shape),
+                       space.dtype, f"Box of shape {tuple(space.shape)}")
+        raise EnvError("env", f"action space {space} is not supported",
+                       "allowed: Box or Discrete actions")
+
+    def to_env(self, row: np.ndarray) -> Any:
+        """The action for ``env.step`` from a row of :func:`act_lanes` actions."""
+        if self.discrete:
+            return int(row[0]) + self.start
+        return row.astype(self.dtype).reshape(self.shape)
+
+
+def spaces_of(system: GymnasiumSystemConfig, output_function: str
+              ) -> tuple[ObservationMap, ActionMap]:
+    """The observation and action maps of ``system``'s environment."""
+    env = make_env(system)
+    try:
+        return (ObservationMap.from_space(env.observation_space),
+                ActionMap.from_space(env.action_space, output_function))
+    finally:
+        env.close()
+
+
+def network_sizes(system: GymnasiumSystemConfig, output_function: str
+                  ) -> tuple[int, int, str, str]:
+    """Sensory inputs and outputs the environment needs, and the spaces in words; checks
+    ``maxsteps`` and ``minreturn`` can be resolved (:class:`EnvError` otherwise)."""
+    obs, act = spaces_of(system, output_function)
+    min_return(system, spec_steps(system))
+    return (obs.size, act.size, f"{system.env} observation space {obs.description}",
+            f"{system.env} action space {act.description}")

@@ -1,0 +1,134 @@
+"""The ``<gymnasiumsystem>`` task: an SENMP ensemble on any Gymnasium environment.
+
+Each network plays ``episodes`` episodes of ``env`` (at most ``maxsteps`` steps each, one
+network step per environment step), from reset seeds drawn from the run's generator in
+:meth:`GymnasiumTask.draw`. Fitness = max(mean return − ``minreturn``, 0), so that negative
+returns (Acrobot, Pendulum) still give the non-negative fitness factored sampling needs; the
+raw mean return is kept as ``mean_return``. Each generation's champion (highest fitness,
+lowest index on ties) takes ``testepisodes`` (100) episodes from fresh seeds; the run counts
+solved when their mean return reaches ``threshold`` (the registry's ``reward_threshold``), at
+``(g − 1)·N + champion + 1`` evaluations: test episodes are not counted.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from senmp.config.types import Config, GymnasiumSystemConfig
+from senmp.errors import ConfigError
+from senmp.model.genome import TAU
+from senmp.model.network import NetworkSpec
+from senmp.model.weights import lateral_weights
+from senmp.tasks.base import Evaluation, Task, register
+from senmp.tasks.gymnasium import spaces
+from senmp.tasks.gymnasium.episodes import (
+    SEED_BOUND,
+    EpisodeRunner,
+    Protocol,
+    RunningStats,
+    draw_dtype,
+    evaluate_networks,
+)
+
+
+def build(system: GymnasiumSystemConfig, output_function: str, reset: bool,
+          source: str | None = None) -> tuple[EpisodeRunner, Protocol]:
+    """The episode runner and protocol of ``system`` (:class:`ConfigError` if it cannot run)."""
+    try:
+        steps = spaces.spec_steps(system)
+        obs, act = spaces.spaces_of(system, output_function)
+        floor = spaces.min_return(system, steps)
+    except spaces.EnvError as exc:
+        raise ConfigError(source or "<config>", None, str(exc), element=system.tag,
+                          attribute=exc.attribute, allowed=exc.allowed or None) from None
+    runner = EpisodeRunner(lambda: spaces.make_env(system, steps), obs, act, steps, system.env)
+    protocol = Protocol(system.episodes, floor, spaces.threshold(system), system.testepisodes,
+                        reset)
+    return runner, protocol
+
+
+@register("gymnasiumsystem")
+class GymnasiumTask(Task):
+    """SENMP networks on a Gymnasium environment (see the module docstring).
+
+    The running observation statistics are frozen during a generation and travel to every
+    worker inside the draws; :meth:`solution_index`, which the run calls once with the whole
+    generation's evaluation, adds the generation's observations to them (in network order).
+    With ``resetactionpotential='false'`` the neuron state runs on from episode to episode and
+    network to network, so the ensemble is evaluated in the run's own process.
+    """
+
+    recorded_extras = ("mean_return",)
+
+    def __init__(self, config: Config, spec: NetworkSpec) -> None:
+        super().__init__(config, spec)
+        system = config.system
+        assert isinstance(system, GymnasiumSystemConfig)
+        self.system = system
+        self.reset = config.senmp.resetactionpotential
+        self.runner, self.protocol = build(system, spec.config.layers[-1].function, self.reset,
+                                           config.source)
+        self.stop_if_optimal = system.stopifoptimal
+        self.parallel_safe = self.reset
+        self.stats = RunningStats.empty(self.runner.obs.size)
+        self._absorbed: Evaluation | None = None
+        self._v = np.zeros(spec.n)
+        self._y = np.zeros(spec.n)
+
+    def draw(self, count: int, rng: np.random.Generator) -> np.ndarray:
+        """Episode seeds per network, the generation's test seeds, the frozen scaling."""
+        p = self.protocol
+        out = np.zeros(count, draw_dtype(p.episodes, p.test_episodes, self.runner.obs.size))
+        out["seeds"] = rng.integers(0, SEED_BOUND, size=(count, p.episodes))
+        out["test_seeds"] = rng.integers(0, SEED_BOUND, size=p.test_episodes)
+        out["centre"], out["gain"] = self.stats.scaling(self.runner.obs)
+        return out
+
+    def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
+        wf, wr = lateral_weights(self.spec, population)
+        tau = np.ascontiguousarray(population[..., TAU])
+        assert draws is not None
+        return evaluate_networks(self.runner, self.protocol, self.spec.step, wf, wr, tau,
+                                 self.spec.n, self.spec.output_slice.start, draws,
+                                 (self._v, self._y))
+
+    def observe(self, evaluation: Evaluation) -> None:
+        """Add a generation's training observations to the running statistics, once."""
+        if evaluation is self._absorbed:
+            return
+        self._absorbed = evaluation
+        x = evaluation.extras
+        self.stats.absorb(x["obs_count"], x["obs_mean"], x["obs_m2"])
+
+    def solution_index(self, evaluation: Evaluation) -> int | None:
+        """The generation's champion if its test mean reached the threshold."""
+        self.observe(evaluation)
+        champ = int(np.argmax(evaluation.fitness))
+        return champ if evaluation.solved[champ] else None
+
+    def milestones(self, evaluation: Evaluation) -> dict[str, bool]:
+        return {"solved": self.solution_index(evaluation) is not None}
+
+    def metrics(self, evaluation: Evaluation) -> dict[str, float]:
+        ret = evaluation.extras["mean_return"]
+        champ = int(np.argmax(evaluation.fitness))
+        row = {"mean_return": float(ret.mean()), "best_return": float(ret.max())}
+        if self.protocol.threshold is not None:
+            row["champion_test_return"] = float(evaluation.extras["test_return"][champ])
+        return row
+
+    def state_dict(self) -> dict[str, Any]:
+        state = self.stats.state_dict()
+        if not self.reset:
+            state.update(action_potential=self._v.copy(), output=self._y.copy())
+        return state
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if not state:
+            return
+        self.stats.load_state_dict(state)
+        if not self.reset:
+            self._v[:] = state["action_potential"]
+            self._y[:] = state["output"]
