@@ -29,15 +29,16 @@ DEFAULT_HIDDEN = 2
 DEFAULT_SIGMA0 = 1.0
 
 
-def weight_count(n_inputs: int, hidden: int) -> int:
-    units = hidden + 1
+def weight_count(n_inputs: int, hidden: int, outputs: int = 1) -> int:
+    units = hidden + outputs
     return units * (n_inputs + 1 + units)
 
 
-def batch_from_vectors(x: np.ndarray, n_inputs: int, hidden: int) -> DenseBatch:
-    """Networks of the search vectors ``x`` ``(N, D)``: per unit (output first) its input
+def batch_from_vectors(x: np.ndarray, n_inputs: int, hidden: int, outputs: int = 1
+                       ) -> DenseBatch:
+    """Networks of the search vectors ``x`` ``(N, D)``: per unit (outputs first) its input
     weights, its bias, then its recurrent weights."""
-    units = hidden + 1
+    units = hidden + outputs
     size = x.shape[0]
     per_unit = x.reshape(size, units, n_inputs + 1 + units)
     w = np.empty((size, units, n_inputs + units))
@@ -50,11 +51,14 @@ def batch_from_vectors(x: np.ndarray, n_inputs: int, hidden: int) -> DenseBatch:
 
 
 def run_cma(config: Config, seed: int, *, max_evaluations: int, hidden: int = DEFAULT_HIDDEN,
-            sigma0: float = DEFAULT_SIGMA0, popsize: int | None = None) -> dict[str, Any]:
-    """One seeded CMA-ES run on ``config``'s system; the run's summary."""
-    problem = PeerProblem(config, "tanh")
+            sigma0: float = DEFAULT_SIGMA0, popsize: int | None = None,
+            problem: Any = None) -> dict[str, Any]:
+    """One seeded CMA-ES run on ``config``'s system (or on ``problem``, a peer problem with
+    ``n_inputs``, ``n_outputs``, ``seed`` and ``evaluate(batch, generation)``); its summary."""
+    problem = problem if problem is not None else PeerProblem(config, "tanh")
     problem.seed = seed
-    dim = weight_count(problem.n_inputs, hidden)
+    outputs = getattr(problem, "n_outputs", 1)
+    dim = weight_count(problem.n_inputs, hidden, outputs)
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(0,))))
     opts: dict[str, Any] = {
         "randn": lambda *shape: rng.standard_normal(shape), "seed": np.nan, "verbose": -9,
@@ -69,8 +73,8 @@ def run_cma(config: Config, seed: int, *, max_evaluations: int, hidden: int = DE
     while solved_at is None and evaluations < max_evaluations:
         generation += 1
         xs = es.ask()
-        ev = problem.evaluate(batch_from_vectors(np.array(xs), problem.n_inputs, hidden),
-                              generation)
+        ev = problem.evaluate(batch_from_vectors(np.array(xs), problem.n_inputs, hidden,
+                                                 outputs), generation)
         best = max(best, float(ev.fitness.max()))
         hits = np.flatnonzero(ev.solved)
         if hits.size:
@@ -85,5 +89,5 @@ def run_cma(config: Config, seed: int, *, max_evaluations: int, hidden: int = DE
         "wall_seconds": wall,
         "population_size": es.popsize,
         "best_fitness": best,
-        "network": f"{hidden} hidden + 1 output, fully recurrent, {dim} weights",
+        "network": f"{hidden} hidden + {outputs} output, fully recurrent, {dim} weights",
     }

@@ -268,6 +268,40 @@ class ResultWriter:
             (self.out / "table.md").write_text(format_table(summary) + "\n")
 
 
+SeededMethod = tuple[Callable[[int], dict[str, Any]], int, Callable[[], None] | None]
+"""A method of a benchmark: its run for one seed, the number of runs, and a warm-up (compiling
+its kernels, so that no run's wall time includes it) called once before its first run."""
+
+
+def run_seeded(label: str, methods: dict[str, SeededMethod], *, seed0: int,
+               writer: ResultWriter, report: Callable[[RunRecord], None] | None = None
+               ) -> list[RunRecord]:
+    """Seeds ``seed0 …`` of each method in turn, each run recorded as it finishes.
+
+    A peer library giving up (``RuntimeError``) is recorded as an unsolved run with its error;
+    an error of SENMP's own run propagates.
+    """
+    records: list[RunRecord] = []
+    for method, (fn, count, warm) in methods.items():
+        if warm is not None:
+            warm()
+        for seed in range(seed0, seed0 + count):
+            try:
+                result = fn(seed)
+            except RuntimeError as exc:
+                if method == "senmp":
+                    raise
+                result = {"solved": False, "evaluations": 0, "generations": 0,
+                          "wall_seconds": 0.0, "population_size": 0, "best_fitness": 0.0,
+                          "error": f"{type(exc).__name__}: {exc}"}
+            record = RunRecord(preset=label, method=method, seed=seed, **result)
+            records.append(record)
+            writer.add(record)
+            if report is not None:
+                report(record)
+    return records
+
+
 def run_benchmark(
     preset: Preset, *, runs: int, seed0: int = 1, workers: int | None = 1,
     peers: Iterable[str] = (), peer_options: PeerOptions | None = None,
@@ -285,26 +319,14 @@ def run_benchmark(
     for name, fn in peer_runners(peers, preset, peer_options).items():
         methods[name] = (fn, peer_options.runs)
     writer = ResultWriter(out)
-    records: list[RunRecord] = []
     started = time.strftime("%Y-%m-%d %H:%M:%S")
-    warm_up(config)
+    seeded: dict[str, SeededMethod] = {}
     for method, (fn, count) in methods.items():
-        if method in PEER_UNITS:
-            warm_up_peer(config, PEER_UNITS[method])
-        for seed in range(seed0, seed0 + count):
-            try:
-                result = fn(config, seed)
-            except RuntimeError as exc:  # a peer library giving up; SENMP errors propagate
-                if method == "senmp":
-                    raise
-                result = {"solved": False, "evaluations": 0, "generations": 0,
-                          "wall_seconds": 0.0, "population_size": 0, "best_fitness": 0.0,
-                          "error": f"{type(exc).__name__}: {exc}"}
-            record = RunRecord(preset=preset.name, method=method, seed=seed, **result)
-            records.append(record)
-            writer.add(record)
-            if report is not None:
-                report(record)
+        unit = PEER_UNITS.get(method)
+        warm = (lambda: warm_up(config)) if unit is None else (
+            lambda unit=unit: warm_up_peer(config, unit))
+        seeded[method] = (lambda s, fn=fn: fn(config, s), count, warm)
+    records = run_seeded(preset.name, seeded, seed0=seed0, writer=writer, report=report)
     summary = summarise(records, preset)
     meta = {"started": started, "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
             "runs": runs, "seed0": seed0, "workers": workers, "epochs": config.epochs,

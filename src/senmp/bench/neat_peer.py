@@ -61,7 +61,7 @@ reset_on_extinction   = True
 [DefaultGenome]
 num_inputs            = {n_inputs}
 num_hidden            = 0
-num_outputs           = 1
+num_outputs           = {n_outputs}
 initial_connection    = full_direct
 feed_forward          = False
 compatibility_disjoint_coefficient = 1.0
@@ -134,12 +134,14 @@ class TrimmedReproduction(neat.DefaultReproduction):
         return super()._adjust_spawn_exact(amounts, pop_size, min_species_size)
 
 
-def neat_config(kind: str, n_inputs: int, pop_size: int | None = None) -> neat.Config:
+def neat_config(kind: str, n_inputs: int, pop_size: int | None = None, n_outputs: int = 1
+                ) -> neat.Config:
     """The neat-python configuration for ``kind`` ('dpv' or 'dpnv' parameters)."""
     params = dict(PAPER[kind])
     if pop_size is not None:
         params["pop_size"] = pop_size
-    text = _TEMPLATE.format(n_inputs=n_inputs, gain=GAIN, weight_power=WEIGHT_POWER, **params)
+    text = _TEMPLATE.format(n_inputs=n_inputs, n_outputs=n_outputs, gain=GAIN,
+                            weight_power=WEIGHT_POWER, **params)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "neat.cfg"
         path.write_text(text)
@@ -173,11 +175,12 @@ def dense_network(genome: Any, config: neat.Config
 
 
 def run_neat(config: Config, seed: int, kind: str, *, max_evaluations: int,
-             pop_size: int | None = None) -> dict[str, Any]:
-    """One seeded neat-python run on ``config``'s system; the run's summary."""
-    problem = PeerProblem(config, "sigmoid")
+             pop_size: int | None = None, problem: Any = None) -> dict[str, Any]:
+    """One seeded neat-python run on ``config``'s system (or on ``problem``, see
+    :func:`senmp.bench.cma_peer.run_cma`); the run's summary."""
+    problem = problem if problem is not None else PeerProblem(config, "sigmoid")
     problem.seed = seed
-    ncfg = neat_config(kind, problem.n_inputs, pop_size)
+    ncfg = neat_config(kind, problem.n_inputs, pop_size, getattr(problem, "n_outputs", 1))
     population = neat.Population(ncfg, seed=seed)
     state: dict[str, Any] = {"evaluations": 0, "generation": 0, "solved_at": None,
                              "best": 0.0, "max_units": 0}

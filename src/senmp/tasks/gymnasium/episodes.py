@@ -130,6 +130,18 @@ def draw_dtype(episodes: int, test_episodes: int, size: int) -> np.dtype:
                      ("centre", np.float64, (size,)), ("gain", np.float64, (size,))])
 
 
+def draw_episodes(protocol: Protocol, obs: ObservationMap, stats: RunningStats, count: int,
+                  rng: np.random.Generator) -> np.ndarray:
+    """One generation's draws for ``count`` networks: ``episodes`` reset seeds each, then the
+    ``test_episodes`` seeds of the generation's test (the same row for all), and the scaling
+    frozen for the generation."""
+    out = np.zeros(count, draw_dtype(protocol.episodes, protocol.test_episodes, obs.size))
+    out["seeds"] = rng.integers(0, SEED_BOUND, size=(count, protocol.episodes))
+    out["test_seeds"] = rng.integers(0, SEED_BOUND, size=protocol.test_episodes)
+    out["centre"], out["gain"] = stats.scaling(obs)
+    return out
+
+
 @dataclass
 class Lanes:
     """What a batch of lanes gave: returns, steps and the raw-observation statistics."""

@@ -24,11 +24,10 @@ from senmp.model.weights import lateral_weights
 from senmp.tasks.base import Evaluation, Task, register
 from senmp.tasks.gymnasium import spaces
 from senmp.tasks.gymnasium.episodes import (
-    SEED_BOUND,
     EpisodeRunner,
     Protocol,
     RunningStats,
-    draw_dtype,
+    draw_episodes,
     evaluate_networks,
 )
 
@@ -79,12 +78,7 @@ class GymnasiumTask(Task):
 
     def draw(self, count: int, rng: np.random.Generator) -> np.ndarray:
         """Episode seeds per network, the generation's test seeds, the frozen scaling."""
-        p = self.protocol
-        out = np.zeros(count, draw_dtype(p.episodes, p.test_episodes, self.runner.obs.size))
-        out["seeds"] = rng.integers(0, SEED_BOUND, size=(count, p.episodes))
-        out["test_seeds"] = rng.integers(0, SEED_BOUND, size=p.test_episodes)
-        out["centre"], out["gain"] = self.stats.scaling(self.runner.obs)
-        return out
+        return draw_episodes(self.protocol, self.runner.obs, self.stats, count, rng)
 
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
         wf, wr = lateral_weights(self.spec, population)

@@ -1,0 +1,260 @@
+"""``senmp bench gymnasium``: seeded runs of SENMP, CMA-ES and neat-python on one Gymnasium env.
+
+Every method plays the same environment under the same protocol
+(:mod:`senmp.tasks.gymnasium.episodes`): ``episodes`` episodes per evaluated network from reset
+seeds drawn from the run seed and the generation, the same observation scaling and running
+normalisation, fitness = max(mean return − ``minreturn``, 0), and each generation's champion
+taking the 100-episode solution test against the env's threshold. A run solved by network i
+(0-based) of generation g costs (g − 1)·N + i + 1 evaluations (test episodes not counted). The
+peers' budget is SENMP's (``epochs`` × ``configs`` of the file) unless given.
+
+- SENMP: the example file of the env (``examples/gymnasium``) or ``--config``.
+- CMA-ES (pycma): a fixed fully recurrent tanh network with as many hidden units as the SENMP
+  network, its weights the search vector (:mod:`senmp.bench.cma_peer`).
+- neat-python: the NEAT paper's double pole parameters with velocities (population 150),
+  sigmoid units, outputs read as the SENMP network's (:mod:`senmp.bench.neat_peer`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from senmp.bench.double_pole import (
+    PeerOptions,
+    Preset,
+    ResultWriter,
+    RunRecord,
+    SeededMethod,
+    format_table,
+    run_seeded,
+    run_senmp,
+    summarise,
+    warm_up,
+)
+from senmp.config import Config, load_config
+from senmp.errors import SenmpError
+
+EXAMPLES = {"CartPole-v1": "cartpole.xml", "Acrobot-v1": "acrobot.xml",
+            "MountainCarContinuous-v0": "mountain-car-continuous.xml",
+            "Pendulum-v1": "pendulum.xml", "LunarLander-v3": "lunar-lander.xml"}
+"""The example file of each env the benchmark knows without ``--config``."""
+PEER_OUTPUTS = {"tanh": "tanh", "sigmoid": "logistic"}
+"""Peer unit → the node function whose range its outputs are read with."""
+
+
+def default_examples() -> Path:
+    """``examples/gymnasium`` of the source tree, else of the working directory."""
+    here = Path(__file__).resolve().parents[3] / "examples" / "gymnasium"
+    return here if here.is_dir() else Path("examples") / "gymnasium"
+
+
+def benchmark_config(env: str, config_file: Path | None, epochs: int | None) -> Config:
+    """The SENMP configuration of the benchmark: ``config_file``, or the env's example."""
+    if config_file is None:
+        if env not in EXAMPLES:
+            raise SenmpError(f"no example file for {env} (known: {', '.join(EXAMPLES)}); "
+                             "pass --config FILE")
+        config_file = default_examples() / EXAMPLES[env]
+    if not config_file.exists():
+        raise SenmpError(f"{config_file}: configuration file not found")
+    config = load_config(config_file)
+    if getattr(config.system, "env", None) != env:
+        raise SenmpError(f"{config_file}: not a <gymnasiumsystem env='{env}'> file")
+    return config.with_epochs(epochs) if epochs is not None else config
+
+
+class GymPeerProblem:
+    """The ``<gymnasiumsystem>`` of a configuration for the networks of a peer method.
+
+    Mirrors :class:`senmp.tasks.gymnasium.GymnasiumTask`: the same draws from the run seed and
+    the generation, the same running observation statistics updated after each generation,
+    the same fitness and champion test; the peer's units 0 … n_outputs − 1 are its outputs.
+    """
+
+    def __init__(self, config: Config, unit: str) -> None:
+        from senmp.bench.peers import STEPS
+        from senmp.tasks.gymnasium.episodes import RunningStats
+        from senmp.tasks.gymnasium.task import build
+
+        self.step = STEPS[unit][0]
+        self.runner, self.protocol = build(config.system, PEER_OUTPUTS[unit], True,
+                                           config.source)
+        self.n_inputs = self.runner.obs.size
+        self.n_outputs = self.runner.act.size
+        self.stats = RunningStats.empty(self.n_inputs)
+        self.seed = 0
+
+    def evaluate(self, batch: Any, generation: int) -> Any:
+        from senmp.search.senmp import evaluation_generator
+        from senmp.tasks.gymnasium.episodes import draw_episodes, evaluate_networks
+
+        size = batch.w.shape[0]
+        draws = draw_episodes(self.protocol, self.runner.obs, self.stats, size,
+                              evaluation_generator(self.seed, generation))
+        ev = evaluate_networks(self.runner, self.protocol, self.step, batch.w, batch.bias_gain,
+                               batch.active, batch.units, 0, draws)
+        x = ev.extras
+        self.stats.absorb(x["obs_count"], x["obs_mean"], x["obs_m2"])
+        return ev
+
+
+def hidden_units(config: Config) -> int:
+    """Hidden neurons of the SENMP network (the CMA-ES network gets as many)."""
+    return sum(la.size for la in config.network.layers if la.type == "hidden")
+
+
+def _warm_peer(config: Config, unit: str) -> None:
+    from senmp.bench.peers import DenseBatch
+
+    problem = GymPeerProblem(config, unit)
+    m = problem.n_outputs
+    batch = DenseBatch(np.zeros((1, m, problem.n_inputs + m)), np.zeros((1, 2, m)),
+                       np.ones((1, m)))
+    problem.evaluate(batch, 1)
+
+
+def methods(config: Config, runs: int, workers: int | None, peers: list[str],
+            options: PeerOptions) -> dict[str, SeededMethod]:
+    """SENMP and the requested peers (``neat``, ``cma``) as seeded methods."""
+    out: dict[str, SeededMethod] = {
+        "senmp": (lambda s: run_senmp(config, s, workers), runs, lambda: warm_up(config))}
+    for name in peers:
+        if name == "cma":
+            from senmp.bench.cma_peer import run_cma
+
+            def cma_run(seed: int) -> dict[str, Any]:
+                hidden = options.cma_hidden
+                if hidden is None:
+                    hidden = hidden_units(config)
+                return run_cma(config, seed, max_evaluations=options.max_evaluations,
+                               hidden=hidden, sigma0=options.cma_sigma0,
+                               popsize=options.cma_popsize,
+                               problem=GymPeerProblem(config, "tanh"))
+
+            out["cma-es"] = (cma_run, options.runs, lambda: _warm_peer(config, "tanh"))
+        elif name == "neat":
+            from senmp.bench.neat_peer import run_neat
+
+            def neat_run(seed: int) -> dict[str, Any]:
+                return run_neat(config, seed, "dpv", max_evaluations=options.max_evaluations,
+                                pop_size=options.neat_pop_size,
+                                problem=GymPeerProblem(config, "sigmoid"))
+
+            out["neat-python"] = (neat_run, options.runs, lambda: _warm_peer(config, "sigmoid"))
+        else:
+            raise SenmpError(f"unknown peer {name!r} (known: neat, cma)")
+    return out
+
+
+def describe(config: Config) -> str:
+    """One line on the env and its protocol, for the table's head."""
+    from senmp.tasks.gymnasium import spaces
+
+    system = config.system
+    mark = spaces.threshold(system)  # type: ignore[arg-type]
+    steps = spaces.spec_steps(system)  # type: ignore[arg-type]
+    goal = "no threshold" if mark is None else f"threshold {mark:g} mean return over " \
+        f"{system.testepisodes} test episodes"  # type: ignore[union-attr]
+    return (f"{system.env}, {system.episodes} episodes of ≤ {steps} steps per "  # type: ignore
+            f"evaluation, {goal}")
+
+
+def run_gymnasium_benchmark(
+    env: str, *, runs: int, seed0: int = 1, workers: int | None = 1, peers: list[str] | None = None,
+    peer_options: PeerOptions | None = None, epochs: int | None = None,
+    config_file: Path | None = None, out: Path | None = None, report: Any = None,
+) -> dict[str, Any]:
+    """``runs`` seeded SENMP runs on ``env`` and the peers' runs (same seeds); writes the
+    results to ``out`` if given and returns the summary."""
+    config = benchmark_config(env, config_file, epochs)
+    options = peer_options or PeerOptions(runs=runs,
+                                          max_evaluations=config.epochs * config.senmp.configs)
+    preset = Preset(env, str(config.source), describe(config))
+    writer = ResultWriter(out)
+    started = time.strftime("%Y-%m-%d %H:%M:%S")
+    records: list[RunRecord] = run_seeded(
+        env, methods(config, runs, workers, list(peers or ()), options), seed0=seed0,
+        writer=writer, report=report)
+    summary = summarise(records, preset)
+    meta = {"started": started, "finished": time.strftime("%Y-%m-%d %H:%M:%S"), "env": env,
+            "config": str(config.source), "runs": runs, "seed0": seed0, "workers": workers,
+            "epochs": config.epochs, "peer_options": asdict(options),
+            "description": preset.description}
+    writer.finish(records, summary, meta)
+    return summary
+
+
+# -- the command -----------------------------------------------------------------------------
+
+
+def add_parser(sub: argparse._SubParsersAction, positive: Any) -> None:
+    """``senmp bench gymnasium`` (registered by :mod:`senmp.bench.cli`)."""
+    p = sub.add_parser(
+        "gymnasium", help="any Gymnasium env: SENMP, CMA-ES and neat-python on the same protocol",
+        description="K seeded runs of SENMP on a Gymnasium env (its example file or --config), "
+                    "and of CMA-ES and neat-python on the same env, episodes, test and budget. "
+                    "Known envs: " + ", ".join(EXAMPLES),
+    )
+    p.add_argument("--env", required=True, help="Gymnasium id, e.g. CartPole-v1")
+    p.add_argument("--config", type=Path, help="SENMP file (default: the env's example)")
+    p.add_argument("--runs", type=positive, default=3, help="runs per method (default 3)")
+    p.add_argument("--seed0", type=int, default=1, help="first seed (default 1)")
+    p.add_argument("--workers", type=positive, default=1,
+                   help="evaluation processes per SENMP run (default 1)")
+    p.add_argument("--epochs", type=positive, help="SENMP generations (default: the file's)")
+    p.add_argument("--peers", default="cma,neat",
+                   help="comma list of peers: neat, cma, or '' (default cma,neat)")
+    p.add_argument("--peer-max-evaluations", type=positive,
+                   help="evaluation budget of a peer run (default: SENMP's epochs × configs)")
+    p.add_argument("--cma-hidden", type=int, help="CMA-ES hidden units (default: SENMP's)")
+    p.add_argument("--cma-sigma0", type=float, default=1.0, help="CMA-ES initial step size")
+    p.add_argument("--cma-popsize", type=positive, help="CMA-ES population (default: cma's)")
+    p.add_argument("--neat-pop-size", type=positive, help="neat-python population (default 150)")
+    p.add_argument("--out", type=Path, default=Path("bench/results/gymnasium"),
+                   help="results directory; one subdirectory per env")
+    p.add_argument("--no-save", action="store_true", help="print only, write no files")
+    p.add_argument("--quiet", action="store_true", help="no line per run")
+    p.set_defaults(func=cmd_gymnasium)
+
+
+def cmd_gymnasium(args: argparse.Namespace) -> int:
+    peers = [p for p in args.peers.split(",") if p]
+    for peer in peers:
+        if peer not in ("neat", "cma"):
+            raise SenmpError(f"unknown peer {peer!r} (known: neat, cma)")
+    if (args.cma_hidden is not None and args.cma_hidden < 0) or not args.cma_sigma0 > 0:
+        raise SenmpError("--cma-hidden must be >= 0 and --cma-sigma0 > 0")
+    config = benchmark_config(args.env, args.config, args.epochs)
+    budget = args.peer_max_evaluations or config.epochs * config.senmp.configs
+    options = PeerOptions(runs=args.runs, max_evaluations=budget, cma_hidden=args.cma_hidden,
+                          cma_sigma0=args.cma_sigma0, cma_popsize=args.cma_popsize,
+                          neat_pop_size=args.neat_pop_size)
+
+    def report(r: RunRecord) -> None:
+        if not args.quiet:
+            state = "solved" if r.solved else "unsolved"
+            if r.error:
+                state = f"stopped by an error ({r.error})"
+            print(f"{r.preset} {r.method} seed {r.seed}: {state}, {r.evaluations:,} evaluations, "
+                  f"{r.generations} generations, {r.wall_seconds:.2f} s", flush=True)
+
+    out = None if args.no_save else args.out / args.env
+    try:
+        summary = run_gymnasium_benchmark(
+            args.env, runs=args.runs, seed0=args.seed0, workers=args.workers, peers=peers,
+            peer_options=options, epochs=args.epochs, config_file=args.config, out=out,
+            report=report)
+    except ModuleNotFoundError as exc:
+        if exc.name in ("neat", "cma"):
+            raise SenmpError(f"{exc} (pip install 'senmp[bench]')") from None
+        raise
+    print(format_table(summary))
+    if out is not None:
+        print(f"results: {out}/runs.csv, {out}/summary.json")
+    return 0
