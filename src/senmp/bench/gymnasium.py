@@ -48,6 +48,12 @@ PEER_OUTPUTS = {"tanh": "tanh", "sigmoid": "logistic"}
 """Peer unit → the node function whose range its outputs are read with."""
 
 
+class BenchArgumentError(SenmpError):
+    """A bad argument of ``senmp bench gymnasium`` (exit code 2)."""
+
+    exit_code = 2
+
+
 def default_examples() -> Path:
     """``examples/gymnasium`` of the source tree, else of the working directory."""
     here = Path(__file__).resolve().parents[3] / "examples" / "gymnasium"
@@ -58,14 +64,14 @@ def benchmark_config(env: str, config_file: Path | None, epochs: int | None) -> 
     """The SENMP configuration of the benchmark: ``config_file``, or the env's example."""
     if config_file is None:
         if env not in EXAMPLES:
-            raise SenmpError(f"no example file for {env} (known: {', '.join(EXAMPLES)}); "
+            raise BenchArgumentError(f"no example file for {env} (known: {', '.join(EXAMPLES)}); "
                              "pass --config FILE")
         config_file = default_examples() / EXAMPLES[env]
     if not config_file.exists():
-        raise SenmpError(f"{config_file}: configuration file not found")
+        raise BenchArgumentError(f"{config_file}: configuration file not found")
     config = load_config(config_file)
     if getattr(config.system, "env", None) != env:
-        raise SenmpError(f"{config_file}: not a <gymnasiumsystem env='{env}'> file")
+        raise BenchArgumentError(f"{config_file}: not a <gymnasiumsystem env='{env}'> file")
     return config.with_epochs(epochs) if epochs is not None else config
 
 
@@ -148,7 +154,7 @@ def methods(config: Config, runs: int, workers: int | None, peers: list[str],
 
             out["neat-python"] = (neat_run, options.runs, lambda: _warm_peer(config, "sigmoid"))
         else:
-            raise SenmpError(f"unknown peer {name!r} (known: neat, cma)")
+            raise BenchArgumentError(f"unknown peer {name!r} (known: neat, cma)")
     return out
 
 
@@ -227,9 +233,9 @@ def cmd_gymnasium(args: argparse.Namespace) -> int:
     peers = [p for p in args.peers.split(",") if p]
     for peer in peers:
         if peer not in ("neat", "cma"):
-            raise SenmpError(f"unknown peer {peer!r} (known: neat, cma)")
+            raise BenchArgumentError(f"unknown peer {peer!r} (known: neat, cma)")
     if (args.cma_hidden is not None and args.cma_hidden < 0) or not args.cma_sigma0 > 0:
-        raise SenmpError("--cma-hidden must be >= 0 and --cma-sigma0 > 0")
+        raise BenchArgumentError("--cma-hidden must be >= 0 and --cma-sigma0 > 0")
     config = benchmark_config(args.env, args.config, args.epochs)
     budget = args.peer_max_evaluations or config.epochs * config.senmp.configs
     options = PeerOptions(runs=args.runs, max_evaluations=budget, cma_hidden=args.cma_hidden,
@@ -252,7 +258,7 @@ def cmd_gymnasium(args: argparse.Namespace) -> int:
             report=report)
     except ModuleNotFoundError as exc:
         if exc.name in ("neat", "cma"):
-            raise SenmpError(f"{exc} (pip install 'senmp[bench]')") from None
+            raise BenchArgumentError(f"{exc} (pip install 'senmp[bench]')") from None
         raise
     print(format_table(summary))
     if out is not None:
