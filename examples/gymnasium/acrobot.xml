@@ -1,5 +1,6 @@
 <controller epochs='100'>
-  <!-- Acrobot-v1 (Gymnasium): 6 bounded observations, 3 actions by argmax; solved at a mean of −100 over a 100-episode champion test. -->
+  <!-- Acrobot-v1 (Gymnasium): 6 bounded observations, 3 actions by argmax; solved at a mean of
+       −100 over a 100-episode champion test. -->
   <gymnasiumsystem env='Acrobot-v1'
                    episodes='3'
                    testepisodes='100'

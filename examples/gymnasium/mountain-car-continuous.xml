@@ -1,5 +1,6 @@
 <controller epochs='100'>
-  <!-- MountainCarContinuous-v0 (Gymnasium): 2 bounded observations, a force in [−1, 1] from a tanh output; solved at a mean of 90 over a 100-episode champion test. -->
+  <!-- MountainCarContinuous-v0 (Gymnasium): 2 bounded observations, a force in [−1, 1] from a tanh
+       output; solved at a mean of 90 over a 100-episode champion test. -->
   <gymnasiumsystem env='MountainCarContinuous-v0'
                    episodes='3'
                    testepisodes='100'

@@ -1,5 +1,7 @@
 <controller epochs='200'>
-  <!-- Pendulum-v1 (Gymnasium): 3 bounded observations, a torque in [−2, 2] from a tanh output; solved (common practice) at a mean of −200 over a 100-episode champion test. Returns at or below −1600 (about a random controller's) count as fitness 0. -->
+  <!-- Pendulum-v1 (Gymnasium): 3 bounded observations, a torque in [−2, 2] from a tanh output;
+       solved (common practice) at a mean of −200 over a 100-episode champion test. Returns at or
+       below −1600 (about a random controller's) count as fitness 0. -->
   <gymnasiumsystem env='Pendulum-v1'
                    episodes='5'
                    minreturn='-1600'
