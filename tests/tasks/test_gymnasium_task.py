@@ -191,6 +191,12 @@ def test_environment_errors_point_at_the_attribute(replace, attribute, words):
     assert words in str(err) and err.line == _line_of(text, "<gymnasiumsystem")
 
 
+def test_a_configuration_changed_in_python_is_checked_too():
+    config = load_config(CARTPOLE).with_system(env="Acrobot-v1")
+    with pytest.raises(ConfigError, match="Acrobot-v1 needs 6 input neurons .* has 4"):
+        make_task(config)
+
+
 def test_cli_reports_a_wrong_layer_size_as_one_line(tmp_path, capsys):
     path = tmp_path / "cp.xml"
     path.write_text(_cartpole_text(**{"size='4' type='input'": "size='5' type='input'"}))

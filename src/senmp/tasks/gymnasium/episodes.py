@@ -68,8 +68,8 @@ def act_lanes(step, wf, wr, tau, lanes, nets, v, y, raw, centre, gain, unbounded
         else:
             for k in range(n_out):
                 u = min(max(y[lane, out0 + k], y_low), y_high)
-                actions[lane, k] = a_low[k] + (u - y_low) * (a_high[k] - a_low[k]) / (
-                    y_high - y_low)
+                a = a_low[k] + (u - y_low) * (a_high[k] - a_low[k]) / (y_high - y_low)
+                actions[lane, k] = min(max(a, a_low[k]), a_high[k])
 
 
 def merge_stats(a: tuple[float, np.ndarray, np.ndarray], b: tuple[float, np.ndarray,

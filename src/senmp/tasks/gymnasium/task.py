@@ -48,6 +48,17 @@ def build(system: GymnasiumSystemConfig, output_function: str, reset: bool,
     return runner, protocol
 
 
+def _check_sizes(spec: NetworkSpec, runner: EpisodeRunner, source: str | None) -> None:
+    """The layer sizes against the spaces, for configurations that bypassed the loader."""
+    env = runner.env_id
+    for layer, space, have, need in (("input", "observation", spec.n_sensory, runner.obs.size),
+                                     ("output", "action", spec.n_outputs, runner.act.size)):
+        if have != need:
+            raise ConfigError(source or "<config>", None, f"{env} needs {need} {layer} neurons "
+                              f"for its {space} space, the {layer} layer has {have}",
+                              element="gymnasiumsystem")
+
+
 @register("gymnasiumsystem")
 class GymnasiumTask(Task):
     """SENMP networks on a Gymnasium environment (see the module docstring).
@@ -69,6 +80,7 @@ class GymnasiumTask(Task):
         self.reset = config.senmp.resetactionpotential
         self.runner, self.protocol = build(system, spec.config.layers[-1].function, self.reset,
                                            config.source)
+        _check_sizes(spec, self.runner, config.source)
         self.stop_if_optimal = system.stopifoptimal
         self.parallel_safe = self.reset
         self.stats = RunningStats.empty(self.runner.obs.size)
