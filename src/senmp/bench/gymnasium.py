@@ -38,6 +38,7 @@ from senmp.bench.double_pole import (
     warm_up,
 )
 from senmp.config import Config, load_config
+from senmp.config.types import GymnasiumSystemConfig
 from senmp.errors import SenmpError
 
 EXAMPLES = {"CartPole-v1": "cartpole.xml", "Acrobot-v1": "acrobot.xml",
@@ -60,6 +61,13 @@ def default_examples() -> Path:
     return here if here.is_dir() else Path("examples") / "gymnasium"
 
 
+def gym_system(config: Config) -> GymnasiumSystemConfig:
+    """The ``<gymnasiumsystem>`` of ``config``."""
+    if not isinstance(config.system, GymnasiumSystemConfig):
+        raise BenchArgumentError(f"{config.source}: not a <gymnasiumsystem> file")
+    return config.system
+
+
 def benchmark_config(env: str, config_file: Path | None, epochs: int | None) -> Config:
     """The SENMP configuration of the benchmark: ``config_file``, or the env's example."""
     if config_file is None:
@@ -70,7 +78,7 @@ def benchmark_config(env: str, config_file: Path | None, epochs: int | None) -> 
     if not config_file.exists():
         raise BenchArgumentError(f"{config_file}: configuration file not found")
     config = load_config(config_file)
-    if getattr(config.system, "env", None) != env:
+    if gym_system(config).env != env:
         raise BenchArgumentError(f"{config_file}: not a <gymnasiumsystem env='{env}'> file")
     return config.with_epochs(epochs) if epochs is not None else config
 
@@ -89,7 +97,7 @@ class GymPeerProblem:
         from senmp.tasks.gymnasium.task import build
 
         self.step = STEPS[unit][0]
-        self.runner, self.protocol = build(config.system, PEER_OUTPUTS[unit], True,
+        self.runner, self.protocol = build(gym_system(config), PEER_OUTPUTS[unit], True,
                                            config.source)
         self.n_inputs = self.runner.obs.size
         self.n_outputs = self.runner.act.size
@@ -162,13 +170,11 @@ def describe(config: Config) -> str:
     """One line on the env and its protocol, for the table's head."""
     from senmp.tasks.gymnasium import spaces
 
-    system = config.system
-    mark = spaces.threshold(system)  # type: ignore[arg-type]
-    steps = spaces.spec_steps(system)  # type: ignore[arg-type]
-    goal = "no threshold" if mark is None else f"threshold {mark:g} mean return over " \
-        f"{system.testepisodes} test episodes"  # type: ignore[union-attr]
-    return (f"{system.env}, {system.episodes} episodes of ≤ {steps} steps per "  # type: ignore
-            f"evaluation, {goal}")
+    system = gym_system(config)
+    mark, steps = spaces.threshold(system), spaces.spec_steps(system)
+    goal = ("no threshold" if mark is None else
+            f"threshold {mark:g} mean return over {system.testepisodes} test episodes")
+    return f"{system.env}, {system.episodes} episodes of ≤ {steps} steps per evaluation, {goal}"
 
 
 def run_gymnasium_benchmark(

@@ -199,7 +199,7 @@ class EpisodeRunner:
                       out.count, out.mean, out.m2, track, out0, act.size, act.discrete,
                       act.y_low, act.y_high, act.low, act.high, inputs, actions)
             still = []
-            for lane in live:
+            for lane in live.tolist():
                 o, r, terminated, truncated, _ = envs[lane].step(act.to_env(actions[lane]))
                 out.returns[lane] += float(r)
                 out.steps[lane] += 1
