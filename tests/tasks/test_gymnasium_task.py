@@ -330,3 +330,12 @@ def test_carried_state_runs_in_one_process_and_resumes(tmp_path):
     assert again["final_population_sha256"] == whole["final_population_sha256"]
     assert (tmp_path / "cut/fitness.f64").read_bytes() == (
         tmp_path / "whole/fitness.f64").read_bytes()
+
+
+def test_plot_and_report_read_a_gymnasium_run(tmp_path):
+    pytest.importorskip("matplotlib")
+    Run(small_cartpole().with_epochs(2), seed=3, out=tmp_path / "r").run()
+    assert main(["plot", str(tmp_path / "r"), "--format", "png"]) == 0
+    figures = {p.name for p in (tmp_path / "r/figures").iterdir()}
+    assert {"fitness.png", "neuron_distribution.png"} <= figures
+    assert main(["report", str(tmp_path / "r")]) == 0
