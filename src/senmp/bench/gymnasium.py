@@ -43,7 +43,7 @@ from senmp.errors import SenmpError
 
 EXAMPLES = {"CartPole-v1": "cartpole.xml", "Acrobot-v1": "acrobot.xml",
             "MountainCarContinuous-v0": "mountain-car-continuous.xml",
-            "Pendulum-v1": "pendulum.xml", "LunarLander-v3": "lunar-lander.xml"}
+            "Pendulum-v1": "pendulum.xml", "LunarLander-v3": "box2d/lunar-lander.xml"}
 """The example file of each env the benchmark knows without ``--config``."""
 PEER_OUTPUTS = {"tanh": "tanh", "sigmoid": "logistic"}
 """Peer unit → the node function whose range its outputs are read with."""
