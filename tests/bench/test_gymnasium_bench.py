@@ -109,3 +109,9 @@ def test_cli_errors_are_one_line(capsys, tmp_path):
     assert "not a <gymnasiumsystem env='Acrobot-v1'>" in capsys.readouterr().err
     assert main(["bench", "gymnasium", "--env", "CartPole-v1", "--peers", "ga",
                  "--no-save"]) == 2
+
+
+def test_every_known_env_has_its_example_file():
+    for env, name in gb.EXAMPLES.items():
+        path = gb.default_examples() / name
+        assert path.exists() and f"env='{env}'" in path.read_text()
