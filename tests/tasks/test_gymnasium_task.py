@@ -44,7 +44,7 @@ def _feed(obs_map, act_map, raw, centre=None, gain=None, track=False):
               obs_map.centre if centre is None else centre,
               obs_map.gain if gain is None else gain, obs_map.unbounded, *stats, track, 0,
               act_map.size, act_map.discrete, act_map.y_low, act_map.y_high, act_map.low,
-              act_map.high, np.zeros(d), actions)
+              act_map.high, np.zeros(d), actions, np.zeros(size, np.int64))
     return y, actions, stats
 
 
@@ -86,7 +86,7 @@ def test_welford_statistics_of_lanes_and_their_merge():
         act_lanes(copy_inputs, np.zeros((1, 1, 1)), np.zeros((1, 1, 1)), np.zeros((1, 1)),
                   np.arange(1), np.zeros(1, np.int64), v, y, np.array([[x]]), obs.centre,
                   obs.gain, obs.unbounded, count, mean, m2, True, 0, 1, True, -1.0, 1.0,
-                  act.low, act.high, np.zeros(1), acts)
+                  act.low, act.high, np.zeros(1), acts, np.zeros(1, np.int64))
     assert count[0] == 5.0
     assert mean[0, 0] == pytest.approx(np.mean(data), rel=1e-14)
     assert m2[0, 0] / 5 == pytest.approx(np.var(data), rel=1e-13)
@@ -250,6 +250,22 @@ def test_only_the_champion_takes_the_test_and_the_run_counts_it_solved():
     tested = ~np.isnan(ev.extras["test_return"])
     assert tested.tolist() == [i == champ for i in range(6)]
     assert task.solution_index(ev) == (champ if ev.extras["test_return"][champ] >= 5 else None)
+
+
+@pytest.mark.parametrize("reset", [True, False])
+def test_a_network_turning_non_finite_fails_alone(reset):
+    task = make_task(small_cartpole().with_senmp(resetactionpotential=reset))
+    pop = _population(task, 3)
+    draws = task.draw(3, np.random.default_rng(4))
+    clean = task.evaluate(pop.copy(), draws)
+    pop[1, 0, 4] = np.nan  # a time constant τ of network 1
+    task._v[:], task._y[:] = 0.0, 0.0
+    ev = task.evaluate(pop, draws)
+    assert ev.extras["nonfinite"].tolist() == [False, True, False]
+    assert ev.fitness[1] == 0.0 and not ev.solved[1] and np.all(np.isfinite(ev.fitness))
+    if reset:  # the others are untouched
+        assert ev.fitness[[0, 2]].tolist() == clean.fitness[[0, 2]].tolist()
+    assert np.all(np.isfinite(task._v))  # a carried state is not poisoned
 
 
 def test_lockstep_lanes_equal_episodes_one_at_a_time():

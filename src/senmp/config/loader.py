@@ -196,10 +196,10 @@ def _parse_network(node: Node, path: str) -> NetworkConfig:
 def _check_system(config: Config, sys_node: Node, senmp_node: Node, path: str) -> None:
     """Network shape against what the system feeds it and reads from it."""
     net = config.network
+    feeds = reads = ""  # the spaces in words, where the system has them (gymnasium)
     inp = next(la for la in net.layers if la.type == "input")
     out = next(la for la in net.layers if la.type == "output")
     sysc = config.system
-    feeds = reads = ""
     if isinstance(sysc, XorSystemConfig):
         n_in, outs = 2, (1,)
     elif isinstance(sysc, DoublePoleSystemConfig):

@@ -91,11 +91,15 @@ ROBOT_ATTRS = (
 GYMNASIUM_ATTRS = (
     Attr("env", "str", doc="Gymnasium environment id, e.g. CartPole-v1"),
     Attr("envargs", "str", None, doc="keyword arguments of gymnasium.make: key=value,..."),
-    Attr("episodes", "int", 5, low=1, doc="episodes per network and generation"),
-    Attr("maxsteps", "int", None, low=1, doc="steps per episode (default: the env's limit)"),
-    Attr("minreturn", "float", None, doc="return of fitness 0 (default: the env's floor)"),
-    Attr("threshold", "float", None, doc="solving mean return (default: the env's)"),
-    Attr("testepisodes", "int", 100, low=1, doc="episodes of the champion's solution test"),
+    Attr("episodes", "int", 5, low=1, high=10_000, doc="episodes per network and generation"),
+    Attr("maxsteps", "int", None, low=1, high=10_000_000,
+         doc="steps per episode (default: the env's limit)"),
+    Attr("minreturn", "float", None, low=-1e15, high=1e15,
+         doc="return of fitness 0 (default: the env's floor)"),
+    Attr("threshold", "float", None, low=-1e15, high=1e15,
+         doc="solving mean return (default: the env's)"),
+    Attr("testepisodes", "int", 100, low=1, high=100_000,
+         doc="episodes of the champion's solution test"),
     Attr("stopifoptimal", "bool", True),
 )
 

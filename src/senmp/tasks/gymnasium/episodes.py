@@ -18,6 +18,7 @@ one process and many give the same statistics bit for bit.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -39,9 +40,10 @@ SEED_BOUND = 2**32
 @njit
 def act_lanes(step, wf, wr, tau, lanes, nets, v, y, raw, centre, gain, unbounded, count,
               mean, m2, track, out0, n_out, discrete, y_low, y_high, a_low, a_high, inputs,
-              actions):
+              actions, bad):
     """One network step for each lane in ``lanes``: inputs from ``raw[lane]``, action into
-    ``actions[lane]``; with ``track``, Welford statistics of the raw unbounded inputs."""
+    ``actions[lane]``; with ``track``, Welford statistics of the raw unbounded inputs. A lane
+    whose network state or outputs turn non-finite gets ``bad[lane] = 1`` and no action."""
     n_in = raw.shape[1]
     for j in range(lanes.shape[0]):
         lane = lanes[j]
@@ -59,6 +61,11 @@ def act_lanes(step, wf, wr, tau, lanes, nets, v, y, raw, centre, gain, unbounded
                 u = min(max(u, -CLIP), CLIP)
             inputs[k] = u
         step(wf[i], wr[i], tau[i], v[lane], y[lane], inputs)
+        for k in range(v.shape[1]):
+            if not (math.isfinite(v[lane, k]) and math.isfinite(y[lane, k])):
+                bad[lane] = 1
+        if bad[lane]:
+            continue
         if discrete:
             best = 0
             for k in range(1, n_out):
@@ -148,6 +155,7 @@ class Lanes:
 
     returns: np.ndarray
     steps: np.ndarray
+    bad: np.ndarray
     count: np.ndarray
     mean: np.ndarray
     m2: np.ndarray
@@ -187,8 +195,8 @@ class EpisodeRunner:
         for lane in range(size):
             first, _ = envs[lane].reset(seed=int(seeds[lane]))
             obs.write(first, raw[lane])
-        out = Lanes(np.zeros(size), np.zeros(size, np.int64), np.zeros(size),
-                    np.zeros((size, d)), np.zeros((size, d)))
+        out = Lanes(np.zeros(size), np.zeros(size, np.int64), np.zeros(size, np.int64),
+                    np.zeros(size), np.zeros((size, d)), np.zeros((size, d)))
         actions = np.zeros((size, max(act.size, 1)))
         inputs = np.zeros(d)
         live = np.arange(size)
@@ -197,9 +205,11 @@ class EpisodeRunner:
                 raise RunError(f"{self.env_id} gave a non-finite observation")
             act_lanes(step, wf, wr, tau, live, nets, v, y, raw, centre, gain, obs.unbounded,
                       out.count, out.mean, out.m2, track, out0, act.size, act.discrete,
-                      act.y_low, act.y_high, act.low, act.high, inputs, actions)
+                      act.y_low, act.y_high, act.low, act.high, inputs, actions, out.bad)
             still = []
             for lane in live.tolist():
+                if out.bad[lane]:  # the network failed: its episode ends here
+                    continue
                 o, r, terminated, truncated, _ = envs[lane].step(act.to_env(actions[lane]))
                 out.returns[lane] += float(r)
                 out.steps[lane] += 1
@@ -241,6 +251,8 @@ def evaluate_networks(runner: EpisodeRunner, protocol: Protocol, step: Callable,
     ``carried`` ``(v, y)`` is the state carried from episode to episode and network to
     network (one lane at a time). The chunk's champion (highest fitness, lowest index) takes
     ``test_episodes`` episodes from the test seeds, reset before each; they feed no statistics.
+    A network whose state or outputs turn non-finite ends its episode there, gets fitness 0
+    and is flagged in ``extras["nonfinite"]``.
     """
     size, e = wf.shape[0], protocol.episodes
     if draws is None or len(draws) != size:
@@ -254,13 +266,17 @@ def evaluate_networks(runner: EpisodeRunner, protocol: Protocol, step: Callable,
     else:
         assert carried is not None
         v, y = carried
-        parts = [runner.run(step, wf, wr, tau, nets[j : j + 1], seeds[j : j + 1], v[None],
-                            y[None], out0, centre, gain, True) for j in range(size * e)]
+        parts = []
+        for j in range(size * e):
+            parts.append(runner.run(step, wf, wr, tau, nets[j : j + 1], seeds[j : j + 1],
+                                    v[None], y[None], out0, centre, gain, True))
+            if parts[-1].bad[0]:  # a non-finite state is not handed on to the next network
+                v[:], y[:] = 0.0, 0.0
         lanes = Lanes(*(np.concatenate([getattr(p, f) for p in parts]) for f in
-                        ("returns", "steps", "count", "mean", "m2")))
-        lanes.steps = lanes.steps.astype(np.int64)
+                        ("returns", "steps", "bad", "count", "mean", "m2")))
     per_net = lanes.returns.reshape(size, e).mean(axis=1)
-    fitness = np.maximum(per_net - protocol.min_return, 0.0)
+    nonfinite = lanes.bad.reshape(size, e).any(axis=1)
+    fitness = np.where(nonfinite, 0.0, np.maximum(per_net - protocol.min_return, 0.0))
     count, mean, m2 = _per_network(lanes, size, e)
     test = np.full(size, np.nan)
     solved = np.zeros(size, bool)
@@ -270,11 +286,12 @@ def evaluate_networks(runner: EpisodeRunner, protocol: Protocol, step: Callable,
         trial = runner.run(step, wf, wr, tau, np.full(t, champ, np.int64),
                            draws["test_seeds"][champ], np.zeros((t, n_state)),
                            np.zeros((t, n_state)), out0, centre, gain, False)
-        test[champ] = trial.returns.mean()
-        solved[champ] = test[champ] >= protocol.threshold
+        test[champ] = np.nan if trial.bad.any() else trial.returns.mean()
+        solved[champ] = bool(test[champ] >= protocol.threshold)
     return Evaluation(fitness=fitness, solved=solved, extras={
         "mean_return": per_net, "mean_steps": lanes.steps.reshape(size, e).mean(axis=1),
-        "test_return": test, "obs_count": count, "obs_mean": mean, "obs_m2": m2})
+        "test_return": test, "nonfinite": nonfinite, "obs_count": count, "obs_mean": mean,
+        "obs_m2": m2})
 
 
 def _per_network(lanes: Lanes, size: int, e: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
