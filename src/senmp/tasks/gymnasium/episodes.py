@@ -275,7 +275,7 @@ def evaluate_networks(runner: EpisodeRunner, protocol: Protocol, step: Callable,
         lanes = Lanes(*(np.concatenate([getattr(p, f) for p in parts]) for f in
                         ("returns", "steps", "bad", "count", "mean", "m2")))
     per_net = lanes.returns.reshape(size, e).mean(axis=1)
-    nonfinite = lanes.bad.reshape(size, e).any(axis=1)
+    nonfinite = np.asarray(lanes.bad.reshape(size, e).any(axis=1), dtype=bool)
     fitness = np.where(nonfinite, 0.0, np.maximum(per_net - protocol.min_return, 0.0))
     count, mean, m2 = _per_network(lanes, size, e)
     test = np.full(size, np.nan)
