@@ -16,6 +16,7 @@ import math
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -323,9 +324,9 @@ def run_benchmark(
     seeded: dict[str, SeededMethod] = {}
     for method, (fn, count) in methods.items():
         unit = PEER_UNITS.get(method)
-        warm = (lambda: warm_up(config)) if unit is None else (
-            lambda unit=unit: warm_up_peer(config, unit))
-        seeded[method] = (lambda s, fn=fn: fn(config, s), count, warm)
+        warm = (partial(warm_up, config) if unit is None
+                else partial(warm_up_peer, config, unit))
+        seeded[method] = (partial(fn, config), count, warm)
     records = run_seeded(preset.name, seeded, seed0=seed0, writer=writer, report=report)
     summary = summarise(records, preset)
     meta = {"started": started, "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
