@@ -50,17 +50,30 @@ def batch_from_vectors(x: np.ndarray, n_inputs: int, hidden: int, outputs: int =
     return DenseBatch(np.ascontiguousarray(w), bias_gain, np.ones((size, units)))
 
 
+def linear_vectors(x: np.ndarray, n_inputs: int, outputs: int = 1) -> np.ndarray:
+    """Search vectors of a linear network (per output: one weight per input, no bias, no
+    recurrence) written as vectors of the fully recurrent layout with no hidden unit."""
+    size = x.shape[0]
+    full = np.zeros((size, outputs, n_inputs + 1 + outputs))
+    full[:, :, :n_inputs] = x.reshape(size, outputs, n_inputs)
+    return full.reshape(size, -1)
+
+
 def run_cma(config: Config, seed: int, *, max_evaluations: int, hidden: int = DEFAULT_HIDDEN,
             sigma0: float = DEFAULT_SIGMA0, popsize: int | None = None,
-            problem: Any = None) -> dict[str, Any]:
+            problem: Any = None, linear: bool = False) -> dict[str, Any]:
     """One seeded CMA-ES run on ``config``'s system (or on ``problem``, a peer problem with
     ``n_inputs``, ``n_outputs``, ``seed`` and ``evaluate(batch, generation)``); its summary.
     At most ``max_evaluations`` networks are evaluated: the generation that reaches the budget
-    is evaluated only up to it, and the run ends there."""
+    is evaluated only up to it, and the run ends there. ``linear``: tanh output units over the
+    inputs alone, no bias, no recurrence (``hidden`` is then ignored)."""
     problem = problem if problem is not None else PeerProblem(config, "tanh")
     problem.seed = seed
     outputs = getattr(problem, "n_outputs", 1)
-    dim = weight_count(problem.n_inputs, hidden, outputs)
+    dim = problem.n_inputs * outputs if linear else weight_count(problem.n_inputs, hidden,
+                                                                  outputs)
+    if linear:
+        hidden = 0
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(0,))))
     opts: dict[str, Any] = {
         "randn": lambda *shape: rng.standard_normal(shape), "seed": np.nan, "verbose": -9,
@@ -76,8 +89,11 @@ def run_cma(config: Config, seed: int, *, max_evaluations: int, hidden: int = DE
         generation += 1
         xs = es.ask()
         take = budget_left(evaluations, max_evaluations, len(xs))
-        ev = problem.evaluate(batch_from_vectors(np.array(xs[:take]), problem.n_inputs, hidden,
-                                                 outputs), generation)
+        x = np.array(xs[:take])
+        if linear:
+            x = linear_vectors(x, problem.n_inputs, outputs)
+        ev = problem.evaluate(batch_from_vectors(x, problem.n_inputs, hidden, outputs),
+                              generation)
         best = max(best, float(ev.fitness.max()))
         hits = np.flatnonzero(ev.solved)
         if hits.size:
@@ -94,5 +110,6 @@ def run_cma(config: Config, seed: int, *, max_evaluations: int, hidden: int = DE
         "wall_seconds": wall,
         "population_size": es.popsize,
         "best_fitness": best,
-        "network": f"{hidden} hidden + {outputs} output, fully recurrent, {dim} weights",
+        "network": (f"linear, {dim} weights, no bias" if linear else
+                    f"{hidden} hidden + {outputs} output, fully recurrent, {dim} weights"),
     }

@@ -53,6 +53,8 @@ class Preset:
     """The examples' subdirectory of ``file`` (``benchmark`` for the literature files)."""
     published: tuple[tuple[str, float, str], ...] = ()
     """(method, mean evaluations, paper and table) of the published rows comparable with it."""
+    cma_linear: bool = False
+    """The CMA-ES peer's network: linear without bias (Igel 2003's DPV network) or recurrent."""
 
     def config(self, examples: Path) -> Config:
         path = examples / self.file if self.folder == "thesis" else (
@@ -84,7 +86,8 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
     Preset("dpnv-gruau", "dpnv.xml", "DPNV (thesis file), Gruau protocol",
            system={"protocol": "gruau"}, neat="dpnv"),
     *(Preset(name, f"{base}.xml", description, folder="benchmark", system=system,
-             neat="dpnv" if "dpnv" in base else "dpv", published=published)
+             neat="dpnv" if "dpnv" in base else "dpv", published=published,
+             cma_linear="dpv" in base)
       for name, base, description, system, published in (
         ("literature-dpv", "literature-dpv",
          "DPV, NEAT's pole2 protocol: continuous force, θ1 = 0.07 rad, steps, 100,000-step test",
@@ -212,7 +215,8 @@ def peer_runners(names: Iterable[str], preset: Preset, options: PeerOptions
                     hidden = 3 if getattr(config.system, "nonmarkov", False) else 2
                 return run_cma(config, seed, max_evaluations=options.max_evaluations,
                                hidden=hidden, sigma0=options.cma_sigma0,
-                               popsize=options.cma_popsize)
+                               popsize=options.cma_popsize,
+                               linear=preset.cma_linear and options.cma_hidden is None)
 
             runners["cma-es"] = cma_run
         elif name == "cosyne":
