@@ -363,3 +363,14 @@ def test_cosyne_run_counts_within_its_budget():
     assert result["evaluations"] <= 50 and result["generations"] == 3
     again = run_cosyne(config, 1, max_evaluations=50, subpopulation=20)
     assert again["best_fitness"] == result["best_fitness"]
+
+
+def test_cma_linear_network_has_no_bias_and_no_recurrence():
+    from senmp.bench.cma_peer import batch_from_vectors, linear_vectors
+
+    x = np.arange(12.0).reshape(2, 6) + 1.0
+    batch = batch_from_vectors(linear_vectors(x, 6), 6, 0)
+    np.testing.assert_array_equal(batch.w[:, 0, :6], x)
+    assert np.all(batch.w[:, 0, 6:] == 0) and np.all(batch.bias_gain[:, 0] == 0)
+    assert bench.PRESETS["literature-dpv"].cma_linear
+    assert not bench.PRESETS["literature-dpnv"].cma_linear
