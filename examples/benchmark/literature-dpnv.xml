@@ -1,7 +1,7 @@
 <!-- The literature's double pole without velocities (docs/benchmark.md): NEAT's pole2
      protocol (damping fitness from θ1 = 0.07 rad, the champion tested for 100,000 steps and 625 starts),
      a continuous force F = 5·(y0 − y1) N. The thesis's dpnv.xml network and mutation;
-     factored sampling with Boltzmann selection on the z-scored fitness, 24 networks. -->
+     factored sampling with Boltzmann selection (beta = 1) on the z-scored fitness, 24 networks, lambda = 0.005. -->
 <controller epochs='1000'>
   <doublepolesystem time='100000'
                     polelength='1'
@@ -11,7 +11,8 @@
                     force='continuous'/>
   <senmp configs='24'
          selection='boltzmann'
-         beta='2'
+         beta='1'
+         lambda='0.005'
          offsetradius='0'
          offsetsigma='0.050'
          normalizephase='true'
