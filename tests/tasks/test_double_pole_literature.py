@@ -202,3 +202,22 @@ def test_protocol_attributes_refused_under_the_thesis_protocol(tmp_path, attr):
     path.write_text(text)
     with pytest.raises(ConfigError, match=attr.split("=")[0]):
         load_config(path)
+
+
+THESIS_HASHES = {
+    ("dpv.xml", "thesis"): "3fbb0a1c85b56232bbfd511bb50b943a257c55d6483cf342f77f555ae66561c1",
+    ("dpnv.xml", "gruau"): "50e8664363e0f5c26707a64d87c4d8f69c742fcdbc05cb3c53c280431f241d58",
+}
+"""``final_population_sha256`` of 6 generations, seed 3, one process, recorded before the
+literature protocol and the selection attributes existed: their defaults must leave the thesis's
+runs (and the Gruau preset's) bit for bit as they were."""
+
+
+@pytest.mark.parametrize("name,protocol", list(THESIS_HASHES))
+def test_thesis_runs_unchanged_by_the_new_attributes(name, protocol):
+    from senmp.run import Run
+
+    config = load_config(ROOT / "examples/thesis" / name).with_epochs(6)
+    config = config.with_system(protocol=protocol)
+    summary = Run(config, seed=3, workers=1).run()
+    assert summary["final_population_sha256"] == THESIS_HASHES[(name, protocol)]
