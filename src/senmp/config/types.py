@@ -75,6 +75,7 @@ DOUBLE_POLE_ATTRS = (
     Attr("stopifoptimal", "bool", True),
     Attr("tracklimit", "float", 2.4, low=0.1, high=100, doc="half-length of the track (m)"),
     Attr("protocol", "choice", "thesis", choices=("thesis", "gruau")),
+    Attr("norecurrent", "bool", False, doc="recurrent weights forced to 0 (DPNV variant, §6.2)"),
 )
 ROBOT_ATTRS = (
     Attr("host", "str", "localhost"),
@@ -184,6 +185,7 @@ class DoublePoleSystemConfig:
     stopifoptimal: bool
     tracklimit: float
     protocol: str
+    norecurrent: bool = False
     enabletau = True
     enablefeedback = True
     tag = "doublepolesystem"

@@ -42,6 +42,7 @@ class Setup:
     out0: int
     n_out: int
     midpoint: float
+    norecurrent: bool = False
 
     @classmethod
     def from_config(cls, config: Config, spec: NetworkSpec) -> Setup:
@@ -53,7 +54,7 @@ class Setup:
             markov=not system.nonmarkov, time=system.time, track_limit=system.tracklimit,
             half_length_1=0.5 * system.polelength, protocol=system.protocol,
             reset=config.senmp.resetactionpotential, out0=out.start, n_out=out.stop - out.start,
-            midpoint=_MIDPOINTS[output_layer.function],
+            midpoint=_MIDPOINTS[output_layer.function], norecurrent=system.norecurrent,
         )
 
 
@@ -124,6 +125,14 @@ class DoublePoleTask(Task):
         self._v = np.zeros(spec.n)
         self._y = np.zeros(spec.n)
 
+    def weights(self, population: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Forward and recurrent weights of the ensemble (eq. 6.1-6.2); with
+        ``norecurrent='true'`` the recurrent ones are 0, the DPNV variant of §6.2."""
+        wf, wr = lateral_weights(self.spec, population)
+        if self.setup.norecurrent:
+            wr = np.zeros_like(wr)
+        return wf, wr
+
     # -- the Task interface ------------------------------------------------------------------
 
     def draw(self, count: int, rng: np.random.Generator) -> np.ndarray | None:
@@ -132,7 +141,7 @@ class DoublePoleTask(Task):
         return physics.draw_theta1(count, rng)
 
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
-        wf, wr = lateral_weights(self.spec, population)
+        wf, wr = self.weights(population)
         tau = np.ascontiguousarray(population[..., TAU])
         return evaluate_networks(self.spec.step, wf, wr, tau, draws, self.setup, self._v, self._y,
                                  finite_networks(population))
@@ -193,7 +202,7 @@ class DoublePoleTask(Task):
                 theta1 = gruau.START_THETA1 if s.protocol == "gruau" else 0.0
             start = physics.initial_state(theta1)
         state = np.array(start, dtype=np.float64)
-        wf, wr = lateral_weights(self.spec, genome[None])
+        wf, wr = self.weights(genome[None])
         tau = np.ascontiguousarray(genome[:, TAU])
         record = np.full((steps + 1, 7), np.nan)
         v, y = np.zeros(self.spec.n), np.zeros(self.spec.n)
