@@ -31,6 +31,7 @@ EXTENSIONS = (
     "senmp.tasks.navigation.cli",
     "senmp.bench.cli",
     "senmp.viz.cli",
+    "senmp.analysis.cli",
 )
 DEBUG_ENV = "SENMP_DEBUG"
 EXIT_CODES = f"""\

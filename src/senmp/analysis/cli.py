@@ -1,0 +1,95 @@
+"""``senmp analysis NAME``: an analysis of thesis chapter 8, its table beside the thesis's.
+
+Registered by ``senmp.cli`` through ``register(subparsers)``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from senmp.analysis.chapter8 import ANALYSES, NOT_YET
+
+HELP = {"population": "Table 5", "radius": "Table 6, Figs. 45 and 47",
+        "normalisation": "Table 7, Figs. 48 and 49", "sigma": "Table 8",
+        "symmetry": "Fig. 46", "plasticity": "Tables 9-11 (not available yet)"}
+
+
+def _list(text: str) -> list[str]:
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError("expected a comma-separated list")
+    return items
+
+
+def _systems(text: str) -> list[str]:
+    items = [t.lower() for t in _list(text)]
+    bad = [t for t in items if t not in ("dpv", "dpnv", "navigation")]
+    if bad:
+        raise argparse.ArgumentTypeError(f"'{bad[0]}' is not a system (dpv, dpnv)")
+    return items
+
+
+def cmd_analysis(args: argparse.Namespace) -> int:
+    from senmp.analysis.chapter8 import Options, design
+    from senmp.errors import SenmpError
+
+    if args.name in NOT_YET:
+        raise SenmpError(f"analysis {args.name} is not available yet: {NOT_YET[args.name]}")
+    from senmp.cli import Interrupted
+    from senmp.run.evaluators import default_workers
+
+    d = design(args.name, Options(runs=args.runs, seed0=args.seed0, values=args.values,
+                                  systems=args.systems, epochs=args.epochs,
+                                  configs=args.configs, examples=args.examples))
+    out = Path(args.out) if args.out else Path("analyses") / args.name
+    from senmp.analysis.study import run_analysis
+
+    total = len(d.cases) * len(d.seeds)
+    try:
+        result = run_analysis(d, out, workers=args.workers or default_workers(),
+                              backend=args.backend, quiet=args.quiet)
+    except KeyboardInterrupt as exc:
+        raise Interrupted(exc, text=f"during the {args.name} analysis ({total} runs); "
+                                    f"continue it with the same command (--out {out})"
+                          ) from None
+    if not args.quiet:
+        print(result.table.markdown(), end="")
+        for path in [out / "table.csv", out / "table.md", *result.figures]:
+            print(path, file=sys.stderr)
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    from senmp.cli import _at_least
+
+    p = sub.add_parser(
+        "analysis", help="an analysis of thesis chapter 8 (Tables 5-8, Figs. 45-49)",
+        description="Run an analysis of thesis chapter 8 and write its table beside the "
+                    "thesis's (table.csv, table.md), its figures (PNG, SVG) and every run's "
+                    "directory into --out. Rerunning into the same --out continues it. "
+                    + "; ".join(f"{k}: {v}" for k, v in HELP.items()) + ".")
+    p.add_argument("name", choices=ANALYSES, metavar="NAME", help=", ".join(ANALYSES))
+    p.add_argument("--runs", type=_at_least(1),
+                   help="runs per value (default: the thesis's, 10 or 20; symmetry 1)")
+    p.add_argument("--seed0", type=_at_least(0), default=1,
+                   help="first seed; the runs of every value use seeds seed0…seed0+runs-1")
+    p.add_argument("--values", type=_list, metavar="LIST",
+                   help="the table's values, e.g. 2,4,8 (population), 0,0.3,F2 (radius), "
+                        "none,theta,theta+phi (normalisation), 0.025,0.125 (sigma σ²)")
+    p.add_argument("--systems", type=_systems, metavar="LIST",
+                   help="dpv,dpnv for normalisation and sigma (default both)")
+    p.add_argument("--epochs", type=_at_least(1),
+                   help="generations per run (default 1,000, as the thesis)")
+    p.add_argument("--configs", type=_at_least(2), metavar="N",
+                   help="population size (default: the thesis file's; not for population)")
+    p.add_argument("--examples", type=Path, metavar="DIR",
+                   help="directory of the thesis files dpv.xml, dpnv.xml, navigation.xml")
+    p.add_argument("--workers", type=_at_least(1),
+                   help="runs at once (default: all cores; with ray: as many tasks in flight)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="a local process pool, or Ray tasks on the cluster RAY_ADDRESS names")
+    p.add_argument("--out", metavar="DIR", help="analysis directory (default analyses/NAME)")
+    p.add_argument("--quiet", action="store_true", help="no progress and no table printed")
+    p.set_defaults(func=cmd_analysis)

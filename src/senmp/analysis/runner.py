@@ -1,0 +1,248 @@
+"""The runs of an analysis: every (case, seed) run at once, on a local pool or a Ray cluster.
+
+An analysis (``senmp analysis NAME``) is a set of *cases* — one configuration per table row and
+system — each run with the same seeds. Each case is a sweep directory of ``senmp.run.sweep``
+(``DIR/runs/<case>/``: the case's ``config.xml``, one ``seed-S`` run directory per seed,
+``runs.csv`` and ``sweep.json``), so a rerun with the same ``--out`` reuses finished runs,
+resumes interrupted ones and starts missing ones, and ``senmp sweep`` or ``senmp plot`` work on
+any of them. Unlike one ``senmp sweep`` per case, all runs of the analysis share one pool (or
+one set of Ray tasks) and one progress display.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import sys
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+from senmp.config import Config, config_to_xml
+from senmp.errors import SenmpError
+from senmp.run.sweep import (
+    SUMMARY,
+    TABLE,
+    _adopt,
+    _one,
+    _plan,
+    _stop,
+    _write_table,
+    make_directory,
+    summarise,
+)
+
+RUNS = "runs"
+
+
+@dataclass(frozen=True)
+class Case:
+    """One configuration of an analysis: the table row ``row`` (its printed key) of
+    ``system`` (``dpv``, ``dpnv``, ``navigation``); ``label`` names its directory."""
+
+    row: str
+    system: str
+    label: str
+    config: Config
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run of a case: new, or resumed from its directory."""
+
+    case: Case
+    seed: int
+    out: Path
+    resume: bool
+
+
+Progress = Callable[[Case, dict[str, Any]], None]
+
+
+def case_directory(base: Path, case: Case) -> Path:
+    return base / RUNS / case.label
+
+
+def plan(cases: Sequence[Case], seeds: Sequence[int],
+         base: Path) -> tuple[dict[str, list[dict[str, Any]]], list[Job]]:
+    """Each case's finished rows and the runs still to do; creates the case directories and
+    refuses one that holds another configuration."""
+    done: dict[str, list[dict[str, Any]]] = {}
+    jobs: list[Job] = []
+    for case in cases:
+        d = case_directory(base, case)
+        make_directory(d)
+        _adopt(d, config_to_xml(case.config))
+        finished, resume, start = _plan(d, list(seeds))
+        done[case.label] = list(finished.values())
+        jobs += [Job(case, s, d / f"seed-{s}", s in resume) for s in [*resume, *start]]
+    return done, jobs
+
+
+def run_cases(cases: Sequence[Case], seeds: Sequence[int], base: Path, *, workers: int,
+              backend: str = "local", progress: Progress | None = None
+              ) -> dict[str, list[dict[str, Any]]]:
+    """Run every case with every seed into ``base`` (continuing what is there) and return each
+    case's run rows by label, sorted by seed. The caller holds ``base``'s lock."""
+    if backend not in ("local", "ray"):
+        raise SenmpError(f"unknown backend '{backend}' (known: local, ray)")
+    done, jobs = plan(cases, seeds, base)
+    by_label = {case.label: case for case in cases}
+    if progress is not None:
+        for label, rows in done.items():
+            for row in rows:
+                progress(by_label[label], row)
+
+    def finished(job: Job, row: dict[str, Any]) -> None:
+        done[job.case.label].append(row)
+        if progress is not None:
+            progress(job.case, row)
+
+    execute = _run_ray if backend == "ray" else _run_local
+    try:
+        execute(jobs, max(1, workers), finished)
+    finally:
+        for case in cases:  # what has finished is on disk even after Ctrl-C
+            _write_case_tables(case_directory(base, case), done[case.label])
+    for rows in done.values():
+        rows.sort(key=lambda r: r["seed"])
+    return done
+
+
+def _write_case_tables(d: Path, rows: list[dict[str, Any]]) -> None:
+    """The case's ``runs.csv`` and ``sweep.json``, as ``senmp sweep`` writes them."""
+    import json
+
+    from senmp.run.records import atomic_write_text
+
+    rows = sorted(rows, key=lambda r: r["seed"])
+    _write_table(d / "runs.csv", rows)
+    atomic_write_text(d / TABLE, json.dumps({"statistics": summarise(rows), "runs": rows},
+                                            indent=2) + "\n")
+
+
+def _xml(job: Job) -> str:
+    return config_to_xml(job.case.config)
+
+
+def _run_local(jobs: list[Job], workers: int, finished: Callable[[Job, dict[str, Any]], None]
+               ) -> None:
+    """The runs in a local process pool (forked on Linux), one run per process at a time."""
+    if not jobs:
+        return
+    ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx)
+    try:
+        futures: dict[Future[dict[str, Any]], Job] = {
+            pool.submit(_one, _xml(j), j.seed, str(j.out), j.resume): j for j in jobs}
+        for fut in as_completed(futures):
+            finished(futures[fut], fut.result())
+    except BaseException:
+        _stop(pool)
+        raise
+    pool.shutdown()
+
+
+def _run_ray(jobs: list[Job], workers: int, finished: Callable[[Job, dict[str, Any]], None]
+             ) -> None:
+    """The runs as Ray tasks (one CPU each), at most ``workers`` at once. The cluster is the
+    one ``RAY_ADDRESS`` names, else a local instance; every node must see ``--out`` (a shared
+    file system) and have senmp installed."""
+    try:
+        import ray
+    except ImportError:  # pragma: no cover - depends on the optional extra
+        raise SenmpError("the Ray backend needs the 'ray' extra: pip install 'senmp[ray]'"
+                         ) from None
+    if not jobs:
+        return
+    if not ray.is_initialized():
+        ray.init(include_dashboard=False, log_to_driver=False)
+    remote = ray.remote(num_cpus=1, max_retries=0)(_one)
+    waiting = list(jobs)
+    running: dict[Any, Job] = {}
+    try:
+        while waiting or running:
+            while waiting and len(running) < workers:
+                j = waiting.pop(0)
+                running[remote.remote(_xml(j), j.seed, str(j.out), j.resume)] = j
+            ready, _ = ray.wait(list(running), num_returns=1)
+            for ref in ready:
+                finished(running.pop(ref), ray.get(ref))
+    except BaseException:
+        for ref in running:
+            ray.cancel(ref, force=True)
+        raise
+
+
+# -- progress --------------------------------------------------------------------------------
+
+
+class AnalysisProgress:
+    """One display for the whole analysis: runs done of all, and per row ``done/runs``
+    (solved). A Rich bar on a terminal, else one plain ``senmp:`` line per finished run."""
+
+    def __init__(self, title: str, cases: Sequence[Case], runs_per_case: int,
+                 stream: TextIO | None = None, rich: bool | None = None) -> None:
+        self.title = title
+        self.per_case = runs_per_case
+        self.total = runs_per_case * len(cases)
+        self.done = 0
+        self.counts = {c.label: [0, 0] for c in cases}  # finished, solved
+        self.names = {c.label: _short(c) for c in cases}
+        self.stream = stream or sys.stderr
+        self.start = time.perf_counter()
+        self.bar: Any = None
+        if rich if rich is not None else self.stream.isatty():
+            self._start_rich()
+
+    def _start_rich(self) -> None:
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
+        from rich.progress import Progress as Bar
+
+        console = Console(file=self.stream)
+        self.bar = Bar(TextColumn("[bold]{task.description}"), BarColumn(bar_width=16),
+                       MofNCompleteColumn(), TimeElapsedColumn(),
+                       TextColumn("{task.fields[counts]}"), console=console)
+        self.task = self.bar.add_task(self.title, total=self.total, counts=self.count_text())
+        self.bar.start()
+
+    def count_text(self) -> str:
+        """``row done/runs (solved)`` for every case, e.g. ``dpnv 0.1 3/20 (3)``."""
+        return "  ".join(f"{self.names[k]} {n}/{self.per_case} ({s})"
+                         for k, (n, s) in self.counts.items())
+
+    def __call__(self, case: Case, row: dict[str, Any]) -> None:
+        self.done += 1
+        count = self.counts[case.label]
+        count[0] += 1
+        count[1] += bool(row.get("solved"))
+        if self.bar is not None:
+            self.bar.update(self.task, completed=self.done, counts=self.count_text())
+            return
+        how = {"reused": " (finished earlier)", "resumed": " (resumed)"}.get(
+            row.get("sweep_run", ""), "")
+        result = (f"solved in generation {row['solved_generation']}" if row.get("solved")
+                  else f"not solved in {row['generations']} generations")
+        print(f"senmp: {self.title} [{self.done}/{self.total}] {self.names[case.label]} "
+              f"seed {row['seed']}: {result}{how}; this row {count[0]}/{self.per_case} done, "
+              f"{count[1]} solved", file=self.stream, flush=True)
+
+    def stop(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+            self.bar = None
+
+
+def _short(case: Case) -> str:
+    return f"{case.system} {case.row}"
+
+
+def read_summary(run_dir: Path) -> dict[str, Any] | None:
+    """A run's summary, if it finished."""
+    import json
+
+    path = run_dir / SUMMARY
+    return json.loads(path.read_text()) if path.exists() else None

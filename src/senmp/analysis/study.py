@@ -1,0 +1,138 @@
+"""One analysis from its design to its directory: runs, table and figures.
+
+``DIR`` holds ``analysis.json`` (what was run), ``table.csv`` and ``table.md``, the figures as
+PNG and SVG and ``runs/<case>/seed-S`` for every run. Running the same analysis into ``DIR``
+again continues it: finished runs are reused, interrupted ones resumed
+(:mod:`senmp.analysis.runner`); the table and figures are redrawn from all runs.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from senmp.analysis.chapter8 import Design
+from senmp.analysis.runner import RUNS, AnalysisProgress, run_cases
+from senmp.analysis.tables import Table, build_table, symmetry_table
+from senmp.errors import RunError
+from senmp.run.lock import LOCK_FILE, DirectoryLock
+from senmp.run.sweep import make_directory
+
+MANIFEST = "analysis.json"
+
+
+@dataclass
+class AnalysisResult:
+    """What an analysis wrote."""
+
+    directory: Path
+    table: Table
+    rows: dict[str, list[dict[str, Any]]]
+    figures: list[Path] = field(default_factory=list)
+
+
+def _adopt(base: Path, design: Design) -> None:
+    """``base`` is empty or an earlier directory of the same analysis."""
+    manifest = base / MANIFEST
+    entries = [p for p in base.iterdir() if p.name != LOCK_FILE]
+    if manifest.exists():
+        try:
+            name = json.loads(manifest.read_text())["analysis"]
+        except (ValueError, KeyError, TypeError):
+            raise RunError(f"{manifest}: unreadable (not an analysis directory?)") from None
+        if name != design.name:
+            raise RunError(f"{base}: holds the {name} analysis, not {design.name}; choose "
+                           f"another --out")
+    elif entries:
+        raise RunError(f"{base}: the directory is not empty and is not an analysis (no "
+                       f"{MANIFEST}); choose another --out")
+
+
+def _manifest(design: Design, figures: list[tuple[str, str]], finished: bool) -> str:
+    return json.dumps({
+        "analysis": design.name, "table": design.table, "epochs": design.epochs,
+        "seeds": design.seeds, "systems": design.systems, "rows": design.rows,
+        "cases": [{"row": c.row, "system": c.system, "directory": f"{RUNS}/{c.label}"}
+                  for c in design.cases],
+        "figures": [{"stem": s, "caption": c} for s, c in figures],
+        "finished": finished,
+    }, indent=2, ensure_ascii=False) + "\n"
+
+
+def run_analysis(design: Design, out: str | Path, *, workers: int = 1, backend: str = "local",
+                 quiet: bool = False, rich: bool | None = None) -> AnalysisResult:
+    """Run (or continue) ``design`` in ``out`` and write its table and figures."""
+    from senmp.run.records import atomic_write_text
+
+    base = Path(out)
+    make_directory(base)
+    with DirectoryLock(base):
+        _adopt(base, design)
+        atomic_write_text(base / MANIFEST, _manifest(design, [], False))
+        progress = None if quiet else AnalysisProgress(
+            f"{design.name} ({design.table})", design.cases, len(design.seeds), rich=rich)
+        try:
+            rows = run_cases(design.cases, design.seeds, base, workers=workers,
+                             backend=backend, progress=progress)
+        finally:
+            if progress is not None:
+                progress.stop()
+        result = _write(design, base, rows)
+    return result
+
+
+def _write(design: Design, base: Path, rows: dict[str, list[dict[str, Any]]]
+           ) -> AnalysisResult:
+    from senmp.analysis import figures as f
+    from senmp.run.records import atomic_write_text
+    from senmp.viz._mpl import save_figure
+
+    drawn: list[tuple[str, str, Any]] = []
+    if design.name == "symmetry":
+        runs = f.records(design, base, "navigation", "navigation")
+        fig, entries = f.symmetry_figure(runs)
+        last = {e["seed"]: e["generation"] for e in entries}
+        for e in entries:
+            e["thesis"] = ("approximately symmetric" if e["generation"] == last[e["seed"]]
+                           else "—")
+            e["runs"], e["seeds"] = len(design.seeds), ",".join(map(str, design.seeds))
+        table = symmetry_table(entries, design)
+        drawn.append(("fig46", "Fig. 46: neuron distribution of generation 1 and the last, "
+                               "with the mirror axis of the input and output clusters", fig))
+    else:
+        table = build_table(design, rows)
+        key, xlabel = {"population": ("N", "population size N"),
+                       "radius": ("ro", "radius offset ro"),
+                       "normalisation": ("normalized", "normalised parameters"),
+                       "sigma": ("sigma2", "initial σ²")}[design.name]
+        drawn.append((design.table.lower().replace(" ", ""),
+                      f"{design.table}: solved %, ours and the thesis's",
+                      f.solved_figure(design, table, key, xlabel)))
+        if design.name == "radius":
+            drawn += [("fig45", "Fig. 45: initial neuron distributions D1… for each ro",
+                       f.initial_distributions(design, base)),
+                      ("fig47", "Fig. 47: average fitness of F1 (ro = 0.3) and F2 (ro = 0, "
+                                "normalizationradius = 0.3)", f.fig47(design, base))]
+        if design.name == "normalisation":
+            drawn += [(f"fig{48 if s == 'dpv' else 49}",
+                       f"Fig. {48 if s == 'dpv' else 49}: average fitness per normalisation "
+                       f"set, {s.upper()}", f.fig48_49(design, base, s))
+                      for s in design.systems]
+    atomic_write_text(base / "table.csv", table.csv())
+    atomic_write_text(base / "table.md", table.markdown())
+    written: list[Path] = []
+    kept = []
+    for stem, caption, fig in drawn:
+        if fig is None:
+            continue
+        written += save_figure(fig, base, stem)
+        kept.append((stem, caption))
+    atomic_write_text(base / MANIFEST, _manifest(design, kept, True))
+    return AnalysisResult(base, table, rows, written)
+
+
+def is_analysis(path: str | Path) -> bool:
+    """Whether ``path`` is an analysis directory (for ``senmp report``)."""
+    return (Path(path) / MANIFEST).is_file()
