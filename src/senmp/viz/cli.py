@@ -105,8 +105,15 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    from senmp.analysis.study import is_analysis
     from senmp.viz.report import build_report
 
+    if len(args.run_dirs) == 1 and is_analysis(args.run_dirs[0]):  # an analysis directory
+        from senmp.analysis.report import build_analysis_report
+
+        with _one_line():
+            print(build_analysis_report(args.run_dirs[0], out=args.out))
+        return 0
     notes: list[str] = []
     with _one_line():
         page = build_report(args.run_dirs, out=args.out, generations=args.generations,
@@ -142,7 +149,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-mp4", action="store_true", help="write the GIF only")
     p.set_defaults(func=cmd_animate)
 
-    p = sub.add_parser("report", help="one self-contained HTML page of one or several runs")
+    p = sub.add_parser("report", help="one self-contained HTML page of one or several runs, "
+                                      "or of an analysis directory (senmp analysis)")
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
     p.add_argument("--out", metavar="FILE",
                    help="HTML file (default: RUN_DIR/report.html; ./report.html for several)")
