@@ -86,7 +86,7 @@ def test_an_analysis_without_its_table_is_one_line(analysis_dir, capsys) -> None
 
 @pytest.mark.browser
 def test_analysis_page_renders_in_chromium(chromium, analysis_dir) -> None:
-    from senmp.analysis.report import build_analysis_report
+    from senmp.viz.analysis_report import build_analysis_report
 
     path = build_analysis_report(analysis_dir)
     load = load_in_chromium(chromium, path)

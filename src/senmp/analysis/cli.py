@@ -44,6 +44,7 @@ def cmd_analysis(args: argparse.Namespace) -> int:
                                   systems=args.systems, epochs=args.epochs,
                                   configs=args.configs, examples=args.examples))
     out = Path(args.out) if args.out else Path("analyses") / args.name
+    import senmp.viz._mpl  # noqa: F401 - the figures need the viz extra: say so before any run
     from senmp.analysis.study import run_analysis
 
     total = len(d.cases) * len(d.seeds)

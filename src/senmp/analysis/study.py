@@ -85,8 +85,8 @@ def run_analysis(design: Design, out: str | Path, *, workers: int = 1, backend: 
 
 def _write(design: Design, base: Path, rows: dict[str, list[dict[str, Any]]]
            ) -> AnalysisResult:
-    from senmp.analysis import figures as f
     from senmp.run.records import atomic_write_text
+    from senmp.viz import chapter8 as f
     from senmp.viz._mpl import save_figure
 
     drawn: list[tuple[str, str, Any]] = []

@@ -140,6 +140,7 @@ def _radius(design: Design, rows: Rows) -> Table:
     for row in design.rows:
         r = _result(design, rows, row, "dpnv")
         assert r is not None
+        thesis: int | None
         if row == F2:
             thesis = tt.FIG47_SOLVED["F2"]
             key = "F2: ro = 0.0, normalizationradius = 0.3 (Fig. 47)"

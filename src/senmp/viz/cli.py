@@ -109,7 +109,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     from senmp.viz.report import build_report
 
     if len(args.run_dirs) == 1 and is_analysis(args.run_dirs[0]):  # an analysis directory
-        from senmp.analysis.report import build_analysis_report
+        from senmp.viz.analysis_report import build_analysis_report
 
         with _one_line():
             print(build_analysis_report(args.run_dirs[0], out=args.out))

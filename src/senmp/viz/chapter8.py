@@ -1,4 +1,4 @@
-"""The figures of the chapter 8 analyses, drawn from their run directories.
+"""The figures of the chapter 8 analyses (`senmp analysis`), drawn from their run directories.
 
 Fig. 45 (initial neuron distributions D1–D6 for ro = 0…0.5), Fig. 47 (average fitness of the
 F1 and F2 runs), Figs. 48 and 49 (average fitness per normalisation set, DPV and DPNV), Fig. 46
