@@ -55,7 +55,7 @@ def hold_if_command() -> None:
     """For the ``senmp`` command, defer Ctrl-C from its first import until :func:`handling`
     (called first thing by ``import senmp``; does nothing in any other program)."""
     global _held
-    if _held or not is_command():
+    if _held or _installed or not is_command():  # a second import of the command module
         return
     if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
         signal.signal(signal.SIGINT, _on_signal)

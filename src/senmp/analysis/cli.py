@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from senmp.analysis.chapter8 import ANALYSES, NOT_YET
@@ -37,7 +38,7 @@ def cmd_analysis(args: argparse.Namespace) -> int:
 
     if args.name in NOT_YET:
         raise SenmpError(f"analysis {args.name} is not available yet: {NOT_YET[args.name]}")
-    from senmp.cli import Interrupted
+    from senmp import interrupts
     from senmp.run.evaluators import default_workers
 
     d = design(args.name, Options(runs=args.runs, seed0=args.seed0, values=args.values,
@@ -51,10 +52,11 @@ def cmd_analysis(args: argparse.Namespace) -> int:
     try:
         result = run_analysis(d, out, workers=args.workers or default_workers(),
                               backend=args.backend, quiet=args.quiet)
-    except KeyboardInterrupt as exc:
-        raise Interrupted(exc, text=f"during the {args.name} analysis ({total} runs); "
-                                    f"continue it with the same command (--out {out})"
-                          ) from None
+    except KeyboardInterrupt as exc:  # every run directory stays resumable
+        verb = "terminated" if isinstance(exc, interrupts.Terminated) else "interrupted"
+        print(f"senmp: {verb} during the {args.name} analysis ({total} runs); continue it "
+              f"with the same command (--out {out})", file=sys.stderr)
+        return interrupts.exit_code(exc)
     if not args.quiet:
         print(result.table.markdown(), end="")
         for path in [out / "table.csv", out / "table.md", *result.figures]:
@@ -62,9 +64,22 @@ def cmd_analysis(args: argparse.Namespace) -> int:
     return 0
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    from senmp.cli import _at_least
+def _at_least(low: int) -> Callable[[str], int]:
+    """An integer argument of at least ``low`` (``senmp.cli`` is not imported from here: under
+    ``python -m senmp.cli`` that would be a second copy of the command module)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{value} is too small (at least {low})")
+        return value
 
+    return parse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "analysis", help="an analysis of thesis chapter 8 (Tables 5-8, Figs. 45-49)",
         description="Run an analysis of thesis chapter 8 and write its table beside the "
