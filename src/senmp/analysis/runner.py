@@ -23,7 +23,6 @@ from typing import Any, TextIO
 from senmp.config import Config, config_to_xml
 from senmp.errors import SenmpError
 from senmp.run.sweep import (
-    SUMMARY,
     TABLE,
     _adopt,
     _one,
@@ -239,10 +238,3 @@ class AnalysisProgress:
 def _short(case: Case) -> str:
     return f"{case.system} {case.row}"
 
-
-def read_summary(run_dir: Path) -> dict[str, Any] | None:
-    """A run's summary, if it finished."""
-    import json
-
-    path = run_dir / SUMMARY
-    return json.loads(path.read_text()) if path.exists() else None

@@ -12,7 +12,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -81,7 +81,7 @@ def one(value: Any) -> str:
     return f"{float(value):,.1f}"
 
 
-def _common(result: CaseResult, seeds: Sequence[int]) -> dict[str, Any]:
+def _common(result: CaseResult) -> dict[str, Any]:
     return {"runs": result.runs, "solved": result.solved, "solved_pct": result.solved_pct}
 
 
@@ -108,7 +108,7 @@ def _population(design: Design, rows: Rows) -> Table:
         r = _result(design, rows, row, "dpnv")
         assert r is not None
         thesis = tt.TABLE5_SOLVED.get(int(row))
-        out.append({"N": int(row), **_common(r, design.seeds),
+        out.append({"N": int(row), **_common(r),
                     "thesis_solved_of_10": thesis,
                     "thesis_solved_pct": None if thesis is None else 100.0 * thesis / 10,
                     "evaluations_mean_solved": r.evaluations_solved,
@@ -147,7 +147,7 @@ def _radius(design: Design, rows: Rows) -> Table:
         else:
             thesis = tt.TABLE6_SOLVED.get(float(row))
             key = row + (" (F1 of Fig. 47)" if float(row) == 0.3 else "")
-        out.append({"ro": key, **_common(r, design.seeds), "thesis_solved_of_20": thesis,
+        out.append({"ro": key, **_common(r), "thesis_solved_of_20": thesis,
                     "thesis_solved_pct": None if thesis is None else 100.0 * thesis / 20,
                     "generations_mean_solved": r.generations_solved,
                     "seeds": seeds_text(design.seeds)})
