@@ -29,7 +29,7 @@ from senmp.config import load_config
 from senmp.model import TAU, lateral_weights
 from senmp.search.senmp import Senmp, evaluation_generator
 from senmp.tasks import make_task
-from senmp.tasks.double_pole import episode as kernels
+from senmp.tasks.double_pole.task import episode_kernels
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "bench" / "results"
@@ -95,9 +95,9 @@ def main() -> None:
         final[:] = 0.0
         final[2] = args.theta1
         v, y = np.zeros(spec.n), np.zeros(spec.n)
-        return kernels.episode(spec.step, wf, wr, tau, v, y, final, s.markov, s.time,
-                               s.track_limit, s.half_length_1, s.out0, s.n_out, s.midpoint,
-                               np.empty(0), np.empty((0, 7)))
+        return episode_kernels(spec.program).episode(
+            wf, wr, tau, v, y, final, s.markov, s.time, s.track_limit, s.half_length_1, s.out0,
+            s.n_out, s.midpoint, np.empty(0), np.empty((0, 7)))
 
     steps = kernel()  # compiles
     if steps != s.time:

@@ -101,7 +101,7 @@ def bench_evaluate(problem: PeerProblem, batch: DenseBatch, theta: np.ndarray) -
     from senmp.tasks.double_pole.task import evaluate_networks
 
     n = batch.units
-    return evaluate_networks(problem.step, batch.w, batch.bias_gain, batch.active, theta,
+    return evaluate_networks(problem.kernels, batch.w, batch.bias_gain, batch.active, theta,
                              problem.setup, np.zeros(n), np.zeros(n))
 
 

@@ -13,7 +13,7 @@ from senmp.model import TAU, initial_population, lateral_weights
 from senmp.search.senmp import Senmp, evaluation_generator
 from senmp.tasks import Evaluation, make_task
 from senmp.tasks.double_pole import DoublePoleTask, gruau, physics
-from senmp.tasks.double_pole import episode as kernels
+from senmp.tasks.double_pole.task import episode_kernels
 
 ROOT = Path(__file__).resolve().parents[2]
 DPV = ROOT / "examples/thesis/dpv.xml"
@@ -67,8 +67,8 @@ def run_kernel_episode(step, wf, wr, tau, state, markov, max_steps, n_jig=0, n_r
     jig = np.zeros(n_jig)
     rec = np.full((n_rec, 7), np.nan)
     n = tau.shape[0]
-    t = kernels.episode(step, wf, wr, tau, np.zeros(n), np.zeros(n), state, markov, max_steps,
-                        limit, 0.5, 0, 2, 0.0, jig, rec)
+    t = episode_kernels(step).episode(wf, wr, tau, np.zeros(n), np.zeros(n), state, markov,
+                                      max_steps, limit, 0.5, 0, 2, 0.0, jig, rec)
     return t, jig, rec
 
 
@@ -107,7 +107,7 @@ def test_track_limit_reaches_the_kernel():
 def test_gruau_solution_test_linear_controller():
     wf, wr, tau = linear_args()
     starts = gruau.GENERALISATION_STARTS
-    lasted, score = kernels.gruau_solution_test(linear_step, wf, wr, tau, 0.07,
+    lasted, score = episode_kernels(linear_step).gruau_solution_test(wf, wr, tau, 0.07,
                                                 gruau.LONG_TEST_STEPS, starts, True, 2.4, 0.5,
                                                 0, 2, 0.0)
     assert lasted == gruau.LONG_TEST_STEPS
@@ -121,7 +121,7 @@ def test_gruau_solution_test_linear_controller():
 
 def test_gruau_solution_test_stops_after_failed_long_run():
     wf, wr, tau = linear_args()
-    lasted, score = kernels.gruau_solution_test(linear_step, -wf, wr, tau, 0.07,
+    lasted, score = episode_kernels(linear_step).gruau_solution_test(-wf, wr, tau, 0.07,
                                                 gruau.LONG_TEST_STEPS,
                                                 gruau.GENERALISATION_STARTS, True, 2.4, 0.5, 0,
                                                 2, 0.0)
@@ -228,8 +228,8 @@ def test_gruau_protocol_fitness_and_champion_test(dpv, dpv_solution):
     assert list(np.flatnonzero(ev.extras["long_test_steps"] >= 0)) == [champ]
     assert set(tested) <= {champ}
     assert ev.solved.sum() <= 1 and (not ev.solved.any() or ev.solved[champ])
-    lasted, score = kernels.gruau_solution_test(
-        task.spec.step, wf[champ], wr[champ], np.ascontiguousarray(pop[champ, :, TAU]), 0.07,
+    lasted, score = episode_kernels(task.spec.step).gruau_solution_test(
+        wf[champ], wr[champ], np.ascontiguousarray(pop[champ, :, TAU]), 0.07,
         gruau.LONG_TEST_STEPS, gruau.GENERALISATION_STARTS, True, 2.4, 0.5, 17, 2, 0.0)
     assert ev.extras["long_test_steps"][champ] == lasted
     assert ev.extras["generalisation"][champ] == score

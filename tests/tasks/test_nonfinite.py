@@ -20,7 +20,7 @@ from senmp.config import load_config
 from senmp.model.genome import FEEDBACK, TAU, X, initial_population
 from senmp.run import Run
 from senmp.tasks import Evaluation, make_task
-from senmp.tasks.double_pole import episode as kernels
+from senmp.tasks.double_pole.task import episode_kernels
 
 ROOT = Path(__file__).resolve().parents[2]
 THESIS = ROOT / "examples/thesis"
@@ -136,8 +136,8 @@ def _infinite_outputs(wf, wr, tau, v, y, inputs):
 
 def test_infinite_outputs_end_the_episode():
     # a comparison of the outputs gave +10 N and the cart balanced on: the force is NaN now
-    steps, nonfinite = kernels.thesis_population(
-        _infinite_outputs, np.zeros((2, 2, 2)), np.zeros((2, 2, 2)), np.zeros((2, 2)),
+    steps, nonfinite = episode_kernels(_infinite_outputs).thesis_population(
+        np.zeros((2, 2, 2)), np.zeros((2, 2, 2)), np.zeros((2, 2)),
         np.zeros(2), True, 1000, 2.4, 0.5, 0, 2, 0.0, True, np.zeros(2), np.zeros(2))
     assert steps.tolist() == [0, 0] and nonfinite.all()
 

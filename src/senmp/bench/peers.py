@@ -25,10 +25,10 @@ from senmp.model.network import NetworkSpec
 from senmp.search.senmp import evaluation_generator
 from senmp.tasks.base import Evaluation
 from senmp.tasks.double_pole import physics
-from senmp.tasks.double_pole.task import Setup, evaluate_networks
+from senmp.tasks.double_pole.task import Setup, episode_kernels, evaluate_networks
 
 
-@njit
+@njit(cache=True)
 def _net_input(w, k, previous, inputs):
     """Σ w z of unit k over the inputs and the previous outputs."""
     n_in = inputs.shape[0]
@@ -40,7 +40,7 @@ def _net_input(w, k, previous, inputs):
     return acc
 
 
-@njit
+@njit(cache=True)
 def sigmoid_step(w, bias_gain, active, previous, y, inputs):
     """neat-python's ``sigmoid`` units: y = 1/(1 + exp(−clip(5 (b + g·Σ w z), ±60)))."""
     previous[:] = y
@@ -51,7 +51,7 @@ def sigmoid_step(w, bias_gain, active, previous, y, inputs):
             y[k] = 1.0 / (1.0 + math.exp(-z))
 
 
-@njit
+@njit(cache=True)
 def tanh_step(w, bias_gain, active, previous, y, inputs):
     """Fully recurrent tanh units: y = tanh(b + g·Σ w z)."""
     previous[:] = y
@@ -107,6 +107,7 @@ class PeerProblem:
         spec = NetworkSpec.from_config(config.network)
         base = Setup.from_config(config, spec)
         self.step, midpoint = STEPS[unit]
+        self.kernels = episode_kernels(self.step)
         self.setup = replace(base, out0=0, n_out=1, midpoint=midpoint, reset=True)
         self.n_inputs = 6 if base.markov else 3
         self.seed = 0
@@ -120,5 +121,5 @@ class PeerProblem:
         size = batch.w.shape[0]
         draws = self.draw(size, generation)
         previous, y = np.zeros(batch.units), np.zeros(batch.units)
-        return evaluate_networks(self.step, batch.w, batch.bias_gain, batch.active, draws,
+        return evaluate_networks(self.kernels, batch.w, batch.bias_gain, batch.active, draws,
                                  self.setup, previous, y)

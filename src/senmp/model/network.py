@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 
@@ -49,12 +50,19 @@ class NetworkSpec:
     def step(self) -> Callable:
         """The compiled step specialised to this network: ``step(wf, wr, tau, v, y, inputs)``.
 
-        Same arithmetic as :func:`senmp.model.kernel.network_step`, about twice as fast; pass it
-        as an argument into an ``@njit`` episode loop.
+        Same arithmetic as :func:`senmp.model.kernel.network_step`, about twice as fast. An
+        episode loop calls it as the global ``step`` of its kernel module: :meth:`kernels`.
         """
         from senmp.model.codegen import compiled_step
 
         return compiled_step(self.program)
+
+    def kernels(self, template: str) -> ModuleType:
+        """The kernels of the module ``template`` compiled with this network's step, cached on
+        disk once per machine (:func:`senmp.model.codegen.kernel_module`)."""
+        from senmp.model.codegen import kernel_module
+
+        return kernel_module(template, self.program)
 
     @property
     def output_slice(self) -> slice:

@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 
 from senmp.config.types import Config, XorSystemConfig
+from senmp.model.codegen import announce_compiling
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
@@ -22,7 +23,7 @@ TARGETS = np.array([0.0, 1.0, 1.0, 0.0])
 EPSILON = 0.001
 
 
-@njit
+@njit(cache=True)
 def _finite(a):
     for k in range(a.shape[0]):
         if not math.isfinite(a[k]):
@@ -30,8 +31,13 @@ def _finite(a):
     return True
 
 
-@njit
-def _respond(step, wf, wr, tau, patterns, out_start, out_stop, nonfinite):
+def step(wf, wr, tau, v, y, inputs):
+    """The network's step, bound in the kernels compiled by :meth:`NetworkSpec.kernels`."""
+    raise NotImplementedError("compile this module's kernels with NetworkSpec.kernels")
+
+
+@njit(cache=True)
+def _respond(wf, wr, tau, patterns, out_start, out_stop, nonfinite):
     size, n = tau.shape
     out = np.empty((size, patterns.shape[0], out_stop - out_start))
     v = np.zeros(n)
@@ -55,7 +61,7 @@ def respond(spec: NetworkSpec, population: np.ndarray) -> tuple[np.ndarray, np.n
     tau = np.ascontiguousarray(population[..., TAU])
     sl = spec.output_slice
     nonfinite = ~finite_networks(population, wf, wr)
-    out = _respond(spec.step, wf, wr, tau, PATTERNS, sl.start, sl.stop, nonfinite)
+    out = spec.kernels(__name__)._respond(wf, wr, tau, PATTERNS, sl.start, sl.stop, nonfinite)
     return out, nonfinite
 
 
@@ -73,6 +79,7 @@ class XorTask(Task):
         assert isinstance(config.system, XorSystemConfig)
         self.system: XorSystemConfig = config.system
         self.stop_if_optimal = self.system.stopifoptimal
+        announce_compiling(spec.kernels(__name__), ("_respond",))
 
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None = None) -> Evaluation:
         """Fitness 1/(MSE + ε); a network that met a NaN or infinity fails: fitness 0, MSE

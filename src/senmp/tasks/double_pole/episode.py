@@ -1,9 +1,10 @@
 """Whole double pole evaluations as single compiled calls.
 
-Each kernel takes ``step``, the network's compiled step ``step(wf, wr, tau, v, y, inputs)``
-(:attr:`senmp.model.NetworkSpec.step`), and runs network and physics together inside one
-``@njit`` loop: reading the cart, one network step, the bang-bang force, two RK4 steps, the
-failure test (thesis §7.2).
+Each kernel runs network and physics together inside one ``@njit`` loop: reading the cart, one
+network step, the bang-bang force, two RK4 steps, the failure test (thesis §7.2). The network's
+step is the global ``step``: this module is a template, compiled with a network's step by
+:meth:`senmp.model.NetworkSpec.kernels` (or :func:`senmp.model.codegen.kernel_module` with any
+step of the same signature), once per machine; its kernels are called on that module.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from senmp.tasks.double_pole.physics import (
 )
 
 
-@njit(inline="always")
+@njit(cache=True, inline="always")
 def _force(y, out0, n_out, midpoint):
     """The bang-bang force of the outputs, NaN when an output is NaN or infinite: a comparison
     would turn such an output into a finite force; the NaN instead reaches the state, where
@@ -32,7 +33,7 @@ def _force(y, out0, n_out, midpoint):
     return (FORCE_MAG if y[out0] >= midpoint else -FORCE_MAG) + y[out0] * 0.0
 
 
-@njit(inline="always")
+@njit(cache=True, inline="always")
 def _finished_finite(state, v, y, reset_on_nonfinite):
     """Whether the episode ended with finite cart, poles and neurons; if not and
     ``reset_on_nonfinite``, the neurons are zeroed (no network inherits a NaN state)."""
@@ -43,8 +44,13 @@ def _finished_finite(state, v, y, reset_on_nonfinite):
     return ok
 
 
-@njit
-def episode(step, wf, wr, tau, v, y, state, markov, max_steps, track_limit, half_length_1,
+def step(wf, wr, tau, v, y, inputs):
+    """The network's step, bound in the kernels compiled by :meth:`NetworkSpec.kernels`."""
+    raise NotImplementedError("compile this module's kernels with NetworkSpec.kernels")
+
+
+@njit(cache=True)
+def episode(wf, wr, tau, v, y, state, markov, max_steps, track_limit, half_length_1,
             out0, n_out, midpoint, jiggles, record):
     """Balance from ``state`` (changed in place) for at most ``max_steps`` actions.
 
@@ -77,8 +83,8 @@ def episode(step, wf, wr, tau, v, y, state, markov, max_steps, track_limit, half
     return max_steps
 
 
-@njit
-def thesis_population(step, wf, wr, tau, theta1, markov, max_steps, track_limit, half_length_1,
+@njit(cache=True)
+def thesis_population(wf, wr, tau, theta1, markov, max_steps, track_limit, half_length_1,
                       out0, n_out, midpoint, reset, v, y):
     """Balanced steps of every network ``(N,)`` from θ1 = ``theta1[i]``, the thesis protocol,
     and which episodes met a NaN or infinity ``(N,)`` bool.
@@ -99,15 +105,15 @@ def thesis_population(step, wf, wr, tau, theta1, markov, max_steps, track_limit,
             y[:] = 0.0
         state[:] = 0.0
         state[2] = theta1[i]
-        steps[i] = episode(step, wf[i], wr[i], tau[i], v, y, state, markov, max_steps,
+        steps[i] = episode(wf[i], wr[i], tau[i], v, y, state, markov, max_steps,
                            track_limit, half_length_1, out0, n_out, midpoint, no_jiggles,
                            no_record)
         nonfinite[i] = not _finished_finite(state, v, y, True)
     return steps, nonfinite
 
 
-@njit
-def gruau_population(step, wf, wr, tau, start_theta1, markov, track_limit, half_length_1,
+@njit(cache=True)
+def gruau_population(wf, wr, tau, start_theta1, markov, track_limit, half_length_1,
                      out0, n_out, midpoint, reset, v, y):
     """Damping fitness and balanced steps of every network's 1,000-step episode from
     θ1 = ``start_theta1`` (Gruau protocol), and which episodes met a NaN or infinity."""
@@ -124,7 +130,7 @@ def gruau_population(step, wf, wr, tau, start_theta1, markov, track_limit, half_
             y[:] = 0.0
         state[:] = 0.0
         state[2] = start_theta1
-        steps[i] = episode(step, wf[i], wr[i], tau[i], v, y, state, markov, EPISODE_STEPS,
+        steps[i] = episode(wf[i], wr[i], tau[i], v, y, state, markov, EPISODE_STEPS,
                            track_limit, half_length_1, out0, n_out, midpoint, jiggles,
                            no_record)
         fitness[i] = damping_fitness(jiggles, steps[i])
@@ -132,8 +138,8 @@ def gruau_population(step, wf, wr, tau, start_theta1, markov, track_limit, half_
     return fitness, steps, nonfinite
 
 
-@njit
-def gruau_solution_test(step, wf, wr, tau, start_theta1, long_steps, starts, markov,
+@njit(cache=True)
+def gruau_solution_test(wf, wr, tau, start_theta1, long_steps, starts, markov,
                         track_limit, half_length_1, out0, n_out, midpoint):
     """NEAT's solution test of one network: balanced steps of the long run from θ1 =
     ``start_theta1`` and, if it lasted all ``long_steps``, how many of ``starts`` it balances
@@ -146,7 +152,7 @@ def gruau_solution_test(step, wf, wr, tau, start_theta1, long_steps, starts, mar
     state[2] = start_theta1
     no_jiggles = np.empty(0)
     no_record = np.empty((0, 7))
-    lasted = episode(step, wf, wr, tau, v, y, state, markov, long_steps, track_limit,
+    lasted = episode(wf, wr, tau, v, y, state, markov, long_steps, track_limit,
                      half_length_1, out0, n_out, midpoint, no_jiggles, no_record)
     if lasted < long_steps or not _finished_finite(state, v, y, False):
         return lasted, -1
@@ -155,7 +161,7 @@ def gruau_solution_test(step, wf, wr, tau, start_theta1, long_steps, starts, mar
         v[:] = 0.0
         y[:] = 0.0
         state[:] = starts[s]
-        if episode(step, wf, wr, tau, v, y, state, markov, EPISODE_STEPS, track_limit,
+        if episode(wf, wr, tau, v, y, state, markov, EPISODE_STEPS, track_limit,
                    half_length_1, out0, n_out, midpoint, no_jiggles,
                    no_record) == EPISODE_STEPS and _finished_finite(state, v, y, False):
             score += 1

@@ -13,18 +13,21 @@ solution when it balances at least 200 of them for 1,000 steps. The run then cou
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 
 from senmp.config.types import Config, DoublePoleSystemConfig
+from senmp.model.codegen import Step, announce_compiling, kernel_module
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
 from senmp.tasks.base import Evaluation, Task, finite_networks, register
-from senmp.tasks.double_pole import episode as kernels
 from senmp.tasks.double_pole import gruau, physics
+
+EPISODE = "senmp.tasks.double_pole.episode"
+"""The template module of the episode kernels."""
 
 _MIDPOINTS = {"tanh": 0.0, "linear": 0.0, "logistic": 0.5, "threshold": 0.5, "pulsed": 0.5}
 
@@ -57,11 +60,25 @@ class Setup:
         )
 
 
-def evaluate_networks(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray,
+def episode_kernels(step: Step) -> ModuleType:
+    """The episode kernels of :mod:`.episode` compiled with ``step`` (a network program or a
+    module-level ``@njit`` step ``step(wf, wr, tau, v, y, inputs)``), once per machine."""
+    return kernel_module(EPISODE, step)
+
+
+def kernels_used(setup: Setup) -> tuple[str, ...]:
+    """The episode kernels an evaluation under ``setup``'s protocol calls."""
+    if setup.protocol == "gruau":
+        return ("gruau_population", "gruau_solution_test")
+    return ("thesis_population",)
+
+
+def evaluate_networks(kernels: ModuleType, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray,
                       draws: np.ndarray | None, setup: Setup, v: np.ndarray,
                       y: np.ndarray, genes_finite: np.ndarray | None = None) -> Evaluation:
-    """Evaluate N networks given as arrays for ``step`` (``wf[i]``, ``wr[i]``, ``tau[i]``) under
-    ``setup``'s protocol; ``v``/``y`` the neuron state carried when ``setup.reset`` is false.
+    """Evaluate N networks given as arrays (``wf[i]``, ``wr[i]``, ``tau[i]``) for the step that
+    ``kernels`` (:func:`episode_kernels`) were compiled with, under ``setup``'s protocol;
+    ``v``/``y`` the neuron state carried when ``setup.reset`` is false.
 
     The SENMP task and the benchmark's peer networks share this, hence one protocol and one
     way of counting for both. A network with a NaN or infinity in its weights, its genes
@@ -73,7 +90,7 @@ def evaluate_networks(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.nd
         weights_finite &= genes_finite
     if s.protocol == "gruau":
         fitness, steps, nonfinite = kernels.gruau_population(
-            step, wf, wr, tau, gruau.START_THETA1, s.markov, s.track_limit, s.half_length_1,
+            wf, wr, tau, gruau.START_THETA1, s.markov, s.track_limit, s.half_length_1,
             s.out0, s.n_out, s.midpoint, s.reset, v, y,
         )
         size = len(fitness)
@@ -85,7 +102,7 @@ def evaluate_networks(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.nd
         champ = int(np.argmax(ev.fitness))
         if not ev.extras["nonfinite"][champ]:
             long_steps[champ], score[champ] = kernels.gruau_solution_test(
-                step, wf[champ], wr[champ], tau[champ], gruau.START_THETA1, s.time,
+                wf[champ], wr[champ], tau[champ], gruau.START_THETA1, s.time,
                 gruau.GENERALISATION_STARTS, s.markov, s.track_limit, s.half_length_1, s.out0,
                 s.n_out, s.midpoint,
             )
@@ -96,7 +113,7 @@ def evaluate_networks(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.nd
         raise ValueError("the thesis protocol needs one start angle per network (draw())")
     theta1 = np.ascontiguousarray(draws, dtype=np.float64)
     steps, nonfinite = kernels.thesis_population(
-        step, wf, wr, tau, theta1, s.markov, s.time, s.track_limit, s.half_length_1, s.out0,
+        wf, wr, tau, theta1, s.markov, s.time, s.track_limit, s.half_length_1, s.out0,
         s.n_out, s.midpoint, s.reset, v, y,
     )
     return Evaluation(
@@ -123,6 +140,8 @@ class DoublePoleTask(Task):
             "steps",)
         self._v = np.zeros(spec.n)
         self._y = np.zeros(spec.n)
+        self.kernels = spec.kernels(EPISODE)
+        announce_compiling(self.kernels, kernels_used(self.setup))
 
     # -- the Task interface ------------------------------------------------------------------
 
@@ -134,7 +153,7 @@ class DoublePoleTask(Task):
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
         wf, wr = lateral_weights(self.spec, population)
         tau = np.ascontiguousarray(population[..., TAU])
-        return evaluate_networks(self.spec.step, wf, wr, tau, draws, self.setup, self._v, self._y,
+        return evaluate_networks(self.kernels, wf, wr, tau, draws, self.setup, self._v, self._y,
                                  finite_networks(population))
 
     def solution_index(self, evaluation: Evaluation) -> int | None:
@@ -197,8 +216,8 @@ class DoublePoleTask(Task):
         tau = np.ascontiguousarray(genome[:, TAU])
         record = np.full((steps + 1, 7), np.nan)
         v, y = np.zeros(self.spec.n), np.zeros(self.spec.n)
-        done = kernels.episode(
-            self.spec.step, wf[0], wr[0], tau, v, y, state, s.markov, steps, s.track_limit,
+        done = self.kernels.episode(
+            wf[0], wr[0], tau, v, y, state, s.markov, steps, s.track_limit,
             s.half_length_1, s.out0, s.n_out, s.midpoint, np.empty(0), record,
         )
         return record[: done + 1]

@@ -17,6 +17,7 @@ import numpy as np
 
 from senmp.config.types import Config, RobotServerConfig
 from senmp.errors import ConfigError, RunError, SenmpError
+from senmp.model.codegen import announce_compiling
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
@@ -24,7 +25,7 @@ from senmp.tasks.base import Evaluation, Task, finite_networks, register
 from senmp.tasks.navigation.robot import NOMAD_UNIT, RobotSpec
 from senmp.tasks.navigation.rosmap import MapError
 from senmp.tasks.navigation.simulator import Simulator
-from senmp.tasks.navigation.turns import run_turns, turn_fitness, wheel_commands
+from senmp.tasks.navigation.turns import turn_fitness, wheel_commands
 from senmp.tasks.navigation.world import World, WorldError, load_world
 
 
@@ -69,6 +70,10 @@ def make_robot(config: Config, spec: NetworkSpec, world: World | None = None) ->
     return Simulator(world, robot)
 
 
+TURNS = "senmp.tasks.navigation.turns"
+"""The template module of the compiled turn loop."""
+
+
 @register("robotserver")
 class NavigationTask(Task):
     """Robot navigation (thesis §7.3)."""
@@ -90,6 +95,9 @@ class NavigationTask(Task):
         self.log_potentials = config.senmp.enablenodeactionpotentiallog
         self.v = np.zeros(spec.n)
         self.y = np.zeros(spec.n)
+        if isinstance(self.robot, Simulator):
+            self.kernels = spec.kernels(TURNS)
+            announce_compiling(self.kernels, ("run_turns",))
 
     @property
     def world(self) -> Any:
@@ -125,7 +133,8 @@ class NavigationTask(Task):
         goal = np.array(sim.world.goal, dtype=np.float64) if sim.world.goal else np.zeros(0)
         start = np.array(sim.world.start, dtype=np.float64)
         out_slice = self.spec.output_slice
-        run_turns(self.spec.step, wf, wr, tau, self.v, self.y, self.reset_potentials,
+        run_turns = self.kernels.run_turns
+        run_turns(wf, wr, tau, self.v, self.y, self.reset_potentials,
                   self.system.time, self.system.collideanddie, self.system.collisionpenalty,
                   sim.pose, sim.flags, sim.bumpers, sim.cull, sim.local, sim.nloc, sim.segs,
                   sim.reach, sim.angles, sim.offsets, sim.max_range,

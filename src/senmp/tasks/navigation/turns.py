@@ -5,9 +5,10 @@ without ``resetactionpotential``, its neuron state) and drives for ``time`` cont
 read the sonars and bumpers, one network step, wheel speeds from the outputs, 0.1 s of motion.
 Its fitness is eq. 7.1, ``s / (1 + p_c·c)``.
 
-The kernels that call into :mod:`.geometry` are not cached on disk: Numba's cache only notices
-changes to the file of the cached function itself, and a stale copy of the geometry compiled
-into them would silently change the physics.
+The network's step is the global ``step``: :func:`run_turns` is compiled with a network's step
+by :meth:`senmp.model.NetworkSpec.kernels` and called on the module that returns, cached on
+disk once per machine. That module's name is a hash of the sources it compiles in (this file,
+:mod:`.geometry`, :mod:`.robot`, ...), so a changed geometry is compiled afresh, never stale.
 """
 
 from __future__ import annotations
@@ -64,7 +65,7 @@ def _finite(a):
     return True
 
 
-@njit
+@njit(cache=True)
 def send_home(pose, start, flags, bumpers, cull, local, nloc, segs, reach, sectors):
     """Put the robot back at the start pose (a turn ended in the goal region)."""
     pose[0] = start[0]
@@ -78,16 +79,20 @@ def send_home(pose, start, flags, bumpers, cull, local, nloc, segs, reach, secto
     flags[0] = 1 if touching else 0
 
 
-@njit
-def run_turns(step, wf, wr, tau, v, y, reset, steps, die, penalty,
+def step(wf, wr, tau, v, y, inputs):
+    """The network's step, bound in the kernels compiled by :meth:`NetworkSpec.kernels`."""
+    raise NotImplementedError("compile this module's kernels with NetworkSpec.kernels")
+
+
+@njit(cache=True)
+def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
               pose, flags, bumpers, cull, local, nloc, segs, reach, angles, offsets, max_range,
               close_high, sectors, top_speed, out0, n_out, goal, start,
               log_y, log_v, trace,
               fitness, distance, onsets, taken, homed, start_pose, nonfinite):
     """Drive every network of the ensemble in order; results into the ``(N,)`` output arrays.
 
-    ``start_pose`` ``(N, 3)`` receives the pose at each take-over. ``step`` is the network's
-    compiled step (:attr:`senmp.model.NetworkSpec.step`). ``pose``, ``flags`` (in contact,
+    ``start_pose`` ``(N, 3)`` receives the pose at each take-over. ``pose``, ``flags`` (in contact,
     onset count), ``bumpers`` (last reading), ``v`` and ``y`` carry over from network to network
     and are left as the last network handed over. ``goal`` is ``[x0, y0, x1, y1]`` or empty. Logs
     ``(N, steps, n)`` and the trace ``(N, steps + 1, 2)`` are written when non-empty; steps

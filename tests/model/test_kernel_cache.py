@@ -1,0 +1,164 @@
+"""Kernels compiled once per machine: the generated kernel modules and Numba's disk cache.
+
+Each subprocess test gives the children an empty ``NUMBA_CACHE_DIR``: the first child compiles
+(and says so), a second one only loads what the first cached, and both give the same results bit
+for bit (the same compiled code, once freshly compiled and once loaded from disk).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from numba import njit
+
+from senmp.model import codegen
+from senmp.model.codegen import COMPILING_NOTICE, generated_source, kernel_key, kernel_module
+from senmp.tasks.double_pole.task import EPISODE
+
+ROOT = Path(__file__).resolve().parents[2]
+SRC = ROOT / "src"
+
+CHILD = """
+import hashlib, json, sys
+import numpy as np
+import senmp
+from senmp.model.codegen import kernels_ready
+from senmp.search import Senmp
+from senmp.tasks.base import make_task
+
+stem = sys.argv[1]
+config = senmp.load_config(f"{sys.argv[2]}/{stem}.xml")
+if stem == "dpv":
+    config = config.with_system(time=300).with_senmp(configs=6)
+elif stem == "navigation":
+    config = config.with_system(time=30).with_senmp(configs=3)
+task = make_task(config)
+module, name = {
+    "xor": (lambda: task.spec.kernels("senmp.tasks.xor"), "_respond"),
+    "dpv": (lambda: task.kernels, "thesis_population"),
+    "navigation": (lambda: task.kernels, "run_turns"),
+}[stem]
+module = module()
+ready = kernels_ready(module, [name])
+population = Senmp.from_config(config, seed=3).ask()
+draws = task.draw(population.shape[0], np.random.default_rng(4))
+ev = task.evaluate(population, draws)
+stats = getattr(module, name).stats
+print(json.dumps({
+    "ready": ready,
+    "hits": sum(stats.cache_hits.values()),
+    "misses": sum(stats.cache_misses.values()),
+    "fitness": hashlib.sha256(np.ascontiguousarray(ev.fitness).tobytes()).hexdigest(),
+    "file": module.__file__,
+}))
+"""
+
+
+def _env(cache: Path) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env.update(NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(SRC))
+    return env
+
+
+def _start(stem: str, cache: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-c", CHILD, stem, str(ROOT / "examples/thesis")],
+                            env=_env(cache), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def _result(proc: subprocess.Popen) -> tuple[dict, str]:
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err[-3000:]
+    return json.loads(out.strip().splitlines()[-1]), err
+
+
+@pytest.mark.parametrize("stem", [
+    "xor",
+    pytest.param("dpv", marks=pytest.mark.slow),
+    pytest.param("navigation", marks=pytest.mark.slow),
+])
+def test_second_process_loads_the_kernels_from_the_disk_cache(tmp_path, stem):
+    cold, cold_err = _result(_start(stem, tmp_path))
+    warm, warm_err = _result(_start(stem, tmp_path))
+    assert not cold["ready"] and cold["misses"] >= 1 and COMPILING_NOTICE in cold_err
+    assert warm["ready"] and warm["misses"] == 0 and warm["hits"] >= 1
+    assert COMPILING_NOTICE not in warm_err
+    assert warm["fitness"] == cold["fitness"]  # loaded code computes what compiled code did
+    kernel_file = Path(warm["file"])
+    assert kernel_file.parent == tmp_path / "senmp-kernels" and kernel_file.suffix == ".py"
+
+
+def test_processes_compiling_the_same_kernels_at_once_both_succeed(tmp_path):
+    first, second = _start("xor", tmp_path), _start("xor", tmp_path)
+    a, _ = _result(first)
+    b, _ = _result(second)
+    assert a["fitness"] == b["fitness"] and a["file"] == b["file"]
+    assert [p.name for p in (tmp_path / "senmp-kernels").iterdir()] == [Path(a["file"]).name]
+    after, _ = _result(_start("xor", tmp_path))
+    assert after["ready"] and after["misses"] == 0 and after["fitness"] == a["fitness"]
+
+
+def test_the_kernels_that_use_the_step_are_the_ones_recompiled():
+    from senmp.tasks import xor
+    from senmp.tasks.double_pole import episode
+    from senmp.tasks.navigation import turns
+
+    names = {m: [k.__name__ for k in codegen._step_kernels(m)] for m in (xor, episode, turns)}
+    assert names[xor] == ["_respond"]
+    assert names[episode] == ["episode", "thesis_population", "gruau_population",
+                              "gruau_solution_test"]
+    assert names[turns] == ["run_turns"]
+
+
+def test_a_changed_source_compiled_in_gives_another_kernel_file(monkeypatch, thesis_file):
+    """Numba's cache only watches the cached function's own file; the physics compiled into
+    the kernels is watched by the generated file's name."""
+    import senmp
+    from senmp.model import NetworkSpec
+
+    program = NetworkSpec.from_config(senmp.load_config(thesis_file("dpv")).network).program
+    source, deps = generated_source(EPISODE, program)
+    assert "senmp.tasks.double_pole.physics" in codegen._closure(deps)
+    before = kernel_key(source, deps)
+    monkeypatch.setitem(codegen._SOURCES, "senmp.tasks.double_pole.physics", b"changed")
+    assert kernel_key(source, deps) != before
+    other = program[:4] + (program[4] + 1,)
+    assert kernel_key(generated_source(EPISODE, other)[0], deps) != kernel_key(source, deps)
+
+
+def test_kernel_file_is_written_once(tmp_path):
+    path = tmp_path / "k.py"
+    codegen._write_once(path, "x = 1\n")
+    stamp = path.stat().st_mtime_ns
+    os.utime(path, ns=(stamp - 10**9, stamp - 10**9))
+    codegen._write_once(path, "x = 1\n")  # same content: left alone (its time stamp is a key)
+    assert path.stat().st_mtime_ns == stamp - 10**9
+    codegen._write_once(path, "x = 2\n")  # damaged or foreign content: replaced
+    assert path.read_text() == "x = 2\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["k.py"]
+
+
+def test_a_step_must_be_importable_by_name():
+    @njit
+    def local_step(wf, wr, tau, v, y, inputs):
+        y[0] = 1.0
+
+    with pytest.raises(ValueError, match="module-level"):
+        kernel_module(EPISODE, local_step)
+
+
+def test_a_module_level_step_is_imported_into_the_kernel_module():
+    """A benchmark peer's step: its module's source is part of the kernel file's name."""
+    from senmp.bench.peers import tanh_step
+
+    source, deps = generated_source(EPISODE, tanh_step)
+    assert "from senmp.bench.peers import tanh_step as step" in source
+    assert "senmp.bench.peers" in deps
+    module = kernel_module(EPISODE, tanh_step)
+    assert module.step is tanh_step and Path(module.__file__).suffix == ".py"
+    assert kernel_module(EPISODE, tanh_step) is module
