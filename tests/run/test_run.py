@@ -49,12 +49,12 @@ def test_same_seed_same_run_different_seed_different_run(xor, tmp_path):
 
 
 def test_run_directory_contents(xor, tmp_path):
-    summary = Run(xor, seed=3, out=tmp_path / "r").run()
+    summary = Run(xor, seed=12, out=tmp_path / "r").run()  # solved in generation 25
     assert REQUIRED <= set(summary)
     on_disk = json.loads((tmp_path / "r/summary.json").read_text())
     assert on_disk == summary
     rec = load_run(tmp_path / "r")
-    assert rec.config.senmp.seed == 3  # the config as run carries the seed
+    assert rec.config.senmp.seed == 12  # the config as run carries the seed
     assert rec.ensembles.shape == (40, 24, 5, 6) and rec.fitness.shape == (40, 24)
     assert rec.generations["generation"].tolist() == list(range(1, 41))
     assert rec.generations["evaluations"].tolist() == [24 * g for g in range(1, 41)]
@@ -64,11 +64,11 @@ def test_run_directory_contents(xor, tmp_path):
     assert summary["best_fitness"] == pytest.approx(float(rec.fitness.max()))
     assert summary["generations"] == 40 and summary["evaluations"] == 960
     # XOR's file has stopifoptimal='false': it runs on after the ensemble MSE criterion
-    if summary["solved"]:
-        g = summary["solved_generation"]
-        assert summary["solved_evaluations"] == 24 * g
-        mse = rec.generations["mean_mse"]
-        assert mse[g - 1] <= 0.1 < mse[: g - 1].min()
+    assert summary["solved"]
+    g = summary["solved_generation"]
+    assert 1 < g < 40 and summary["solved_evaluations"] == 24 * g
+    mse = rec.generations["mean_mse"]
+    assert mse[g - 1] <= 0.1 < mse[: g - 1].min()
 
 
 def test_stop_if_optimal_counts_evaluations_to_the_solver(xor):
@@ -101,13 +101,11 @@ def test_resume_after_ctrl_c_equals_uninterrupted_run(xor, tmp_path):
 def test_resume_after_crash_between_records_and_checkpoint(xor, tmp_path, monkeypatch):
     whole = Run(xor, seed=6).run()
     original = RunDirectory.write_checkpoint
-    calls = {"n": 0}
 
-    def crashing(self, *args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] == 23:
+    def crashing(self, search, run, *args, **kwargs):
+        if run["generation"] == 23:
             raise RuntimeError("power cut")
-        return original(self, *args, **kwargs)
+        return original(self, search, run, *args, **kwargs)
 
     monkeypatch.setattr(RunDirectory, "write_checkpoint", crashing)
     with pytest.raises(RuntimeError):
@@ -158,8 +156,8 @@ def test_cli_run_interrupt_and_resume(thesis_file, tmp_path):
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60
     while time.time() < deadline:
-        ckpt = out / "checkpoint.npz"
-        if ckpt.exists() and len((out / "generations.csv").read_text().splitlines()) > 30:
+        rows = out / "generations.csv"
+        if rows.exists() and len(rows.read_text().splitlines()) > 30:
             break
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
@@ -184,7 +182,8 @@ def test_sweep_statistics(xor, tmp_path):
     rows = result["runs"]
     assert [r["seed"] for r in rows] == [1, 2, 3]
     single = Run(xor.with_epochs(60), seed=2).run()
-    assert _strip(rows[1]) == _strip(single)  # a sweep's run is the run of that seed
+    row = {k: v for k, v in rows[1].items() if k not in ("first_run", "sweep_run")}
+    assert _strip(row) == _strip(single)  # a sweep's run is the run of that seed
     gens = [r["solved_generation"] for r in rows if r["solved"]]
     stats = summarise(rows)
     assert stats["solved"] == len(gens)
