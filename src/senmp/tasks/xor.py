@@ -79,7 +79,16 @@ class XorTask(Task):
         assert isinstance(config.system, XorSystemConfig)
         self.system: XorSystemConfig = config.system
         self.stop_if_optimal = self.system.stopifoptimal
-        announce_compiling(spec.kernels(__name__), ("_respond",))
+        self._load_kernels()
+
+    def _load_kernels(self) -> None:
+        """Load (or, once per machine, compile) the kernel now, by calling it on no networks: a
+        process pool forked afterwards inherits it."""
+        kernels, n, sl = self.spec.kernels(__name__), self.spec.n, self.spec.output_slice
+        announce_compiling(kernels, ("_respond",))
+        wf, wr = lateral_weights(self.spec, np.zeros((0, n, 6)))
+        kernels._respond(wf, wr, np.zeros((0, n)), PATTERNS, sl.start, sl.stop,
+                         np.zeros(0, dtype=bool))
 
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None = None) -> Evaluation:
         """Fitness 1/(MSE + ε); a network that met a NaN or infinity fails: fitness 0, MSE

@@ -141,7 +141,27 @@ class DoublePoleTask(Task):
         self._v = np.zeros(spec.n)
         self._y = np.zeros(spec.n)
         self.kernels = spec.kernels(EPISODE)
-        announce_compiling(self.kernels, kernels_used(self.setup))
+        self._load_kernels()
+
+    def _load_kernels(self) -> None:
+        """Load (or, once per machine, compile) the kernels of an evaluation now, by calling
+        them on no networks: a process pool forked afterwards inherits them."""
+        s, k = self.setup, self.kernels
+        announce_compiling(k, kernels_used(s))
+        wf, wr = lateral_weights(self.spec, np.zeros((0, self.spec.n, 6)))
+        tau = np.zeros((0, self.spec.n))
+        if s.protocol == "gruau":
+            k.gruau_population(wf, wr, tau, gruau.START_THETA1, s.markov, s.track_limit,
+                               s.half_length_1, s.out0, s.n_out, s.midpoint, s.reset, self._v,
+                               self._y)
+            one = np.zeros((self.spec.n, self.spec.n))
+            k.gruau_solution_test(one, one, np.zeros(self.spec.n), gruau.START_THETA1, 0,
+                                  np.zeros((0, 6)), s.markov, s.track_limit, s.half_length_1,
+                                  s.out0, s.n_out, s.midpoint)
+        else:
+            k.thesis_population(wf, wr, tau, np.zeros(0), s.markov, s.time, s.track_limit,
+                                s.half_length_1, s.out0, s.n_out, s.midpoint, s.reset, self._v,
+                                self._y)
 
     # -- the Task interface ------------------------------------------------------------------
 
