@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ctypes
 import importlib.resources
+import json
 import os
 import shutil
 import stat
@@ -23,6 +24,7 @@ import pytest
 
 import senmp
 from senmp import _numba_cache
+from senmp.model.codegen import COMPILING_NOTICE
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "senmp"
@@ -133,8 +135,8 @@ def _make_read_only(path: Path) -> None:
 
 def test_imports_and_runs_from_a_read_only_install(tmp_path):
     """senmp imports, evaluates and runs with its tree and HOME unwritable and no
-    NUMBA_CACHE_DIR (also when Numba was imported first); the compiled kernels are cached in
-    the per-user temporary directory."""
+    NUMBA_CACHE_DIR (also when Numba was imported first); the compiled kernels, the generated
+    kernel modules among them, are cached in the per-user temporary directory."""
     preexec = _read_only_preexec()
     if preexec is None:
         if os.environ.get("CI") == "true":
@@ -152,16 +154,24 @@ def test_imports_and_runs_from_a_read_only_install(tmp_path):
            if not k.startswith(("NUMBA_", "XDG_", "PYTHON")) and k not in ("HOME", "TMPDIR")}
     env.update(HOME=str(home), TMPDIR=str(tmp), PYTHONPATH=str(tree),
                PYTHONDONTWRITEBYTECODE="1")
+    errors = []
     try:
-        for script, args in ((NUMBA_FIRST, []), (CHILD, [str(work / "run")])):
+        for script, args in ((NUMBA_FIRST, []), (CHILD, [str(work / "run")]),
+                             (CHILD, [str(work / "again")])):
             done = subprocess.run([sys.executable, "-c", script, *args], cwd=work, env=env,
                                   preexec_fn=preexec, capture_output=True, text=True,
                                   timeout=600)
             assert done.returncode == 0, done.stderr[-3000:]
+            errors.append(done.stderr)
     finally:
         for p in [tree, home, *tree.rglob("*")]:
             p.chmod(p.stat().st_mode | stat.S_IWUSR)
     assert (work / "run" / "summary.json").is_file()
     cached = tmp / f"senmp-{os.getuid()}" / "numba"
     assert any(cached.rglob("*.nbi")), "the kernels were not cached in the temporary directory"
+    assert any((cached / "senmp-kernels").glob("k*.py")), "no generated kernel module"
     assert not any(tree.rglob("__pycache__"))
+    # the generated kernels compiled once: the second run loads them and computes the same
+    assert COMPILING_NOTICE in errors[1] and COMPILING_NOTICE not in errors[2]
+    summaries = [json.loads((work / d / "summary.json").read_text()) for d in ("run", "again")]
+    assert summaries[0]["final_population_sha256"] == summaries[1]["final_population_sha256"]

@@ -13,6 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from numba import njit
 
@@ -162,3 +163,25 @@ def test_a_module_level_step_is_imported_into_the_kernel_module():
     module = kernel_module(EPISODE, tanh_step)
     assert module.step is tanh_step and Path(module.__file__).suffix == ".py"
     assert kernel_module(EPISODE, tanh_step) is module
+
+
+def test_without_a_cache_directory_the_kernels_compile_in_memory(monkeypatch, thesis_file):
+    """No writable cache directory: the generated module is built in memory, uncached."""
+    import senmp
+    from senmp.model import NetworkSpec, network_step
+
+    monkeypatch.setattr(codegen, "kernel_dir", lambda: None)
+    monkeypatch.setattr(codegen, "_LOADED", {})
+    monkeypatch.setattr(codegen, "_MODULES", {})
+    spec = NetworkSpec.from_config(senmp.load_config(thesis_file("xor")).network)
+    module = kernel_module(None, spec.program)
+    assert module.__file__.startswith("<") and type(module.step._cache).__name__ == "NullCache"
+    rng = np.random.default_rng(1)
+    wf, wr = rng.normal(size=(2, spec.n, spec.n))
+    tau = rng.uniform(0, 0.9, spec.n)
+    a, b = (np.zeros(spec.n), np.zeros(spec.n)), (np.zeros(spec.n), np.zeros(spec.n))
+    for _ in range(5):
+        x = rng.uniform(-1, 1, spec.n_sensory)
+        network_step(spec.program, wf, wr, tau, *a, x)
+        module.step(wf, wr, tau, *b, x)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])

@@ -20,12 +20,12 @@ its identity, and never hit the cache). A changed source is a new file, never a 
 
 from __future__ import annotations
 
-import ast
 import hashlib
 import importlib.util
 import inspect
 import multiprocessing
 import os
+import re
 import sys
 import tempfile
 import textwrap
@@ -164,14 +164,12 @@ def _source_of(name: str) -> bytes:
     return _SOURCES[name]
 
 
+_SENMP_IMPORT = re.compile(rb"^[ \t]*(?:from|import)[ \t]+(senmp(?:\.\w+)*)", re.MULTILINE)
+
+
 def _imports(source: bytes) -> set[str]:
-    found: set[str] = set()
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            found.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            found.add(node.module)
-    return found
+    """The senmp modules a source imports (at module level or in a function)."""
+    return {m.decode() for m in _SENMP_IMPORT.findall(source)}
 
 
 def _closure(roots: Iterable[str]) -> list[str]:
@@ -183,7 +181,7 @@ def _closure(roots: Iterable[str]) -> list[str]:
         if name in seen:
             continue
         seen.add(name)
-        todo.extend(m for m in _imports(_source_of(name)) if m.split(".")[0] == "senmp")
+        todo.extend(_imports(_source_of(name)))
     return sorted(seen)
 
 
