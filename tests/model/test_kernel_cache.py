@@ -28,6 +28,7 @@ CHILD = """
 import hashlib, json, sys
 import numpy as np
 import senmp
+from senmp.model import NetworkSpec
 from senmp.model.codegen import kernels_ready
 from senmp.search import Senmp
 from senmp.tasks.base import make_task
@@ -38,14 +39,15 @@ if stem == "dpv":
     config = config.with_system(time=300).with_senmp(configs=6)
 elif stem == "navigation":
     config = config.with_system(time=30).with_senmp(configs=3)
-task = make_task(config)
-module, name = {
-    "xor": (lambda: task.spec.kernels("senmp.tasks.xor"), "_respond"),
-    "dpv": (lambda: task.kernels, "thesis_population"),
-    "navigation": (lambda: task.kernels, "run_turns"),
+template, name = {
+    "xor": ("senmp.tasks.xor", "_respond"),
+    "dpv": ("senmp.tasks.double_pole.episode", "thesis_population"),
+    "navigation": ("senmp.tasks.navigation.turns", "run_turns"),
 }[stem]
-module = module()
+spec = NetworkSpec.from_config(config.network)
+module = spec.kernels(template)
 ready = kernels_ready(module, [name])
+task = make_task(config, spec)  # loads or compiles the kernels
 population = Senmp.from_config(config, seed=3).ask()
 draws = task.draw(population.shape[0], np.random.default_rng(4))
 ev = task.evaluate(population, draws)

@@ -32,6 +32,7 @@ import textwrap
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 
@@ -103,7 +104,7 @@ def _step_code(step: Step) -> tuple[str, str | None]:
     return f"from {module} import {name} as step\n", module
 
 
-def _step_kernels(template: ModuleType) -> list[Callable]:
+def _step_kernels(template: ModuleType) -> list[Any]:
     """The template's ``@njit`` functions that call ``step``, directly or through another."""
     jitted = {name: obj for name, obj in vars(template).items()
               if hasattr(obj, "py_func") and obj.py_func.__module__ == template.__name__}
@@ -118,7 +119,7 @@ def _step_kernels(template: ModuleType) -> list[Callable]:
     return sorted(kernels, key=lambda f: f.py_func.__code__.co_firstlineno)
 
 
-def _global_names(code) -> Iterable[str]:
+def _global_names(code: Any) -> Iterable[str]:
     yield from code.co_names
     for const in code.co_consts:
         if hasattr(const, "co_names"):
@@ -202,7 +203,7 @@ def kernel_dir() -> Path | None:
     """Where the generated kernel modules are written: ``<NUMBA_CACHE_DIR>/senmp-kernels``."""
     from numba.core import config
 
-    base = config.CACHE_DIR or os.environ.get("NUMBA_CACHE_DIR")
+    base = getattr(config, "CACHE_DIR", "") or os.environ.get("NUMBA_CACHE_DIR")
     if not base:
         return None
     path = Path(base) / "senmp-kernels"
