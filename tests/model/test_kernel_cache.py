@@ -101,7 +101,8 @@ def test_processes_compiling_the_same_kernels_at_once_both_succeed(tmp_path):
     a, _ = _result(first)
     b, _ = _result(second)
     assert a["fitness"] == b["fitness"] and a["file"] == b["file"]
-    assert [p.name for p in (tmp_path / "senmp-kernels").iterdir()] == [Path(a["file"]).name]
+    assert [p.name for p in (tmp_path / "senmp-kernels").glob("*.py")] == [Path(a["file"]).name]
+    assert not list((tmp_path / "senmp-kernels").glob("*.tmp"))
     after, _ = _result(_start("xor", tmp_path))
     assert after["ready"] and after["misses"] == 0 and after["fitness"] == a["fitness"]
 
