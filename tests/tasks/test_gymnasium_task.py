@@ -17,7 +17,7 @@ from senmp.run import Run
 from senmp.run.evaluators import ProcessPoolEvaluator, make_evaluator
 from senmp.run.records import RunDirectory
 from senmp.tasks import make_task
-from senmp.tasks.gymnasium.episodes import RunningStats, act_lanes, merge_stats
+from senmp.tasks.gymnasium.episodes import RunningStats, lane_kernels, merge_stats
 from senmp.tasks.gymnasium.spaces import ActionMap, EnvError, ObservationMap, parse_envargs
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -39,12 +39,13 @@ def _feed(obs_map, act_map, raw, centre=None, gain=None, track=False):
     y, v = np.zeros((size, n)), np.zeros((size, n))
     stats = np.zeros(size), np.zeros((size, d)), np.zeros((size, d))
     actions = np.zeros((size, max(act_map.size, 1)))
-    act_lanes(copy_inputs, np.zeros((1, 1, 1)), np.zeros((1, 1, 1)), np.zeros((1, 1)),
-              np.arange(size), np.zeros(size, np.int64), v, y, raw,
-              obs_map.centre if centre is None else centre,
-              obs_map.gain if gain is None else gain, obs_map.unbounded, *stats, track, 0,
-              act_map.size, act_map.discrete, act_map.y_low, act_map.y_high, act_map.low,
-              act_map.high, np.zeros(d), actions, np.zeros(size, np.int64))
+    lane_kernels(copy_inputs).act_lanes(
+        np.zeros((1, 1, 1)), np.zeros((1, 1, 1)), np.zeros((1, 1)),
+        np.arange(size), np.zeros(size, np.int64), v, y, raw,
+        obs_map.centre if centre is None else centre,
+        obs_map.gain if gain is None else gain, obs_map.unbounded, *stats, track, 0,
+        act_map.size, act_map.discrete, act_map.y_low, act_map.y_high, act_map.low,
+        act_map.high, np.zeros(d), actions, np.zeros(size, np.int64))
     return y, actions, stats
 
 
@@ -83,10 +84,11 @@ def test_welford_statistics_of_lanes_and_their_merge():
     count, mean, m2 = np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1))
     for x in data:
         y, v, acts = np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1))
-        act_lanes(copy_inputs, np.zeros((1, 1, 1)), np.zeros((1, 1, 1)), np.zeros((1, 1)),
-                  np.arange(1), np.zeros(1, np.int64), v, y, np.array([[x]]), obs.centre,
-                  obs.gain, obs.unbounded, count, mean, m2, True, 0, 1, True, -1.0, 1.0,
-                  act.low, act.high, np.zeros(1), acts, np.zeros(1, np.int64))
+        lane_kernels(copy_inputs).act_lanes(
+            np.zeros((1, 1, 1)), np.zeros((1, 1, 1)), np.zeros((1, 1)),
+            np.arange(1), np.zeros(1, np.int64), v, y, np.array([[x]]), obs.centre,
+            obs.gain, obs.unbounded, count, mean, m2, True, 0, 1, True, -1.0, 1.0,
+            act.low, act.high, np.zeros(1), acts, np.zeros(1, np.int64))
     assert count[0] == 5.0
     assert mean[0, 0] == pytest.approx(np.mean(data), rel=1e-14)
     assert m2[0, 0] / 5 == pytest.approx(np.var(data), rel=1e-13)

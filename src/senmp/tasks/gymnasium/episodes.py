@@ -21,12 +21,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 from numba import njit
 
 from senmp.errors import RunError
+from senmp.model.codegen import Step, kernel_module
 from senmp.tasks.base import Evaluation
 from senmp.tasks.gymnasium.spaces import ActionMap, ObservationMap
 
@@ -37,8 +39,19 @@ SD_FLOOR = 1e-8
 SEED_BOUND = 2**32
 
 
-@njit
-def act_lanes(step, wf, wr, tau, lanes, nets, v, y, raw, centre, gain, unbounded, count,
+def step(wf, wr, tau, v, y, inputs):  # type: ignore[no-untyped-def]
+    """The network's step, bound in the kernels compiled by :func:`lane_kernels`."""
+    raise NotImplementedError("compile this module's kernels with lane_kernels(step)")
+
+
+def lane_kernels(step: Step) -> ModuleType:
+    """:func:`act_lanes` compiled with ``step`` (a network program or a module-level ``@njit``
+    step), cached on disk once per machine (:func:`senmp.model.codegen.kernel_module`)."""
+    return kernel_module(__name__, step)
+
+
+@njit(cache=True)
+def act_lanes(wf, wr, tau, lanes, nets, v, y, raw, centre, gain, unbounded, count,
               mean, m2, track, out0, n_out, discrete, y_low, y_high, a_low, a_high, inputs,
               actions, bad):
     """One network step for each lane in ``lanes``: inputs from ``raw[lane]``, action into
@@ -200,12 +213,14 @@ class EpisodeRunner:
         actions = np.zeros((size, max(act.size, 1)))
         inputs = np.zeros(d)
         live = np.arange(size)
+        kernels = lane_kernels(step)
         for _ in range(self.max_steps):
             if not np.all(np.isfinite(raw[live])):
                 raise RunError(f"{self.env_id} gave a non-finite observation")
-            act_lanes(step, wf, wr, tau, live, nets, v, y, raw, centre, gain, obs.unbounded,
-                      out.count, out.mean, out.m2, track, out0, act.size, act.discrete,
-                      act.y_low, act.y_high, act.low, act.high, inputs, actions, out.bad)
+            kernels.act_lanes(wf, wr, tau, live, nets, v, y, raw, centre, gain, obs.unbounded,
+                              out.count, out.mean, out.m2, track, out0, act.size, act.discrete,
+                              act.y_low, act.y_high, act.low, act.high, inputs, actions,
+                              out.bad)
             still = []
             for lane in live.tolist():
                 if out.bad[lane]:  # the network failed: its episode ends here
