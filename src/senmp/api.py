@@ -31,6 +31,7 @@ def evaluate(config: Config, genomes: np.ndarray, seed: int | None = None) -> np
         raise ValueError(f"genomes of this network have shape (N, {spec.n}, 6), "
                          f"got {genomes.shape}")
     task = make_task(config, spec)
+    task.prepare()
     draws = task.draw(genomes.shape[0], np.random.default_rng(seed))
     return np.asarray(task.evaluate(genomes, draws).fitness, dtype=np.float64)
 

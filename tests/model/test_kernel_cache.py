@@ -47,7 +47,8 @@ template, name = {
 spec = NetworkSpec.from_config(config.network)
 module = spec.kernels(template)
 ready = kernels_ready(module, [name])
-task = make_task(config, spec)  # loads or compiles the kernels
+task = make_task(config, spec)
+task.prepare()  # loads or compiles the kernels (and says so when it compiles)
 population = Senmp.from_config(config, seed=3).ask()
 draws = task.draw(population.shape[0], np.random.default_rng(4))
 ev = task.evaluate(population, draws)

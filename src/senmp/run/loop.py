@@ -211,6 +211,7 @@ class Run:
         return summary
 
     def _loop(self, epochs: int) -> None:
+        self.task.prepare()
         evaluator = make_evaluator(self.config, self.task, self.workers, self.backend)
         wall0, started = self.state["wall_seconds"], time.perf_counter()
         try:

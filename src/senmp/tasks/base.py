@@ -82,6 +82,12 @@ class Task:
         self.config = config
         self.spec = spec
 
+    def prepare(self) -> None:
+        """Load (or, once per machine, compile) the kernels before the first evaluation; the
+        run calls it after its directory exists and before it starts evaluation processes, so
+        that an interrupted compile leaves a resumable directory and forked workers inherit the
+        kernels. Evaluating without it works too: the kernels then load on first use."""
+
     def draw(self, count: int, rng: np.random.Generator) -> np.ndarray | None:
         """Per-network random data for one generation (e.g. start states), or ``None``."""
         return None

@@ -79,9 +79,8 @@ class XorTask(Task):
         assert isinstance(config.system, XorSystemConfig)
         self.system: XorSystemConfig = config.system
         self.stop_if_optimal = self.system.stopifoptimal
-        self._load_kernels()
 
-    def _load_kernels(self) -> None:
+    def prepare(self) -> None:
         """Load (or, once per machine, compile) the kernel now, by calling it on no networks: a
         process pool forked afterwards inherits it."""
         kernels, n, sl = self.spec.kernels(__name__), self.spec.n, self.spec.output_slice

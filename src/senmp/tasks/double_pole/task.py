@@ -141,9 +141,8 @@ class DoublePoleTask(Task):
         self._v = np.zeros(spec.n)
         self._y = np.zeros(spec.n)
         self.kernels = spec.kernels(EPISODE)
-        self._load_kernels()
 
-    def _load_kernels(self) -> None:
+    def prepare(self) -> None:
         """Load (or, once per machine, compile) the kernels of an evaluation now, by calling
         them on no networks: a process pool forked afterwards inherits them."""
         s, k = self.setup, self.kernels

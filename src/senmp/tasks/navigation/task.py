@@ -97,6 +97,9 @@ class NavigationTask(Task):
         self.y = np.zeros(spec.n)
         if isinstance(self.robot, Simulator):
             self.kernels = spec.kernels(TURNS)
+
+    def prepare(self) -> None:
+        if isinstance(self.robot, Simulator):
             announce_compiling(self.kernels, ("run_turns",))
 
     @property
