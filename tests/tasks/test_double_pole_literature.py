@@ -14,9 +14,8 @@ from senmp.config import load_config
 from senmp.errors import ConfigError
 from senmp.model import TAU, initial_population, lateral_weights
 from senmp.tasks import Evaluation, make_task
-from senmp.tasks.double_pole import episode as kernels
 from senmp.tasks.double_pole import gruau, physics
-from senmp.tasks.double_pole.task import pass_mark
+from senmp.tasks.double_pole.task import episode_kernels, pass_mark
 
 ROOT = Path(__file__).resolve().parents[2]
 LIT_DPV = ROOT / "examples/benchmark/literature-dpv.xml"
@@ -75,7 +74,7 @@ def plain_episode(wf, wr, tau, state, markov, max_steps, min_force=0.0):
 def kernel_steps(wf, wr, tau, state, markov, max_steps, min_force=0.0, n_jig=0):
     jig = np.zeros(n_jig)
     n = tau.shape[0]
-    t = kernels.episode(linear_step, wf, wr, tau, np.zeros(n), np.zeros(n),
+    t = episode_kernels(linear_step).episode(wf, wr, tau, np.zeros(n), np.zeros(n),
                         np.array(state, dtype=float), markov, max_steps, 2.4, 0.5, 0, 2, 0.0,
                         jig, np.empty((0, 7)), True, min_force)
     return t, jig
@@ -140,16 +139,14 @@ def test_generalisation_count_on_hand_made_starts():
     wf, wr, tau = linear_args()
     wf = wf * 0.5
     starts = gruau.GENERALISATION_STARTS[::25]  # 25 of the 625, the extremes of x included
-    lasted, score = kernels.gruau_solution_test(linear_step, wf, wr, tau, 0.07, 5000, starts,
-                                                True, 2.4, 0.5, 0, 2, 0.0, True, 0.0)
+    test = episode_kernels(linear_step).gruau_solution_test
+    lasted, score = test(wf, wr, tau, 0.07, 5000, starts, True, 2.4, 0.5, 0, 2, 0.0, True, 0.0)
     assert lasted == 5000
     want = sum(plain_episode(wf, wr, tau, s, True, 1000)[0] == 1000 for s in starts)
     assert score == want and 0 < want < len(starts)
     empty = np.zeros((0, 6))
-    assert kernels.gruau_solution_test(linear_step, wf, wr, tau, 0.07, 5000, empty, True, 2.4,
-                                       0.5, 0, 2, 0.0, True, 0.0) == (5000, 0)
-    assert kernels.gruau_solution_test(linear_step, -wf, wr, tau, 0.07, 5000, empty, True, 2.4,
-                                       0.5, 0, 2, 0.0, True, 0.0)[1] == -1
+    assert test(wf, wr, tau, 0.07, 5000, empty, True, 2.4, 0.5, 0, 2, 0.0, True, 0.0) == (5000, 0)
+    assert test(-wf, wr, tau, 0.07, 5000, empty, True, 2.4, 0.5, 0, 2, 0.0, True, 0.0)[1] == -1
 
 
 def test_the_625_starts():

@@ -81,6 +81,7 @@ DOUBLE_POLE_ATTRS = (
     Attr("stopifoptimal", "bool", True),
     Attr("tracklimit", "float", 2.4, low=0.1, high=100, doc="half-length of the track (m)"),
     Attr("protocol", "choice", "thesis", choices=("thesis", "gruau", "literature")),
+    Attr("norecurrent", "bool", False, doc="recurrent weights forced to 0 (DPNV variant, §6.2)"),
     Attr("force", "choice", "bangbang", choices=("bangbang", "continuous"),
          doc="+-10 N from the more active output (thesis), or 10 N times their difference"),
     Attr("minforce", "float", 0.0, low=0, high=10,
@@ -216,6 +217,7 @@ class DoublePoleSystemConfig:
     stopifoptimal: bool
     tracklimit: float
     protocol: str
+    norecurrent: bool = False
     force: str = "bangbang"
     minforce: float = 0.0
     starttheta1: float | None = None

@@ -19,18 +19,21 @@ The force law (``force``, ``minforce``), the start (``starttheta1``) and the cha
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 
 from senmp.config.types import Config, DoublePoleSystemConfig
+from senmp.model.codegen import Step, announce_compiling, kernel_module
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
 from senmp.tasks.base import Evaluation, Task, finite_networks, register
-from senmp.tasks.double_pole import episode as kernels
 from senmp.tasks.double_pole import gruau, physics
+
+EPISODE = "senmp.tasks.double_pole.episode"
+"""The template module of the episode kernels."""
 
 _MIDPOINTS = {"tanh": 0.0, "linear": 0.0, "logistic": 0.5, "threshold": 0.5, "pulsed": 0.5}
 
@@ -48,6 +51,7 @@ class Setup:
     out0: int
     n_out: int
     midpoint: float
+    norecurrent: bool = False
     continuous: bool = False
     """The force law: bang-bang (thesis) or continuous (``force='continuous'``)."""
     min_force: float = 0.0
@@ -72,7 +76,7 @@ class Setup:
             markov=not system.nonmarkov, time=system.time, track_limit=system.tracklimit,
             half_length_1=0.5 * system.polelength, protocol=system.protocol,
             reset=config.senmp.resetactionpotential, out0=out.start, n_out=out.stop - out.start,
-            midpoint=_MIDPOINTS[output_layer.function],
+            midpoint=_MIDPOINTS[output_layer.function], norecurrent=system.norecurrent,
             continuous=system.force == "continuous", min_force=system.minforce,
             start_theta1=(gruau.START_THETA1 if system.starttheta1 is None
                           else system.starttheta1),
@@ -80,11 +84,25 @@ class Setup:
         )
 
 
-def evaluate_networks(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray,
+def episode_kernels(step: Step) -> ModuleType:
+    """The episode kernels of :mod:`.episode` compiled with ``step`` (a network program or a
+    module-level ``@njit`` step ``step(wf, wr, tau, v, y, inputs)``), once per machine."""
+    return kernel_module(EPISODE, step)
+
+
+def kernels_used(setup: Setup) -> tuple[str, ...]:
+    """The episode kernels an evaluation under ``setup``'s protocol calls."""
+    if setup.damping:
+        return ("gruau_population", "gruau_solution_test")
+    return ("thesis_population",)
+
+
+def evaluate_networks(kernels: ModuleType, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray,
                       draws: np.ndarray | None, setup: Setup, v: np.ndarray,
                       y: np.ndarray, genes_finite: np.ndarray | None = None) -> Evaluation:
-    """Evaluate N networks given as arrays for ``step`` (``wf[i]``, ``wr[i]``, ``tau[i]``) under
-    ``setup``'s protocol; ``v``/``y`` the neuron state carried when ``setup.reset`` is false.
+    """Evaluate N networks given as arrays (``wf[i]``, ``wr[i]``, ``tau[i]``) for the step that
+    ``kernels`` (:func:`episode_kernels`) were compiled with, under ``setup``'s protocol;
+    ``v``/``y`` the neuron state carried when ``setup.reset`` is false.
 
     The SENMP task and the benchmark's peer networks share this, hence one protocol and one
     way of counting for both. A network with a NaN or infinity in its weights, its genes
@@ -95,7 +113,7 @@ def evaluate_networks(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.nd
     if genes_finite is not None:
         weights_finite &= genes_finite
     if s.damping:
-        return _damping_evaluation(step, wf, wr, tau, s, v, y, weights_finite)
+        return _damping_evaluation(kernels, wf, wr, tau, s, v, y, weights_finite)
     if s.protocol == "literature":
         theta1 = np.full(len(wf), s.start_theta1)
     elif draws is None or len(draws) != len(wf):
@@ -103,7 +121,7 @@ def evaluate_networks(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.nd
     else:
         theta1 = np.ascontiguousarray(draws, dtype=np.float64)
     steps, nonfinite = kernels.thesis_population(
-        step, wf, wr, tau, theta1, s.markov, s.time, s.track_limit, s.half_length_1, s.out0,
+        wf, wr, tau, theta1, s.markov, s.time, s.track_limit, s.half_length_1, s.out0,
         s.n_out, s.midpoint, s.reset, v, y, s.continuous, s.min_force,
     )
     return Evaluation(
@@ -115,12 +133,12 @@ def evaluate_networks(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.nd
 NO_STARTS = np.zeros((0, 6))
 
 
-def _damping_evaluation(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray,
+def _damping_evaluation(kernels: ModuleType, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray,
                         s: Setup, v: np.ndarray, y: np.ndarray, weights_finite: np.ndarray
                         ) -> Evaluation:
     """The damping fitness of every network and NEAT's solution test of the champion."""
     fitness, steps, nonfinite = kernels.gruau_population(
-        step, wf, wr, tau, s.start_theta1, s.markov, s.track_limit, s.half_length_1,
+        wf, wr, tau, s.start_theta1, s.markov, s.track_limit, s.half_length_1,
         s.out0, s.n_out, s.midpoint, s.reset, v, y, s.continuous, s.min_force,
     )
     size = len(fitness)
@@ -133,7 +151,7 @@ def _damping_evaluation(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.
     starts = NO_STARTS if s.long_test_only else gruau.GENERALISATION_STARTS
     if not ev.extras["nonfinite"][champ]:
         long_steps[champ], score[champ] = kernels.gruau_solution_test(
-            step, wf[champ], wr[champ], tau[champ], s.start_theta1, s.time, starts, s.markov,
+            wf[champ], wr[champ], tau[champ], s.start_theta1, s.time, starts, s.markov,
             s.track_limit, s.half_length_1, s.out0, s.n_out, s.midpoint, s.continuous,
             s.min_force,
         )
@@ -166,6 +184,35 @@ class DoublePoleTask(Task):
             "steps",)
         self._v = np.zeros(spec.n)
         self._y = np.zeros(spec.n)
+        self.kernels = spec.kernels(EPISODE)
+
+    def prepare(self) -> None:
+        """Load (or, once per machine, compile) the kernels of an evaluation now, by calling
+        them on no networks: a process pool forked afterwards inherits them."""
+        s, k = self.setup, self.kernels
+        announce_compiling(k, kernels_used(s))
+        wf, wr = lateral_weights(self.spec, np.zeros((0, self.spec.n, 6)))
+        tau = np.zeros((0, self.spec.n))
+        if s.damping:
+            k.gruau_population(wf, wr, tau, s.start_theta1, s.markov, s.track_limit,
+                               s.half_length_1, s.out0, s.n_out, s.midpoint, s.reset, self._v,
+                               self._y, s.continuous, s.min_force)
+            one = np.zeros((self.spec.n, self.spec.n))
+            k.gruau_solution_test(one, one, np.zeros(self.spec.n), s.start_theta1, 0,
+                                  np.zeros((0, 6)), s.markov, s.track_limit, s.half_length_1,
+                                  s.out0, s.n_out, s.midpoint, s.continuous, s.min_force)
+        else:
+            k.thesis_population(wf, wr, tau, np.zeros(0), s.markov, s.time, s.track_limit,
+                                s.half_length_1, s.out0, s.n_out, s.midpoint, s.reset, self._v,
+                                self._y, s.continuous, s.min_force)
+
+    def weights(self, population: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Forward and recurrent weights of the ensemble (eq. 6.1-6.2); with
+        ``norecurrent='true'`` the recurrent ones are 0, the DPNV variant of §6.2."""
+        wf, wr = lateral_weights(self.spec, population)
+        if self.setup.norecurrent:
+            wr = np.zeros_like(wr)
+        return wf, wr
 
     # -- the Task interface ------------------------------------------------------------------
 
@@ -175,9 +222,9 @@ class DoublePoleTask(Task):
         return physics.draw_theta1(count, rng)
 
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
-        wf, wr = lateral_weights(self.spec, population)
+        wf, wr = self.weights(population)
         tau = np.ascontiguousarray(population[..., TAU])
-        return evaluate_networks(self.spec.step, wf, wr, tau, draws, self.setup, self._v, self._y,
+        return evaluate_networks(self.kernels, wf, wr, tau, draws, self.setup, self._v, self._y,
                                  finite_networks(population))
 
     def solution_index(self, evaluation: Evaluation) -> int | None:
@@ -236,12 +283,12 @@ class DoublePoleTask(Task):
                 theta1 = s.start_theta1 if s.protocol != "thesis" else 0.0
             start = physics.initial_state(theta1)
         state = np.array(start, dtype=np.float64)
-        wf, wr = lateral_weights(self.spec, genome[None])
+        wf, wr = self.weights(genome[None])
         tau = np.ascontiguousarray(genome[:, TAU])
         record = np.full((steps + 1, 7), np.nan)
         v, y = np.zeros(self.spec.n), np.zeros(self.spec.n)
-        done = kernels.episode(
-            self.spec.step, wf[0], wr[0], tau, v, y, state, s.markov, steps, s.track_limit,
+        done = self.kernels.episode(
+            wf[0], wr[0], tau, v, y, state, s.markov, steps, s.track_limit,
             s.half_length_1, s.out0, s.n_out, s.midpoint, np.empty(0), record, s.continuous,
             s.min_force,
         )
