@@ -191,7 +191,7 @@ def test_thesis_files_keep_the_bang_bang_force():
     assert set(np.abs(task.trajectory(pop[0], 30)[:-1, 6])) == {10.0}
 
 
-@pytest.mark.parametrize("attr", ["starttheta1='0.01'", "solutiontest='long'"])
+@pytest.mark.parametrize("attr", ["starttheta1='0.01'", "solutiontest='long'", "minforce='0.1'"])
 def test_protocol_attributes_refused_under_the_thesis_protocol(tmp_path, attr):
     text = (ROOT / "examples/thesis/dpnv.xml").read_text().replace(
         "stopifoptimal='true'", f"stopifoptimal='true' {attr}")

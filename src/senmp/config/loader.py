@@ -273,6 +273,10 @@ def _check_system(config: Config, sys_node: Node, senmp_node: Node, path: str) -
                 raise attr_error(sys_node, path, name, "protocol='thesis' draws its own start "
                                  "and tests every network", "allowed: with protocol='gruau' or "
                                  "'literature'")
+    if isinstance(sysc, DoublePoleSystemConfig) and sysc.minforce > 0 and (
+            sysc.force != "continuous"):
+        raise attr_error(sys_node, path, "minforce", "a bang-bang force is always 10 N",
+                         "allowed: with force='continuous'")
     if config.senmp.method == "ea" and config.senmp.configs < 2:  # pragma: no cover - low=2
         raise attr_error(senmp_node, path, "configs", "the EA needs two parents")
 
