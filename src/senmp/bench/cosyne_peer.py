@@ -10,9 +10,9 @@ of m values; row j of the m × n matrix P is the j-th network. Per generation:
    probability ``mutation_rate`` by adding Cauchy noise of scale ``mutation_scale``;
 3. per subpopulation (column) i: sort by the fitness of the network each weight last took part
    in, replace the l worst with the offspring's weights, then permute: every surviving weight is
-   marked with probability 1 − ((f − f_min)/(f_max − f_min))^(1/n) (the paper's probabilistic
-   marking, so the best network is never broken up) and the marked weights of the column are
-   shuffled among themselves.
+   marked with probability 1 − ((f − f_min)/(f_max − f_min))^(1/n), f_min and f_max over the
+   surviving networks (the paper's probabilistic marking: the best network is never broken
+   up), and the marked weights of the column are shuffled among themselves.
 
 Taken from the paper: the weight-wise subpopulations, the top-quarter recombination with
 crossover and mutation replacing the worst quarter, the permutation of each subpopulation with
