@@ -5,6 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from senmp.config.schema import Attr, attr_error, quoted, read_attrs, shown
+from senmp.config.systems import (
+    SystemProblem,
+    SystemSpec,
+    checked_io,
+    find_system,
+    system_spec,
+    system_tags,
+)
 from senmp.config.types import (
     CONNECTION_ATTRS,
     CONTROLLER_ATTRS,
@@ -12,19 +20,15 @@ from senmp.config.types import (
     LAYER_ATTRS,
     NETWORK_ATTRS,
     SENMP_ATTRS,
-    SYSTEMS,
     Config,
     Connection,
-    DoublePoleSystemConfig,
     Interval,
     Layer,
     NetworkConfig,
-    RobotServerConfig,
     SenmpConfig,
-    XorSystemConfig,
 )
 from senmp.config.xmltree import Node, parse_xml
-from senmp.errors import ConfigError
+from senmp.errors import ConfigError, SenmpError
 
 
 def load_config(path: str | Path) -> Config:
@@ -51,32 +55,51 @@ def _children(node: Node, path: str, allowed: tuple[str, ...]) -> list[Node]:
     return node.children
 
 
+def _system_nodes(root: Node, path: str) -> list[tuple[Node, SystemSpec]]:
+    """The system elements among ``root``'s children with their specs; any other element is
+    a :class:`ConfigError` listing the known systems (entry points load here, by tag)."""
+    found = []
+    for child in root.children:
+        if child.tag == "senmp":
+            continue
+        try:
+            spec = find_system(child.tag)
+        except SenmpError as exc:  # a third-party entry point that fails to load
+            raise ConfigError(path, child.line, str(exc), element=shown(child.tag)) from None
+        if spec is None:
+            names = ", ".join(f"<{a}>" for a in (*system_tags(), "senmp"))
+            raise ConfigError(path, child.line, "unknown element inside <controller>",
+                              element=shown(child.tag), allowed=f"allowed: {names}")
+        found.append((child, spec))
+    return found
+
+
 def parse_config(root: Node, path: str) -> Config:
     if root.tag != "controller":
         raise ConfigError(path, root.line, "the root element must be <controller>",
                           element=shown(root.tag))
     top = read_attrs(root, CONTROLLER_ATTRS, path)
-    kids = _children(root, path, (*SYSTEMS, "senmp"))
-    systems = [k for k in kids if k.tag in SYSTEMS]
-    senmps = [k for k in kids if k.tag == "senmp"]
+    if root.text.strip():
+        raise ConfigError(path, root.line, "text content is not allowed", element=root.tag)
+    systems = _system_nodes(root, path)
+    senmps = [k for k in root.children if k.tag == "senmp"]
     if len(systems) != 1:
-        line = systems[1].line if len(systems) > 1 else root.line
+        line = systems[1][0].line if len(systems) > 1 else root.line
         raise ConfigError(
             path, line, f"expected exactly one system element, found {len(systems)}",
-            element="controller", allowed="one of " + ", ".join(f"<{s}>" for s in SYSTEMS),
+            element="controller", allowed="one of " + ", ".join(f"<{s}>" for s in system_tags()),
         )
     if len(senmps) != 1:
         line = senmps[1].line if len(senmps) > 1 else root.line
         raise ConfigError(
             path, line, f"expected exactly one <senmp>, found {len(senmps)}", element="controller"
         )
-    sys_node = systems[0]
-    cls, schema = SYSTEMS[sys_node.tag]
+    sys_node, spec = systems[0]
     _children(sys_node, path, ())
-    system = cls(**read_attrs(sys_node, schema, path))
+    system = spec.config(**read_attrs(sys_node, spec.attrs, path))
     senmp = _parse_senmp(senmps[0], path)
     config = Config(epochs=top["epochs"], system=system, senmp=senmp, source=path)
-    _check_system(config, sys_node, senmps[0], path)
+    _check_system(config, spec, sys_node, senmps[0], path)
     _check_memory(config, senmps[0], path)
     return config
 
@@ -92,10 +115,10 @@ def array_bytes(config: Config) -> dict[str, int]:
     n = sum(la.size for la in net.layers) + net.biasnodes
     size = config.senmp.configs
     out = {"ensemble": size * n * 6 * 8, "weight matrices": 2 * size * n * n * 8}
-    sysc = config.system
-    if isinstance(sysc, RobotServerConfig):
+    spec = system_spec(config.system.tag)
+    if spec.log_steps is not None:
         logs = config.senmp.enablenodeoutputlog + config.senmp.enablenodeactionpotentiallog
-        out["node logs"] = logs * size * sysc.time * n * 8
+        out["node logs"] = logs * size * spec.log_steps(config.system) * n * 8
     return out
 
 
@@ -226,30 +249,24 @@ def _parse_network(node: Node, path: str) -> NetworkConfig:
     )
 
 
-def _check_system(config: Config, sys_node: Node, senmp_node: Node, path: str) -> None:
-    """Network shape against what the system feeds it and reads from it."""
+def _check_system(config: Config, spec: SystemSpec, sys_node: Node, senmp_node: Node,
+                  path: str) -> None:
+    """Network shape against what the system feeds it and reads from it (``spec.io``)."""
     net = config.network
     inp = next(la for la in net.layers if la.type == "input")
     out = next(la for la in net.layers if la.type == "output")
-    sysc = config.system
-    if isinstance(sysc, XorSystemConfig):
-        n_in, outs = 2, (1,)
-    elif isinstance(sysc, DoublePoleSystemConfig):
-        n_in, outs = (3 if sysc.nonmarkov else 6), (1, 2)
-    elif isinstance(sysc, RobotServerConfig):
-        if sysc.bumpers not in (0, 2, 4):
-            raise attr_error(sys_node, path, "bumpers", f"{sysc.bumpers} bumpers",
-                             "allowed: 0, 2 or 4")
-        n_in, outs = sysc.sonarcount + sysc.bumpers, (2, 4)
-    else:  # pragma: no cover - SYSTEMS and this function are kept in step
-        return
+    tag = spec.tag
+    try:
+        n_in, outs = checked_io(spec, config.system, path, sys_node.line)
+    except SystemProblem as exc:
+        raise attr_error(sys_node, path, exc.attribute, str(exc), exc.allowed) from None
     net_node = senmp_node.children[0]
     layer_node = {c.attrs.get("id"): c for c in net_node.children if c.tag == "layer"}
     if inp.size != n_in:
-        raise attr_error(layer_node[inp.id], path, "size", f"<{sysc.tag}> feeds {n_in} sensory "
+        raise attr_error(layer_node[inp.id], path, "size", f"<{tag}> feeds {n_in} sensory "
                          f"inputs, the input layer has {inp.size}", f"allowed: {n_in}")
     if out.size not in outs:
-        raise attr_error(layer_node[out.id], path, "size", f"<{sysc.tag}> reads "
+        raise attr_error(layer_node[out.id], path, "size", f"<{tag}> reads "
                          f"{' or '.join(map(str, outs))} outputs, the output layer has {out.size}",
                          "allowed: " + " or ".join(map(str, outs)))
     if config.senmp.method == "ea" and config.senmp.configs < 2:  # pragma: no cover - low=2
@@ -283,7 +300,7 @@ def _element(tag: str, schema: tuple[Attr, ...], obj: object, indent: str, close
 def config_to_xml(config: Config) -> str:
     """The experiment file of ``config``, every attribute written out (defaults included)."""
     sysc = config.system
-    _, sys_schema = SYSTEMS[sysc.tag]
+    sys_schema = system_spec(sysc.tag).attrs
     net = config.network
     lines = [f"<controller epochs='{config.epochs}'>",
              _element(sysc.tag, sys_schema, sysc, "  ", True),

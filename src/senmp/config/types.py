@@ -7,7 +7,7 @@ its configuration read alike; a few properties give the thesis's words for them.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, ClassVar, Protocol
 
 from senmp.config.schema import Attr
 from senmp.search.base import METHOD_NAMES
@@ -91,6 +91,14 @@ ROBOT_ATTRS = (
     Attr("world", "str", None),
     Attr("collisionpenalty", "float", 0.2, low=0, high=1e6),
     Attr("connect", "bool", False, doc="drive the robot server at host:port, not the simulator"),
+)
+FUNCTION_ATTRS = (
+    Attr("inputs", "int", low=1, high=100_000, doc="sensory inputs the function feeds"),
+    Attr("outputs", "int", low=1, high=100_000, doc="output neurons the function reads"),
+    Attr("target", "float", None, low=0, doc="fitness at which a network counts as solved"),
+    Attr("stopifoptimal", "bool", True),
+    Attr("enabletau", "bool", True),
+    Attr("enablefeedback", "bool", True),
 )
 
 
@@ -212,13 +220,27 @@ class RobotServerConfig:
     tag = "robotserver"
 
 
-SystemConfig = XorSystemConfig | DoublePoleSystemConfig | RobotServerConfig
+@dataclass(frozen=True)
+class FunctionSystemConfig:
+    """``<functionsystem>``: a Python fitness function ``f(networks) -> (N,)`` (not a thesis
+    system); the file states the network's sizes, the run gives the function."""
 
-SYSTEMS: dict[str, tuple[type, tuple[Attr, ...]]] = {
-    "xorsystem": (XorSystemConfig, XOR_ATTRS),
-    "doublepolesystem": (DoublePoleSystemConfig, DOUBLE_POLE_ATTRS),
-    "robotserver": (RobotServerConfig, ROBOT_ATTRS),
-}
+    inputs: int
+    outputs: int
+    target: float | None
+    stopifoptimal: bool
+    enabletau: bool
+    enablefeedback: bool
+    tag = "functionsystem"
+
+
+class SystemConfig(Protocol):
+    """What every system configuration declares (see ``senmp.config.systems``)."""
+
+    tag: ClassVar[str]
+    enabletau: bool
+    enablefeedback: bool
+    stopifoptimal: bool
 
 
 @dataclass(frozen=True)

@@ -137,16 +137,27 @@ def default_workers() -> int:
 
 
 def make_evaluator(config: Config, task: Task, workers: int | None,
-                   backend: str = "local") -> Evaluator:
-    """The evaluator for ``workers`` processes (``None``: all cores where the task gains)."""
+                   backend: str = "local", rebuildable: bool = True) -> Evaluator:
+    """The evaluator for ``workers`` processes (``None``: all cores where the task gains).
+
+    Workers build their task from the configuration, through the system's registration; a task
+    object given to the run (``rebuildable=False``) is evaluated in this process only.
+    """
     if workers is None:
-        workers = default_workers() if getattr(task, "parallel_worthwhile", False) else 1
+        worthwhile = rebuildable and getattr(task, "parallel_worthwhile", False)
+        workers = default_workers() if worthwhile else 1
     if workers < 1:
         raise ValueError("workers must be at least 1")
     if backend not in ("local", "ray"):
         raise ValueError(f"unknown backend {backend!r} (known: 'local', 'ray')")
     if workers == 1 or not task.parallel_safe:
         return LocalEvaluator(task)
+    if not rebuildable:
+        from senmp.errors import RunError
+
+        raise RunError(f"a task given as a Python object ({type(task).__name__}) is evaluated in "
+                       f"this process only: use workers=1, or register its system (a "
+                       f"SystemSpec, docs/architecture.md 'Adding a task') for {workers} workers")
     if backend == "ray":
         return RayEvaluator(config, workers)
     return ProcessPoolEvaluator(config, workers)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -19,6 +19,9 @@ from senmp.run.records import LOGS, RunDirectory
 from senmp.search.base import Search, make_search, restore_search
 from senmp.search.senmp import evaluation_generator
 from senmp.tasks.base import Evaluation, Task, make_task
+
+if TYPE_CHECKING:
+    from senmp.tasks.function import Fitness
 
 
 @dataclass
@@ -42,6 +45,18 @@ class Hook(Protocol):
     def after_generation(self, run: Run, result: GenerationResult) -> None: ...
 
     def end_of_run(self, run: Run, summary: dict[str, Any]) -> None: ...
+
+
+def _task_of(config: Config, spec: NetworkSpec, task: Task | None,
+             fitness: Fitness | None) -> Task:
+    """The given task, a :class:`FunctionTask` of ``fitness``, or the registered system's."""
+    if task is not None and fitness is not None:
+        raise RunError("give a task or a fitness function, not both")
+    if fitness is not None:
+        from senmp.tasks.function import FunctionTask
+
+        return FunctionTask(fitness, config, spec)
+    return task if task is not None else make_task(config, spec)
 
 
 def fresh_seed() -> int:
@@ -68,6 +83,7 @@ class Run:
         hooks: tuple[Hook, ...] | list[Hook] = (),
         initial_population: np.ndarray | None = None,
         task: Task | None = None,
+        fitness: Fitness | None = None,
         _directory: RunDirectory | None = None,
     ) -> None:
         if seed is None:
@@ -75,7 +91,8 @@ class Run:
         self.config = config.with_seed(seed)
         self.seed = seed
         self.spec = NetworkSpec.from_config(self.config.network)
-        self.task = task or make_task(self.config, self.spec)
+        self.task = _task_of(self.config, self.spec, task, fitness)
+        self.task_given = task is not None or fitness is not None  # not rebuilt in workers
         self.workers = workers
         self.backend = backend
         self.hooks = list(hooks)
@@ -98,13 +115,15 @@ class Run:
     # -- resuming ------------------------------------------------------------------------------
     @classmethod
     def resume(cls, path: str | Path, *, workers: int | None = 1, backend: str = "local",
-               hooks: tuple[Hook, ...] | list[Hook] = ()) -> Run:
-        """The run recorded in ``path``, positioned after its last checkpointed generation."""
+               hooks: tuple[Hook, ...] | list[Hook] = (), task: Task | None = None,
+               fitness: Fitness | None = None) -> Run:
+        """The run recorded in ``path``, positioned after its last checkpointed generation
+        (a run of a task or fitness function given in Python needs it again)."""
         directory = RunDirectory(path)
         search_state, run_state, task_state = directory.read_checkpoint()
         config = directory.config()
         run = cls(config, seed=run_state["seed"], workers=workers, backend=backend,
-                  hooks=hooks, _directory=directory)
+                  hooks=hooks, task=task, fitness=fitness, _directory=directory)
         run.search = restore_search(search_state, str(directory.path / "checkpoint.npz"),
                                     config.senmp.method)
         run.state = run_state
@@ -126,7 +145,8 @@ class Run:
     def run(self, epochs: int | None = None) -> dict[str, Any]:
         """Run until solved (with ``stopifoptimal``) or ``epochs`` generations; the summary."""
         epochs = epochs or self.config.epochs
-        evaluator = make_evaluator(self.config, self.task, self.workers, self.backend)
+        evaluator = make_evaluator(self.config, self.task, self.workers, self.backend,
+                                   rebuildable=not self.task_given)
         wall0, started = self.state["wall_seconds"], time.perf_counter()
         try:
             while not self.finished and self.generation < epochs:

@@ -45,13 +45,14 @@ def parse_seeds(text: str) -> list[int]:
 def variants(config: Config, spec: str) -> list[tuple[str, Config]]:
     """``"ATTR=V1,V2,..."`` as one configuration per value, for an attribute of ``<senmp>`` or of
     the system element (XML names, values checked as in a file)."""
-    from senmp.config.types import SENMP_ATTRS, SYSTEMS
+    from senmp.config.systems import system_spec
+    from senmp.config.types import SENMP_ATTRS
 
     name, sep, values = spec.partition("=")
     name = name.strip()
     if not sep or not values.strip():
         raise SenmpError(f"--vary '{spec}': expected ATTR=V1,V2,... (e.g. configs=12,24,48)")
-    system_attrs = SYSTEMS[config.system.tag][1]
+    system_attrs = system_spec(config.system.tag).attrs
     where = {a.name: ("senmp", a) for a in SENMP_ATTRS if a.name != "seed"}
     where.update({a.name: ("system", a) for a in system_attrs})
     if name not in where:

@@ -32,13 +32,14 @@ def evaluation_generator(seed: int, generation: int) -> np.random.Generator:
 
 
 def mutation_params(config: Config) -> MutationParams:
-    """The mutation switches of ``config``'s ``<senmp>`` and system."""
+    """The mutation switches of ``config``'s ``<senmp>`` and system (every system configuration
+    declares ``enabletau`` and ``enablefeedback``: ``senmp.config.systems``)."""
     s = config.senmp
     return MutationParams(
         lambda_=s.lambda_, normalize_phase=s.normalizephase,
         normalize_feedback=s.normalizefeedback, normalize_tau=s.normalizetau,
-        lock_sigma=s.locksigma, enable_tau=bool(getattr(config.system, "enabletau", True)),
-        enable_feedback=bool(getattr(config.system, "enablefeedback", True)),
+        lock_sigma=s.locksigma, enable_tau=bool(config.system.enabletau),
+        enable_feedback=bool(config.system.enablefeedback),
         normalization_radius=s.normalizationradius,
     )
 

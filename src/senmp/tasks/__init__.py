@@ -1,5 +1,6 @@
-"""The systems a network ensemble is evaluated on (thesis ch. 7)."""
+"""The systems a network ensemble is evaluated on (thesis ch. 7), and how to add one."""
 
-from senmp.tasks.base import Evaluation, Task, make_task, register
+from senmp.config.systems import SystemSpec, TaskFigure, register_system
+from senmp.tasks.base import Evaluation, Task, make_task
 
-__all__ = ["Evaluation", "Task", "make_task", "register"]
+__all__ = ["Evaluation", "SystemSpec", "Task", "TaskFigure", "make_task", "register_system"]

@@ -1,9 +1,10 @@
-"""What every task (system) provides to the run loop, and the registry of tasks.
+"""What every task (system) provides to the run loop.
 
 A task turns an ensemble ``(N, n, 6)`` into fitness. It never imports the search: the run loop
-connects the two. All randomness a task needs arrives through :meth:`Task.draw`, from a
-generator that the run derives from the seed and the generation, so that evaluation is the same
-in one process or many.
+connects the two. Each system is registered once, as a ``SystemSpec`` in
+:mod:`senmp.config.systems`, which names its task. All randomness a task needs arrives through
+:meth:`Task.draw`, from a generator that the run derives from the seed and the generation, so
+that evaluation is the same in one process or many.
 """
 
 from __future__ import annotations
@@ -115,33 +116,11 @@ class Task:
 
 
 TaskFactory = Callable[[Config, NetworkSpec], Task]
-_REGISTRY: dict[str, TaskFactory] = {}
-_MODULES = {
-    "xorsystem": "senmp.tasks.xor",
-    "doublepolesystem": "senmp.tasks.double_pole",
-    "robotserver": "senmp.tasks.navigation",
-}
-
-
-def register(tag: str) -> Callable[[TaskFactory], TaskFactory]:
-    """Register a task factory for the XML system element ``tag``."""
-
-    def deco(factory: TaskFactory) -> TaskFactory:
-        _REGISTRY[tag] = factory
-        return factory
-
-    return deco
 
 
 def make_task(config: Config, spec: NetworkSpec | None = None) -> Task:
-    """The task of ``config``'s system element."""
-    import importlib
+    """The task of ``config``'s system element, as its :class:`~senmp.config.systems.SystemSpec`
+    makes it."""
+    from senmp.config.systems import spec_of
 
-    tag = config.system.tag
-    if tag not in _REGISTRY and tag in _MODULES:
-        importlib.import_module(_MODULES[tag])
-    if tag not in _REGISTRY:
-        from senmp.errors import SenmpError
-
-        raise SenmpError(f"no task is available for <{tag}>")
-    return _REGISTRY[tag](config, spec or NetworkSpec.from_config(config.network))
+    return spec_of(config).make_task(config, spec or NetworkSpec.from_config(config.network))

@@ -15,7 +15,7 @@ from senmp.config.types import Config, XorSystemConfig
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
-from senmp.tasks.base import Evaluation, Task, finite_networks, register
+from senmp.tasks.base import Evaluation, Task, finite_networks
 
 PATTERNS = np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0], [1.0, 1.0]])
 TARGETS = np.array([0.0, 1.0, 1.0, 0.0])
@@ -64,7 +64,6 @@ def responses(spec: NetworkSpec, population: np.ndarray) -> np.ndarray:
     return respond(spec, population)[0]
 
 
-@register("xorsystem")
 class XorTask(Task):
     """XOR with the thesis's fitness and both solution criteria (docs/decisions.md)."""
 

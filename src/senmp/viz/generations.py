@@ -6,12 +6,6 @@ import numpy as np
 
 from senmp.errors import SenmpError
 
-THESIS_GENERATIONS = {
-    "xorsystem": (100, 300, 600, 1000),  # Fig. 16
-    "doublepolesystem": (100, 300, 600, 1000),
-    "robotserver": (10, 50, 100, 200),  # Figs. 32, 34
-}
-
 
 def parse_generations(text: str) -> list[int]:
     """``'100,300,600,1000'`` → ``[100, 300, 600, 1000]`` (1-based, increasing, unique)."""

@@ -19,7 +19,8 @@ import numpy as np
 
 from senmp.run.records import RunRecord
 from senmp.viz._mpl import Figure
-from senmp.viz.runs import choose_generations, ensemble, system_tag
+from senmp.viz.curves import Series, curves_figure
+from senmp.viz.runs import choose_generations, ensemble
 from senmp.viz.trajectories import Trace, WorldOutline, navigation_trace_figure
 
 TAKE_OVER_LOGS = ("start_v", "start_y", "start_robot")  # NavigationTask.recorded_extras
@@ -98,8 +99,6 @@ def navigation_of_run(
     record: RunRecord, generations: Sequence[int] | None = None
 ) -> Figure | None:
     """Robot traces at the chosen generations (default 10, 50, 100, 200 as in Fig. 32)."""
-    if system_tag(record) != "robotserver":
-        return None
     gens = choose_generations(record, generations)
     traces, titles, task = [], [], None
     recorded = record.generations.get("mean_fitness")
@@ -121,4 +120,18 @@ def navigation_of_run(
     panels = [ax for ax in fig.axes if ax.get_title().startswith("GEN")]
     for ax, g, extra in zip(panels, gens, titles, strict=True):
         ax.set_title(f"GEN {g}\n{extra}", fontsize=8)
+    return fig
+
+
+def navigation_fitness_figure(series: Sequence[Series], runs: Sequence[RunRecord]) -> Figure:
+    """Fitness per generation in metres per turn, Nomad units on the right axis (Fig. 35)."""
+    from senmp.tasks.navigation.robot import NOMAD_UNIT
+
+    fig = curves_figure(list(series), title="Fitness of the ensemble per generation",
+                        ylabel="fitness: distance per turn (m)", value_label="mean fitness",
+                        best_label="best fitness", show_cubic=len(runs) > 1)
+    ax = fig.axes[0]
+    right = ax.secondary_yaxis("right", functions=(lambda m: m / NOMAD_UNIT,
+                                                   lambda u: u * NOMAD_UNIT))
+    right.set_ylabel("Nomad units (0.1 inch)")
     return fig

@@ -3,8 +3,10 @@
 
 Each figure kind is one function taking loaded runs and returning a Matplotlib figure, listed
 in ``FIGURES`` so that the command, the report and the tests go through the same table.
-Behaviour figures (double pole trajectory, robot trace) replay one genome of the run with the
-task's own public functions.
+Behaviour figures (double pole trajectory, robot trace, any registered task's) are the
+``figures`` of the system's ``SystemSpec`` (``senmp.config.systems``): they replay one genome
+of the run with the task's own public functions. The labels of a system's curves come from its
+spec too; nothing here names a system.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from senmp.config.systems import SystemSpec, TaskFigure, system_spec
 from senmp.errors import RunError, SenmpError
 from senmp.model.genome import diameters
 from senmp.run.records import ENSEMBLES, RunRecord, load_run
@@ -22,7 +25,7 @@ from senmp.viz._mpl import Figure, save_figure
 from senmp.viz.animation import write_animation
 from senmp.viz.curves import Series, curves_figure, diameter_figure, fitness_figure
 from senmp.viz.distribution import neuron_distribution_figure
-from senmp.viz.generations import THESIS_GENERATIONS, frame_generations
+from senmp.viz.generations import frame_generations
 from senmp.viz.output import output_dir, output_file
 
 
@@ -53,6 +56,11 @@ def system_tag(record: RunRecord) -> str:
     return record.config.system.tag
 
 
+def system_of(record: RunRecord) -> SystemSpec:
+    """The registration of the run's system: its figures and how its curves are labelled."""
+    return system_spec(system_tag(record))
+
+
 def available(record: RunRecord) -> int:
     """Number of evaluated generations recorded (generation g is ``ensembles[g − 1]``)."""
     return min(len(record.ensembles), len(record.fitness))
@@ -70,7 +78,7 @@ def choose_generations(record: RunRecord, requested: Sequence[int] | None = None
                 f"generations 1–{last})"
             )
         return list(requested)
-    preferred = THESIS_GENERATIONS.get(system_tag(record), ())
+    preferred = system_of(record).generations
     gens = [g for g in preferred if g <= last]
     if len(gens) < 2:
         return frame_generations(last, 4)
@@ -105,25 +113,15 @@ def _labels(runs: Sequence[RunRecord]) -> list[str]:
 
 def fitness_of_runs(runs: Sequence[RunRecord]) -> Figure:
     """Mean (and best) fitness per generation (Figs. 15, 21, 26, 35)."""
-    tag = system_tag(runs[0])
+    spec = system_of(runs[0])
     series = [_series(r, lb, "mean_fitness", "best_fitness")
               for r, lb in zip(runs, _labels(runs), strict=True)]
-    if tag == "robotserver":
-        from senmp.tasks.navigation.robot import NOMAD_UNIT
+    if spec.fitness_figure is not None:
+        from senmp.config.systems import resolve
 
-        fig = curves_figure(series, title="Fitness of the ensemble per generation",
-                            ylabel="fitness: distance per turn (m)", value_label="mean fitness",
-                            best_label="best fitness", show_cubic=len(runs) > 1)
-        ax = fig.axes[0]
-        right = ax.secondary_yaxis("right", functions=(lambda m: m / NOMAD_UNIT,
-                                                       lambda u: u * NOMAD_UNIT))
-        right.set_ylabel("Nomad units (0.1 inch)")
-        return fig
-    ylabel = {
-        "xorsystem": "fitness 1/(MSE + 0.001)",
-        "doublepolesystem": "fitness: balanced steps (0.02 s each)",
-    }.get(tag, "fitness")
-    return fitness_figure(series, ylabel=ylabel, log=tag == "xorsystem")
+        draw = resolve(spec.fitness_figure, f"the fitness figure of <{spec.tag}>")
+        return draw(series, runs)  # type: ignore[no-any-return]
+    return fitness_figure(series, ylabel=spec.fitness_label, log=spec.fitness_log)
 
 
 def mse_of_runs(runs: Sequence[RunRecord]) -> Figure | None:
@@ -191,12 +189,11 @@ def distribution_of_runs(
 def show_sigma(record: RunRecord) -> bool:
     """Whether the σ circles and phase lines are drawn: not for navigation networks, whose
     dozens of clusters they would bury (the thesis leaves them out of Fig. 36)."""
-    return system_tag(record) != "robotserver"
+    return system_of(record).show_sigma
 
 
 def _describe(record: RunRecord) -> str:
-    names = {"xorsystem": "XOR", "doublepolesystem": "double pole", "robotserver": "navigation"}
-    return f"{names.get(system_tag(record), system_tag(record))}, {record.config.senmp.configs} " \
+    return f"{system_of(record).title}, {record.config.senmp.configs} " \
            f"networks of {record.spec.n} neurons"
 
 
@@ -225,8 +222,6 @@ def double_pole_of_run(record: RunRecord, steps: int = 500) -> Figure | None:
     The network starts from rest and the cart with the long pole at 1° (the edge of the thesis
     start range); under the Gruau protocol, from its fixed start.
     """
-    if system_tag(record) != "doublepolesystem":
-        return None
     from senmp.tasks.double_pole import physics
     from senmp.tasks.double_pole.task import DoublePoleTask
     from senmp.viz.trajectories import double_pole_figure
@@ -262,23 +257,30 @@ FIGURES: tuple[FigureKind, ...] = (
                fitness_of_runs),
     FigureKind("mse", "Mean squared error of the ensemble per generation", mse_of_runs),
     FigureKind("diameter", "Mean network diameter per generation", diameter_of_runs),
-    FigureKind("double_pole_trajectory", "Cart position and pole angles of the solution",
-               double_pole_of_run, per_run=True),
 )
+"""The figures of every run, whatever its system."""
 
 
-def _navigation_kind() -> FigureKind | None:
-    try:
-        from senmp.viz.navigation import navigation_of_run
-    except ImportError:
-        return None
-    return FigureKind("navigation_trace", "Trace of the robot at chosen generations",
-                      navigation_of_run, per_run=True, takes_generations=True)
+def _task_kind(figure: TaskFigure) -> FigureKind:
+    return FigureKind(figure.stem, figure.caption, figure.function(), per_run=True,
+                      takes_generations=figure.takes_generations)
 
 
-def figure_kinds() -> tuple[FigureKind, ...]:
-    nav = _navigation_kind()
-    return FIGURES + ((nav,) if nav is not None else ())
+def figure_kinds(runs: Sequence[RunRecord] = ()) -> tuple[FigureKind, ...]:
+    """:data:`FIGURES`, then the behaviour figures the runs' systems register (each kind once,
+    drawn for the runs of its system)."""
+    extra: dict[str, FigureKind] = {}
+    for record in runs:
+        for figure in system_of(record).figures:
+            extra.setdefault(figure.stem, _task_kind(figure))
+    return FIGURES + tuple(extra.values())
+
+
+def _figure_applies(kind: FigureKind, record: RunRecord) -> bool:
+    """A task figure is drawn for the runs of the systems registering it."""
+    if kind in FIGURES:
+        return True
+    return any(f.stem == kind.stem for f in system_of(record).figures)
 
 
 def draw_figures(
@@ -287,7 +289,7 @@ def draw_figures(
     """Every figure that applies to these runs: ``(kind, stem, figure)``."""
     out = []
     labels = _labels(runs)
-    for kind in figure_kinds():
+    for kind in figure_kinds(runs):
         args = {"generations": generations} if kind.takes_generations else {}
         if not kind.per_run:
             fig = kind.draw(list(runs), **args)
@@ -295,6 +297,8 @@ def draw_figures(
                 out.append((kind, kind.stem, fig))
             continue
         for record, label in zip(runs, labels, strict=True):
+            if not _figure_applies(kind, record):
+                continue
             fig = kind.draw(record, **args)
             if fig is not None:
                 out.append((kind, f"{kind.stem}_{label}" if len(runs) > 1 else kind.stem, fig))

@@ -22,7 +22,7 @@ from senmp.config.types import Config, DoublePoleSystemConfig
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
-from senmp.tasks.base import Evaluation, Task, finite_networks, register
+from senmp.tasks.base import Evaluation, Task, finite_networks
 from senmp.tasks.double_pole import episode as kernels
 from senmp.tasks.double_pole import gruau, physics
 
@@ -105,7 +105,6 @@ def evaluate_networks(step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.nd
     ).sanitised()
 
 
-@register("doublepolesystem")
 class DoublePoleTask(Task):
     """Double pole balancing with or without velocity information (DPV / DPNV)."""
 

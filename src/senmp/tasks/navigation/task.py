@@ -20,7 +20,7 @@ from senmp.errors import ConfigError, RunError, SenmpError
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
-from senmp.tasks.base import Evaluation, Task, finite_networks, register
+from senmp.tasks.base import Evaluation, Task, finite_networks
 from senmp.tasks.navigation.robot import NOMAD_UNIT, RobotSpec
 from senmp.tasks.navigation.rosmap import MapError
 from senmp.tasks.navigation.simulator import Simulator
@@ -69,7 +69,6 @@ def make_robot(config: Config, spec: NetworkSpec, world: World | None = None) ->
     return Simulator(world, robot)
 
 
-@register("robotserver")
 class NavigationTask(Task):
     """Robot navigation (thesis §7.3)."""
 

@@ -1,0 +1,277 @@
+"""The systems (tasks) an experiment can name, each registered once as a :class:`SystemSpec`.
+
+A system element of the XML (``<xorsystem>``, ``<doublepolesystem>``, …) is one record: its tag,
+its configuration dataclass and attribute table, the task that evaluates an ensemble on it, the
+network sizes it feeds and reads, and the figures that show its behaviour. The loader, the size
+check, ``senmp validate``, the run loop, the mutation switches and ``senmp plot``/``report`` all
+read this record, and nothing else, about a system.
+
+Built-in systems are listed in :data:`BUILTIN_SYSTEMS` with ``module:object`` strings for the
+task and the figures, so that reading a configuration imports no task code. Third-party
+packages add systems through the entry-point group ``senmp.tasks``: the entry point's name is
+the element's tag and it names a :class:`SystemSpec` (or a callable returning one), loaded the
+first time a file uses that tag. :func:`register_system` adds one from Python.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from dataclasses import dataclass, fields, is_dataclass
+from typing import TYPE_CHECKING, Any
+
+from senmp.config.schema import Attr
+from senmp.config.types import (
+    DOUBLE_POLE_ATTRS,
+    FUNCTION_ATTRS,
+    ROBOT_ATTRS,
+    XOR_ATTRS,
+    DoublePoleSystemConfig,
+    FunctionSystemConfig,
+    RobotServerConfig,
+    XorSystemConfig,
+)
+from senmp.errors import ConfigError, SenmpError
+
+if TYPE_CHECKING:
+    from senmp.config.types import Config
+    from senmp.model.network import NetworkSpec
+    from senmp.tasks.base import Task
+
+ENTRY_POINT_GROUP = "senmp.tasks"
+"""The entry-point group third-party packages declare their systems in."""
+
+REQUIRED_PROPERTIES = ("enabletau", "enablefeedback", "stopifoptimal")
+"""What every system configuration declares (a field or a class attribute): whether the
+mutation moves τ and the feedback genes (thesis §6.2.1) and whether a solution ends the run."""
+
+Ref = str | Callable[..., Any]
+"""A callable, or the ``module:object`` string naming one (imported when first used)."""
+
+
+class SystemProblem(ValueError):
+    """A system configuration that cannot run: raised by a spec's ``io`` naming the attribute."""
+
+    def __init__(self, attribute: str, message: str, allowed: str = "") -> None:
+        super().__init__(message)
+        self.attribute, self.allowed = attribute, allowed
+
+
+@dataclass(frozen=True)
+class TaskFigure:
+    """One figure of a system's behaviour, drawn for each run: ``draw(record, generations=…)``
+    returns a Matplotlib figure or ``None`` (nothing to draw for this run)."""
+
+    stem: str
+    caption: str
+    draw: Ref
+    takes_generations: bool = False
+
+    def function(self) -> Callable[..., Any]:
+        return resolve(self.draw, f"figure {self.stem!r}")
+
+
+@dataclass(frozen=True)
+class SystemSpec:
+    """Everything senmp knows about one system element.
+
+    - ``tag``: the XML element, also ``config.tag`` of its configuration class;
+    - ``config``: a frozen dataclass built from the attributes, declaring
+      :data:`REQUIRED_PROPERTIES`; ``attrs``: one :class:`Attr` per XML attribute;
+    - ``task``: ``(config, spec) -> Task``, usually the :class:`~senmp.tasks.base.Task` class;
+    - ``io``: ``system config -> (n_inputs, allowed output sizes)``: what the system feeds the
+      input layer and reads from the output layer (may raise :class:`SystemProblem`);
+    - ``figures``: behaviour figures for ``senmp plot``/``report``;
+    - ``name``, ``fitness_label``, ``fitness_log``, ``generations`` (the generations the thesis
+      draws), ``show_sigma``, ``fitness_figure`` (``(series, runs) -> Figure`` replacing the
+      default curve), ``log_steps`` (steps per network of the node logs): how figures read.
+    """
+
+    tag: str
+    config: type
+    attrs: tuple[Attr, ...]
+    task: Ref
+    io: Callable[[Any], tuple[int, tuple[int, ...]]]
+    figures: tuple[TaskFigure, ...] = ()
+    name: str = ""
+    fitness_label: str = "fitness"
+    fitness_log: bool = False
+    generations: tuple[int, ...] = ()
+    show_sigma: bool = True
+    fitness_figure: Ref | None = None
+    log_steps: Callable[[Any], int] | None = None
+
+    def __post_init__(self) -> None:
+        problem = spec_problem(self)
+        if problem:
+            raise SenmpError(f"system <{self.tag}>: {problem}")
+
+    def make_task(self, config: Config, spec: NetworkSpec) -> Task:
+        """The task of this system for ``config``."""
+        factory = resolve(self.task, f"the task of <{self.tag}>")
+        return factory(config, spec)  # type: ignore[no-any-return]
+
+    @property
+    def title(self) -> str:
+        return self.name or self.tag
+
+
+def spec_problem(spec: SystemSpec) -> str | None:
+    """What makes ``spec`` unusable, or ``None``: checked once, when it is registered."""
+    if not spec.tag.isidentifier():
+        return "the tag must be an XML name of letters, digits and '_'"
+    if not (isinstance(spec.config, type) and is_dataclass(spec.config)):
+        return "config must be a dataclass"
+    if getattr(spec.config, "tag", None) != spec.tag:
+        return f"its config class {spec.config.__name__} must declare tag = {spec.tag!r}"
+    names = {f.name for f in fields(spec.config)}
+    for prop in REQUIRED_PROPERTIES:
+        if prop not in names and not hasattr(spec.config, prop):
+            return f"its config class {spec.config.__name__} declares no {prop!r}"
+    missing = names - {a.py for a in spec.attrs}
+    if missing:
+        return f"config fields without an attribute: {', '.join(sorted(missing))}"
+    return None
+
+
+def resolve(ref: Ref, what: str) -> Callable[..., Any]:
+    """The callable ``ref`` names (``module:object``), or ``ref`` itself."""
+    if not isinstance(ref, str):
+        return ref
+    module, _, name = ref.partition(":")
+    try:
+        return getattr(importlib.import_module(module), name)  # type: ignore[no-any-return]
+    except (ImportError, AttributeError) as exc:
+        raise SenmpError(f"{what}: cannot load {ref!r} ({type(exc).__name__}: {exc})") from None
+
+
+# -- the built-in systems (thesis ch. 7) ------------------------------------------------------
+def _xor_io(system: XorSystemConfig) -> tuple[int, tuple[int, ...]]:
+    return 2, (1,)
+
+
+def _double_pole_io(system: DoublePoleSystemConfig) -> tuple[int, tuple[int, ...]]:
+    return (3 if system.nonmarkov else 6), (1, 2)
+
+
+def _robot_io(system: RobotServerConfig) -> tuple[int, tuple[int, ...]]:
+    if system.bumpers not in (0, 2, 4):
+        raise SystemProblem("bumpers", f"{system.bumpers} bumpers", "allowed: 0, 2 or 4")
+    return system.sonarcount + system.bumpers, (2, 4)
+
+
+def _function_io(system: FunctionSystemConfig) -> tuple[int, tuple[int, ...]]:
+    return system.inputs, (system.outputs,)
+
+
+BUILTIN_SYSTEMS: dict[str, SystemSpec] = {s.tag: s for s in (
+    SystemSpec(
+        "xorsystem", XorSystemConfig, XOR_ATTRS, "senmp.tasks.xor:XorTask", _xor_io,
+        name="XOR", fitness_label="fitness 1/(MSE + 0.001)", fitness_log=True,
+        generations=(100, 300, 600, 1000)),  # Fig. 16
+    SystemSpec(
+        "doublepolesystem", DoublePoleSystemConfig, DOUBLE_POLE_ATTRS,
+        "senmp.tasks.double_pole.task:DoublePoleTask", _double_pole_io,
+        figures=(TaskFigure("double_pole_trajectory",
+                            "Cart position and pole angles of the solution",
+                            "senmp.viz.runs:double_pole_of_run"),),
+        name="double pole", fitness_label="fitness: balanced steps (0.02 s each)",
+        generations=(100, 300, 600, 1000)),
+    SystemSpec(
+        "robotserver", RobotServerConfig, ROBOT_ATTRS,
+        "senmp.tasks.navigation.task:NavigationTask", _robot_io,
+        figures=(TaskFigure("navigation_trace", "Trace of the robot at chosen generations",
+                            "senmp.viz.navigation:navigation_of_run", takes_generations=True),),
+        name="navigation", generations=(10, 50, 100, 200),  # Figs. 32, 34
+        show_sigma=False,  # dozens of clusters; the thesis leaves them out of Fig. 36
+        fitness_figure="senmp.viz.navigation:navigation_fitness_figure",
+        log_steps=lambda system: int(system.time)),
+    SystemSpec(
+        "functionsystem", FunctionSystemConfig, FUNCTION_ATTRS,
+        "senmp.tasks.function:function_task_from_config", _function_io,
+        name="fitness function"),
+)}
+"""The systems of the thesis, and ``<functionsystem>`` for a Python fitness function."""
+
+_REGISTERED: dict[str, SystemSpec] = {}
+_FAILED: dict[str, str] = {}
+
+
+def register_system(spec: SystemSpec) -> SystemSpec:
+    """Make ``spec`` known in this process (what an entry point does for every process)."""
+    if spec.tag in BUILTIN_SYSTEMS or spec.tag == "senmp":
+        raise SenmpError(f"<{spec.tag}> is a built-in element of senmp and cannot be replaced")
+    _REGISTERED[spec.tag] = spec
+    return spec
+
+
+def _entry_points() -> dict[str, Any]:
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def system_tags() -> tuple[str, ...]:
+    """Every known system tag: built-in, registered, and declared by an entry point."""
+    return tuple(dict.fromkeys((*BUILTIN_SYSTEMS, *_REGISTERED, *_entry_points())))
+
+
+def _load_entry_point(ep: Any) -> SystemSpec:
+    """The spec an entry point names; a failure is one :class:`SenmpError` naming it."""
+    where = f"entry point {ep.name!r} = {ep.value!r} of group {ENTRY_POINT_GROUP!r}"
+    try:
+        obj = ep.load()
+        spec = obj if isinstance(obj, SystemSpec) else obj() if callable(obj) else obj
+    except SenmpError as exc:
+        raise SenmpError(f"{where}: {exc}") from None
+    except Exception as exc:  # a broken third-party package: one clear line
+        raise SenmpError(f"{where} failed to load ({type(exc).__name__}: {exc})") from None
+    if not isinstance(spec, SystemSpec):
+        raise SenmpError(f"{where} gives {type(spec).__name__}, not a senmp SystemSpec")
+    if spec.tag != ep.name:
+        raise SenmpError(f"{where} registers <{spec.tag}>, not <{ep.name}>")
+    return spec
+
+
+def find_system(tag: str) -> SystemSpec | None:
+    """The spec of ``tag``, loading its entry point the first time; ``None`` if unknown."""
+    spec = BUILTIN_SYSTEMS.get(tag) or _REGISTERED.get(tag)
+    if spec is not None:
+        return spec
+    if tag in _FAILED:
+        raise SenmpError(_FAILED[tag])
+    ep = _entry_points().get(tag)
+    if ep is None:
+        return None
+    try:
+        spec = _REGISTERED[tag] = _load_entry_point(ep)
+    except SenmpError as exc:
+        _FAILED[tag] = str(exc)
+        raise
+    return spec
+
+
+def system_spec(tag: str) -> SystemSpec:
+    """The spec of a known ``tag`` (:class:`SenmpError` listing the known ones otherwise)."""
+    spec = find_system(tag)
+    if spec is None:
+        known = ", ".join(f"<{t}>" for t in system_tags())
+        raise SenmpError(f"no system <{tag}> is registered (known: {known})")
+    return spec
+
+
+def spec_of(config: Config) -> SystemSpec:
+    """The spec of ``config``'s system element."""
+    return system_spec(config.system.tag)
+
+
+def checked_io(spec: SystemSpec, system: Any, path: str, line: int | None) -> tuple[int,
+                                                                                 tuple[int, ...]]:
+    """``spec.io(system)``; a failure of a third-party ``io`` is a :class:`ConfigError`."""
+    try:
+        return spec.io(system)
+    except SystemProblem:
+        raise
+    except Exception as exc:
+        raise ConfigError(path, line, f"the input/output sizes of <{spec.tag}> cannot be "
+                          f"computed ({type(exc).__name__}: {exc})", element=spec.tag) from None

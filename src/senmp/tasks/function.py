@@ -1,0 +1,66 @@
+"""``<functionsystem>``: a fitness function written in Python, ``f(networks) -> (N,)``.
+
+The file states the network (its ``inputs`` and ``outputs`` are checked against the layers like
+any system's), the program gives the function: ``Run(config, fitness=f)``, and to continue a
+recorded run ``Run.resume(path, fitness=f)``. ``f`` receives a :class:`~senmp.model.networks.
+Networks` at rest and returns one finite fitness >= 0 per network (larger is better); a network
+with fitness >= ``target`` counts as a solution. The command line cannot run or resume such a
+file (it has no function to call).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from senmp.config.types import Config, FunctionSystemConfig
+from senmp.errors import RunError
+from senmp.model.network import NetworkSpec
+from senmp.model.networks import Networks
+from senmp.tasks.base import Evaluation, Task, finite_networks
+
+Fitness = Callable[[Networks], np.ndarray]
+
+
+class FunctionTask(Task):
+    """Evaluate an ensemble with a Python function of its :class:`Networks`."""
+
+    def __init__(self, fitness: Fitness, config: Config, spec: NetworkSpec | None = None) -> None:
+        super().__init__(config, spec or NetworkSpec.from_config(config.network))
+        if not callable(fitness):
+            raise RunError(f"the fitness function must be callable, got {type(fitness).__name__}")
+        self.fitness = fitness
+        system = config.system
+        self.target = system.target if isinstance(system, FunctionSystemConfig) else None
+        self.stop_if_optimal = bool(system.stopifoptimal)
+
+    def evaluate(self, population: np.ndarray, draws: np.ndarray | None = None) -> Evaluation:
+        """The function's fitness; a network with non-finite genes or weights, or a non-finite
+        fitness, fails (fitness 0). A wrong shape or a negative fitness is a :class:`RunError`."""
+        networks = Networks(self.spec, population)
+        size = len(networks)
+        name = getattr(self.fitness, "__name__", "the fitness function")
+        try:
+            fitness = np.array(self.fitness(networks), dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise RunError(f"{name} returned no array of numbers ({exc})") from None
+        if fitness.shape != (size,):
+            raise RunError(f"{name} returned shape {fitness.shape}, expected ({size},): one "
+                           f"fitness per network")
+        bad = np.flatnonzero(np.isfinite(fitness) & (fitness < 0))
+        if bad.size:
+            raise RunError(f"{name} returned {fitness[bad[0]]!r} for network {bad[0]}: fitness "
+                           f"is >= 0, larger is better (shift or transform it)")
+        nonfinite = ~finite_networks(networks.population, *networks.weights) | ~np.isfinite(
+            fitness)
+        solved = np.zeros(size, dtype=bool) if self.target is None else fitness >= self.target
+        return Evaluation(fitness=fitness, solved=solved,
+                          extras={"nonfinite": nonfinite}).sanitised()
+
+
+def function_task_from_config(config: Config, spec: NetworkSpec) -> Task:
+    """What the registry makes of a ``<functionsystem>`` file alone: nothing it can run."""
+    raise RunError("<functionsystem> takes its fitness function from Python: "
+                   "Run(config, fitness=f), or Run.resume(path, fitness=f) to continue; "
+                   "'senmp run' and 'senmp resume' cannot run it")
