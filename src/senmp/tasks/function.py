@@ -50,8 +50,8 @@ class FunctionTask(Task):
                            f"fitness per network")
         bad = np.flatnonzero(np.isfinite(fitness) & (fitness < 0))
         if bad.size:
-            raise RunError(f"{name} returned {fitness[bad[0]]!r} for network {bad[0]}: fitness "
-                           f"is >= 0, larger is better (shift or transform it)")
+            raise RunError(f"{name} returned {float(fitness[bad[0]])!r} for network {bad[0]}: "
+                           f"fitness is >= 0, larger is better (shift or transform it)")
         nonfinite = ~finite_networks(networks.population, *networks.weights) | ~np.isfinite(
             fitness)
         solved = np.zeros(size, dtype=bool) if self.target is None else fitness >= self.target
