@@ -5,6 +5,10 @@ ensemble of networks evolves by per-neuron fitness-proportional resampling, and 
 neuron cloud anneals the search.
 """
 
+from senmp import interrupts as _interrupts
+
+_interrupts.hold_if_command()  # a Ctrl-C while the senmp command starts: one line, rc 130
+
 __version__ = "0.1.0"
 
 from senmp import _numba_cache  # noqa: E402 - before anything of senmp imports Numba
