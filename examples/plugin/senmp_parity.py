@@ -87,7 +87,7 @@ def parity_figure(record):
     ax.bar(np.arange(len(out)) + 0.2, out, width=0.4, label="network output")
     ax.set_xlabel("input pattern")
     ax.set_title(f"network {i} of generation {g}")
-    ax.legend()
+    ax.legend(loc="upper left", fontsize=8)
     return fig
 
 
