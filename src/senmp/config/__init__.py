@@ -5,6 +5,7 @@ from senmp.config.types import (
     Config,
     Connection,
     DoublePoleSystemConfig,
+    FunctionSystemConfig,
     Interval,
     Layer,
     NetworkConfig,
@@ -15,7 +16,7 @@ from senmp.config.types import (
 )
 
 __all__ = [
-    "Config", "Connection", "DoublePoleSystemConfig", "Interval", "Layer", "NetworkConfig",
-    "RobotServerConfig", "SenmpConfig", "SystemConfig", "XorSystemConfig", "config_to_xml",
-    "load_config", "loads_config",
+    "Config", "Connection", "DoublePoleSystemConfig", "FunctionSystemConfig", "Interval",
+    "Layer", "NetworkConfig", "RobotServerConfig", "SenmpConfig", "SystemConfig",
+    "XorSystemConfig", "config_to_xml", "load_config", "loads_config",
 ]
