@@ -96,7 +96,7 @@ SPEC = SystemSpec(
     config=ParitySystemConfig,
     attrs=PARITY_ATTRS,
     task=ParityTask,
-    io=lambda system: (system.bits, (1,)),  # feeds `bits` inputs, reads one output
+    io=lambda system, network: (system.bits, (1,)),  # feeds `bits` inputs, reads one output
     figures=(TaskFigure("parity_outputs", "Outputs of the best network for every pattern",
                         parity_figure),),
     name="parity",

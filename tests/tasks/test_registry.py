@@ -62,7 +62,7 @@ ECHO = SystemSpec(
     "echosystem", EchoConfig,
     (Attr("width", "int", low=1), Attr("stopifoptimal", "bool", True),
      Attr("enabletau", "bool", False)),
-    EchoTask, lambda system: (system.width, (1,)), name="echo")
+    EchoTask, lambda system, network: (system.width, (1,)), name="echo")
 
 
 @pytest.fixture
@@ -103,7 +103,7 @@ def test_the_size_check_applies_to_a_registered_system(echo):
 def test_a_broken_io_of_a_third_party_system_is_a_config_error(monkeypatch):
     monkeypatch.setattr(registry, "_REGISTERED", {})
     register_system(SystemSpec("echosystem", EchoConfig, ECHO.attrs, EchoTask,
-                               lambda system: 1 / 0))
+                               lambda system, network: 1 / 0))
     with pytest.raises(ConfigError, match=r"e.xml:2: <echosystem>: the input/output sizes of "
                        r"<echosystem> cannot be computed \(ZeroDivisionError"):
         loads_config(xml("<echosystem width='2'/>"), "e.xml")
@@ -193,6 +193,6 @@ def test_the_thesis_systems_keep_their_sizes_and_tasks(thesis_file):
         config = load_config(thesis_file(stem))
         spec = registry.system_spec(config.system.tag)
         assert registry.resolve(spec.task, stem).__name__ == task
-        n_in, outs = spec.io(config.system)
+        n_in, outs, _, _ = spec.io(config.system, config.network)
         net = NetworkSpec.from_config(config.network)
         assert n_in == net.n_sensory and net.n_outputs in outs

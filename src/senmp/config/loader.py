@@ -249,6 +249,10 @@ def _parse_network(node: Node, path: str) -> NetworkConfig:
     )
 
 
+def _note(text: str) -> str:
+    return f" ({text})" if text else ""
+
+
 def _check_system(config: Config, spec: SystemSpec, sys_node: Node, senmp_node: Node,
                   path: str) -> None:
     """Network shape against what the system feeds it and reads from it (``spec.io``)."""
@@ -257,18 +261,19 @@ def _check_system(config: Config, spec: SystemSpec, sys_node: Node, senmp_node: 
     out = next(la for la in net.layers if la.type == "output")
     tag = spec.tag
     try:
-        n_in, outs = checked_io(spec, config.system, path, sys_node.line)
+        n_in, outs, feeds, reads = checked_io(spec, config.system, net, path, sys_node.line)
     except SystemProblem as exc:
         raise attr_error(sys_node, path, exc.attribute, str(exc), exc.allowed) from None
     net_node = senmp_node.children[0]
     layer_node = {c.attrs.get("id"): c for c in net_node.children if c.tag == "layer"}
     if inp.size != n_in:
         raise attr_error(layer_node[inp.id], path, "size", f"<{tag}> feeds {n_in} sensory "
-                         f"inputs, the input layer has {inp.size}", f"allowed: {n_in}")
+                         f"inputs{_note(feeds)}, the input layer has {inp.size}",
+                         f"allowed: {n_in}")
     if out.size not in outs:
         raise attr_error(layer_node[out.id], path, "size", f"<{tag}> reads "
-                         f"{' or '.join(map(str, outs))} outputs, the output layer has {out.size}",
-                         "allowed: " + " or ".join(map(str, outs)))
+                         f"{' or '.join(map(str, outs))} outputs{_note(reads)}, the output layer "
+                         f"has {out.size}", "allowed: " + " or ".join(map(str, outs)))
     if config.senmp.method == "ea" and config.senmp.configs < 2:  # pragma: no cover - low=2
         raise attr_error(senmp_node, path, "configs", "the EA needs two parents")
 

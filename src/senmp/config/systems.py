@@ -18,7 +18,7 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable
 from dataclasses import dataclass, fields, is_dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from senmp.config.schema import Attr
 from senmp.config.types import (
@@ -34,7 +34,7 @@ from senmp.config.types import (
 from senmp.errors import ConfigError, SenmpError
 
 if TYPE_CHECKING:
-    from senmp.config.types import Config
+    from senmp.config.types import Config, NetworkConfig
     from senmp.model.network import NetworkSpec
     from senmp.tasks.base import Task
 
@@ -47,6 +47,16 @@ mutation moves τ and the feedback genes (thesis §6.2.1) and whether a solution
 
 Ref = str | Callable[..., Any]
 """A callable, or the ``module:object`` string naming one (imported when first used)."""
+
+
+class Sizes(NamedTuple):
+    """What a system feeds the input layer and reads from the output layer; ``feeds`` and
+    ``reads`` say from what, for the error message (e.g. ``"CartPole-v1 observation"``)."""
+
+    inputs: int
+    outputs: tuple[int, ...]
+    feeds: str = ""
+    reads: str = ""
 
 
 class SystemProblem(ValueError):
@@ -79,8 +89,9 @@ class SystemSpec:
     - ``config``: a frozen dataclass built from the attributes, declaring
       :data:`REQUIRED_PROPERTIES`; ``attrs``: one :class:`Attr` per XML attribute;
     - ``task``: ``(config, spec) -> Task``, usually the :class:`~senmp.tasks.base.Task` class;
-    - ``io``: ``system config -> (n_inputs, allowed output sizes)``: what the system feeds the
-      input layer and reads from the output layer (may raise :class:`SystemProblem`);
+    - ``io``: ``(system config, network config) -> Sizes`` (or ``(n_inputs, allowed output
+      sizes)``): what the system feeds the input layer and reads from the output layer
+      (may raise :class:`SystemProblem`);
     - ``figures``: behaviour figures for ``senmp plot``/``report``;
     - ``name``, ``fitness_label``, ``fitness_log``, ``generations`` (the generations the thesis
       draws), ``show_sigma``, ``fitness_figure`` (``(series, runs) -> Figure`` replacing the
@@ -91,7 +102,7 @@ class SystemSpec:
     config: type
     attrs: tuple[Attr, ...]
     task: Ref
-    io: Callable[[Any], tuple[int, tuple[int, ...]]]
+    io: Callable[[Any, NetworkConfig], tuple[Any, ...]]
     figures: tuple[TaskFigure, ...] = ()
     name: str = ""
     fitness_label: str = "fitness"
@@ -146,22 +157,22 @@ def resolve(ref: Ref, what: str) -> Callable[..., Any]:
 
 
 # -- the built-in systems (thesis ch. 7) ------------------------------------------------------
-def _xor_io(system: XorSystemConfig) -> tuple[int, tuple[int, ...]]:
-    return 2, (1,)
+def _xor_io(system: XorSystemConfig, network: NetworkConfig) -> Sizes:
+    return Sizes(2, (1,))
 
 
-def _double_pole_io(system: DoublePoleSystemConfig) -> tuple[int, tuple[int, ...]]:
-    return (3 if system.nonmarkov else 6), (1, 2)
+def _double_pole_io(system: DoublePoleSystemConfig, network: NetworkConfig) -> Sizes:
+    return Sizes(3 if system.nonmarkov else 6, (1, 2))
 
 
-def _robot_io(system: RobotServerConfig) -> tuple[int, tuple[int, ...]]:
+def _robot_io(system: RobotServerConfig, network: NetworkConfig) -> Sizes:
     if system.bumpers not in (0, 2, 4):
         raise SystemProblem("bumpers", f"{system.bumpers} bumpers", "allowed: 0, 2 or 4")
-    return system.sonarcount + system.bumpers, (2, 4)
+    return Sizes(system.sonarcount + system.bumpers, (2, 4))
 
 
-def _function_io(system: FunctionSystemConfig) -> tuple[int, tuple[int, ...]]:
-    return system.inputs, (system.outputs,)
+def _function_io(system: FunctionSystemConfig, network: NetworkConfig) -> Sizes:
+    return Sizes(system.inputs, (system.outputs,))
 
 
 BUILTIN_SYSTEMS: dict[str, SystemSpec] = {s.tag: s for s in (
@@ -265,11 +276,13 @@ def spec_of(config: Config) -> SystemSpec:
     return system_spec(config.system.tag)
 
 
-def checked_io(spec: SystemSpec, system: Any, path: str, line: int | None) -> tuple[int,
-                                                                                 tuple[int, ...]]:
-    """``spec.io(system)``; a failure of a third-party ``io`` is a :class:`ConfigError`."""
+def checked_io(spec: SystemSpec, system: Any, network: NetworkConfig, path: str,
+               line: int | None) -> Sizes:
+    """``spec.io(system, network)`` as :class:`Sizes`; a failure of a third-party ``io`` is a
+    :class:`ConfigError` (a :class:`SystemProblem` passes through)."""
     try:
-        return spec.io(system)
+        inputs, outputs, *notes = spec.io(system, network)
+        return Sizes(int(inputs), tuple(int(o) for o in outputs), *notes)
     except SystemProblem:
         raise
     except Exception as exc:
