@@ -266,4 +266,5 @@ class Config:
         return replace(self, senmp=replace(self.senmp, **changes))
 
     def with_system(self, **changes: Any) -> Config:
-        return replace(self, system=replace(self.system, **changes))
+        system: Any = self.system  # every system configuration is a frozen dataclass
+        return replace(self, system=replace(system, **changes))

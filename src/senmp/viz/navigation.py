@@ -14,6 +14,7 @@ the recorded mean fitness side by side, so any difference this makes is visible.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -68,12 +69,12 @@ def replay_generation(record: RunRecord, generation: int, task=None):  # -> (Tra
     from senmp.tasks.navigation.task import robot_of
 
     if task is None:
-        world = load_world(record.config.system.world)
+        world = load_world(getattr(record.config.system, "world", None))
         robot = Simulator(world, robot_of(record.config, record.spec))
         task = NavigationTask(record.config, record.spec, robot=robot)
     i = generation - 1
     if replay_is_exact(record, generation):
-        task.take_over(*(np.array(record.log(k)[i]) for k in TAKE_OVER_LOGS))
+        task.take_over(*(np.array(_log(record, k)[i]) for k in TAKE_OVER_LOGS))
     else:
         cols = record.generations
         if all(k in cols for k in ("start_x", "start_y", "start_heading")):
@@ -87,6 +88,12 @@ def replay_generation(record: RunRecord, generation: int, task=None):  # -> (Tra
     turns = task.drive(ensemble(record, generation), trace=True)
     positions, handovers = join_turns(turns.trace, turns.steps)
     return Trace(positions=positions, handovers=handovers), turns, task
+
+
+def _log(record: RunRecord, key: str) -> np.ndarray:
+    log = record.log(key)
+    assert log is not None, key
+    return log
 
 
 def replay_is_exact(record: RunRecord, generation: int) -> bool:
@@ -113,6 +120,7 @@ def navigation_of_run(
             note = " (neurons from rest)"
         titles.append(f"mean {turns.fitness.mean():.2f} m per turn{note}; "
                       f"{int(turns.onsets.sum())} contact onsets")
+    assert task is not None
     fig = navigation_trace_figure(world_outline(task.world), traces, gens,
                                   title=f"Trace of the robot in {task.world.name}: the "
                                         f"{record.config.senmp.configs} networks of each "
@@ -131,7 +139,13 @@ def navigation_fitness_figure(series: Sequence[Series], runs: Sequence[RunRecord
                         ylabel="fitness: distance per turn (m)", value_label="mean fitness",
                         best_label="best fitness", show_cubic=len(runs) > 1)
     ax = fig.axes[0]
-    right = ax.secondary_yaxis("right", functions=(lambda m: m / NOMAD_UNIT,
-                                                   lambda u: u * NOMAD_UNIT))
+
+    def to_units(m: Any) -> Any:
+        return m / NOMAD_UNIT
+
+    def to_metres(u: Any) -> Any:
+        return u * NOMAD_UNIT
+
+    right = ax.secondary_yaxis("right", functions=(to_units, to_metres))
     right.set_ylabel("Nomad units (0.1 inch)")
     return fig

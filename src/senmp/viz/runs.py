@@ -222,11 +222,13 @@ def double_pole_of_run(record: RunRecord, steps: int = 500) -> Figure | None:
     The network starts from rest and the cart with the long pole at 1° (the edge of the thesis
     start range); under the Gruau protocol, from its fixed start.
     """
+    from senmp.config.types import DoublePoleSystemConfig
     from senmp.tasks.double_pole import physics
     from senmp.tasks.double_pole.task import DoublePoleTask
     from senmp.viz.trajectories import double_pole_figure
 
     system = record.config.system
+    assert isinstance(system, DoublePoleSystemConfig)
     task = DoublePoleTask(record.config, record.spec)
     g, i = best_network(record)
     theta1 = None if system.protocol == "gruau" else physics.ONE_DEGREE
