@@ -69,6 +69,10 @@ def test_a_function_run_resumes_with_its_function(files, tmp_path):
             hooks=[_StopAt(5)]).run()
     with pytest.raises(RunError, match=r"Run.resume\(path, fitness=f\)"):
         Run.resume(tmp_path / "cut")
+    done = subprocess.run([sys.executable, "-m", "senmp.cli", "resume", str(tmp_path / "cut")],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1
+    assert "'senmp run' and 'senmp resume' cannot run it" in done.stderr
     again = Run.resume(tmp_path / "cut", fitness=xor_fitness).run()
     assert _strip(again) == _strip(whole)
     for name in ("ensembles.f64", "fitness.f64", "generations.csv"):
