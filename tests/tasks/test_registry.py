@@ -114,6 +114,8 @@ def test_a_broken_io_of_a_third_party_system_is_a_config_error(monkeypatch):
     ({"tag": "other"}, "must declare tag = 'other'"),
     ({"config": NoFeedback}, "NoFeedback declares no 'enablefeedback'"),
     ({"attrs": ECHO.attrs[1:]}, "config fields without an attribute: width"),
+    ({"attrs": (*ECHO.attrs, Attr("depth", "int", 1))}, "attributes without a config field: "
+                                                       "depth"),
 ])
 def test_a_spec_that_cannot_work_is_refused_when_it_is_made(change, problem):
     fields = {"tag": ECHO.tag, "config": ECHO.config, "attrs": ECHO.attrs, "task": ECHO.task,

@@ -139,9 +139,11 @@ def spec_problem(spec: SystemSpec) -> str | None:
     for prop in REQUIRED_PROPERTIES:
         if prop not in names and not hasattr(spec.config, prop):
             return f"its config class {spec.config.__name__} declares no {prop!r}"
-    missing = names - {a.py for a in spec.attrs}
-    if missing:
-        return f"config fields without an attribute: {', '.join(sorted(missing))}"
+    attrs = {a.py for a in spec.attrs}
+    if names - attrs:
+        return f"config fields without an attribute: {', '.join(sorted(names - attrs))}"
+    if attrs - names:
+        return f"attributes without a config field: {', '.join(sorted(attrs - names))}"
     return None
 
 
