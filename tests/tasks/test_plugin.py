@@ -1,7 +1,7 @@
 """A task registered from outside the package, end to end: the example package of
 ``examples/plugin`` found through its ``senmp.tasks`` entry point (a hand-written dist-info on
-PYTHONPATH, as an installed package has), run, interrupted, resumed identically, plotted and
-reported from the command line."""
+PYTHONPATH, as an installed package has), run in two worker processes, interrupted, resumed
+identically, plotted and reported from the command line."""
 
 from __future__ import annotations
 
@@ -60,7 +60,8 @@ def _summary(path: Path) -> dict:
 def test_a_task_from_another_package_runs_resumes_plots_and_reports(plugin, tmp_path):
     env, xml = plugin
     assert "<paritysystem bits='3'" in _senmp(env, "validate", str(xml)).stdout
-    _senmp(env, "run", str(xml), "--seed", "3", "--out", str(tmp_path / "whole"), "--quiet")
+    _senmp(env, "run", str(xml), "--seed", "3", "--out", str(tmp_path / "whole"), "--quiet",
+           "--workers", "2")  # worker processes build the task through its registration
 
     cut = tmp_path / "cut"
     script = textwrap.dedent(f"""
