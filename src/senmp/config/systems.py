@@ -24,10 +24,12 @@ from senmp.config.schema import Attr
 from senmp.config.types import (
     DOUBLE_POLE_ATTRS,
     FUNCTION_ATTRS,
+    GYMNASIUM_ATTRS,
     ROBOT_ATTRS,
     XOR_ATTRS,
     DoublePoleSystemConfig,
     FunctionSystemConfig,
+    GymnasiumSystemConfig,
     RobotServerConfig,
     XorSystemConfig,
 )
@@ -173,6 +175,18 @@ def _robot_io(system: RobotServerConfig, network: NetworkConfig) -> Sizes:
     return Sizes(system.sonarcount + system.bumpers, (2, 4))
 
 
+def _gymnasium_io(system: GymnasiumSystemConfig, network: NetworkConfig) -> Sizes:
+    """The sizes of the environment's spaces (the env is made once, gymnasium imported here)."""
+    from senmp.tasks.gymnasium.spaces import EnvError, network_sizes
+
+    output = next(la for la in network.layers if la.type == "output")
+    try:
+        n_in, n_out, feeds, reads = network_sizes(system, output.function)
+    except EnvError as exc:
+        raise SystemProblem(exc.attribute, str(exc), exc.allowed) from None
+    return Sizes(n_in, (n_out,), feeds, reads)
+
+
 def _function_io(system: FunctionSystemConfig, network: NetworkConfig) -> Sizes:
     return Sizes(system.inputs, (system.outputs,))
 
@@ -200,11 +214,16 @@ BUILTIN_SYSTEMS: dict[str, SystemSpec] = {s.tag: s for s in (
         fitness_figure="senmp.viz.navigation:navigation_fitness_figure",
         log_steps=lambda system: int(system.time)),
     SystemSpec(
+        "gymnasiumsystem", GymnasiumSystemConfig, GYMNASIUM_ATTRS,
+        "senmp.tasks.gymnasium.task:GymnasiumTask", _gymnasium_io,
+        name="gymnasium", fitness_label="fitness: mean return above minreturn"),
+    SystemSpec(
         "functionsystem", FunctionSystemConfig, FUNCTION_ATTRS,
         "senmp.tasks.function:function_task_from_config", _function_io,
         name="fitness function"),
 )}
-"""The systems of the thesis, and ``<functionsystem>`` for a Python fitness function."""
+"""The systems of the thesis, ``<gymnasiumsystem>`` for any Gymnasium environment and
+``<functionsystem>`` for a Python fitness function."""
 
 _REGISTERED: dict[str, SystemSpec] = {}
 _FAILED: dict[str, str] = {}
