@@ -77,8 +77,8 @@ def test_an_unknown_system_element_is_a_file_line_error_listing_the_known_ones()
         loads_config(xml("<nosuchsystem/>"), "f.xml")
     msg = str(err.value)
     assert msg.startswith("f.xml:2: <nosuchsystem>: unknown element inside <controller>")
-    for tag in ("<xorsystem>", "<doublepolesystem>", "<robotserver>", "<functionsystem>",
-                "<senmp>"):
+    for tag in ("<xorsystem>", "<doublepolesystem>", "<robotserver>", "<gymnasiumsystem>",
+                "<functionsystem>", "<senmp>"):
         assert tag in msg
 
 
