@@ -1,7 +1,7 @@
 """Double pole balancing (thesis §7.2): physics, the task and a Gymnasium env.
 
-Importing this package registers the task for ``<doublepolesystem>`` and the Gymnasium
-environment ``senmp/DoublePole-v0``.
+The task of ``<doublepolesystem>`` is registered in ``senmp.config.systems``; importing this
+package registers the Gymnasium environment ``senmp/DoublePole-v0``.
 """
 
 from senmp.tasks.double_pole.env import ENV_ID, DoublePoleEnv, DoublePoleError, register_env
