@@ -74,20 +74,23 @@ class ParityTask(Task):
 
 
 def parity_figure(record):
-    """The outputs of the run's best network for every pattern, against the parity."""
-    from senmp.viz._mpl import new_figure
+    """The outputs of the run's best network for every pattern, against the parity (a plain
+    Matplotlib figure: no pyplot, so no global backend is touched)."""
+    from matplotlib.figure import Figure
+
     from senmp.viz.runs import best_network, ensemble
 
     g, i = best_network(record)
     task = ParityTask(record.config, record.spec)
     out = task.outputs(ensemble(record, g)[i : i + 1])[0]
-    fig = new_figure(6, 3)
+    fig = Figure(figsize=(6, 3), layout="constrained")
     ax = fig.add_subplot()
     ax.bar(np.arange(len(out)) - 0.2, task.targets, width=0.4, label="parity")
     ax.bar(np.arange(len(out)) + 0.2, out, width=0.4, label="network output")
     ax.set_xlabel("input pattern")
     ax.set_title(f"network {i} of generation {g}")
-    ax.legend(loc="upper left", fontsize=8)
+    ax.set_ylim(0, 1.4)
+    ax.legend(loc="upper center", ncols=2, fontsize=8)
     return fig
 
 
