@@ -231,6 +231,7 @@ class Run:
         return summary
 
     def _loop(self, epochs: int) -> None:
+        self.task.prepare()
         evaluator = make_evaluator(self.config, self.task, self.workers, self.backend,
                                    rebuildable=not self.task_given)
         wall0, started = self.state["wall_seconds"], time.perf_counter()
