@@ -106,3 +106,29 @@ def test_a_signal_inside_the_compiler_waits_for_it_to_return():
                 reached = True
         assert reached
     assert signal.getsignal(signal.SIGINT) is before
+
+
+@pytest.mark.parametrize("command", ["run", "resume"])
+def test_a_signal_held_while_the_directory_is_set_up_says_how_to_resume(tmp_path, monkeypatch,
+                                                                         capsys, command):
+    """A Ctrl-C arriving while the run directory is created (or a resume set up) is held until
+    that is done; the run directory then exists, so the message must say how to resume it."""
+    from senmp.cli import main
+    from senmp.run import loop
+
+    out = tmp_path / "d"
+    if command == "resume":
+        assert main(["run", str(XOR), "--epochs", "1", "--seed", "1", "--out", str(out),
+                     "--quiet"]) == 0
+    real_init = loop.Run.__init__
+
+    def init(self, *args, **kwargs):
+        real_init(self, *args, **kwargs)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(loop.Run, "__init__", init)
+    argv = (["run", str(XOR), "--epochs", "2", "--seed", "1", "--out", str(out), "--quiet"]
+            if command == "run" else ["resume", str(out), "--quiet"])
+    assert main(argv) == 130
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.endswith(f"resume with: senmp resume {out}"), last

@@ -114,10 +114,14 @@ def _new_run(task_state: Any = None, **kwargs: Any) -> Any:
     """``Run(**kwargs)``, its directory created whole or not at all despite a signal."""
     from senmp.run import Run
 
-    with interrupts.deferred():
-        run = Run(**kwargs)
-        if task_state is not None and hasattr(run.task, "continue_from"):
-            run.task.continue_from(task_state)
+    run = None
+    try:
+        with interrupts.deferred():
+            run = Run(**kwargs)
+            if task_state is not None and hasattr(run.task, "continue_from"):
+                run.task.continue_from(task_state)
+    except KeyboardInterrupt as exc:  # held until the directory was whole: it exists now
+        raise Interrupted(exc, run, 0) from None
     return run
 
 
@@ -160,8 +164,12 @@ def cmd_resume(args: argparse.Namespace) -> int:
     from senmp.progress import print_summary, system_name
     from senmp.run import Run
 
-    with interrupts.deferred():
-        run = Run.resume(args.dir, workers=args.workers, backend=args.backend)
+    run = None
+    try:
+        with interrupts.deferred():
+            run = Run.resume(args.dir, workers=args.workers, backend=args.backend)
+    except KeyboardInterrupt as exc:  # held until the resume was set up
+        raise Interrupted(exc, run, run.generation if run is not None else 0) from None
     if run.finished:
         print(f"senmp: {args.dir} is finished", file=sys.stderr)
         summary = run.summary()
