@@ -94,7 +94,7 @@ def parity_figure(record):
     return fig
 
 
-SPEC = SystemSpec(
+SYSTEM = SystemSpec(
     tag="paritysystem",
     config=ParitySystemConfig,
     attrs=PARITY_ATTRS,

@@ -27,7 +27,7 @@ def plugin(tmp_path):
     """(environment, experiment file) with the example package importable and declared."""
     project = tomllib.loads((EXAMPLE / "pyproject.toml").read_text())["project"]
     entry_points = project["entry-points"]["senmp.tasks"]
-    assert entry_points == {"paritysystem": "senmp_parity:SPEC"}
+    assert entry_points == {"paritysystem": "senmp_parity:SYSTEM"}
     site = tmp_path / "site"
     info = site / "senmp_example_task-0.1.0.dist-info"
     info.mkdir(parents=True)

@@ -158,7 +158,7 @@ def test_an_entry_point_is_loaded_by_its_tag_once(monkeypatch):
 
 
 @pytest.mark.parametrize("value, problem", [
-    ("senmp_no_such_module_xyz:SPEC", "failed to load (ModuleNotFoundError"),
+    ("senmp_no_such_module_xyz:SYSTEM", "failed to load (ModuleNotFoundError"),
     ("senmp.config.systems:ENTRY_POINT_GROUP", "gives str, not a senmp SystemSpec"),
     ("senmp.config.types:Config", "failed to load (TypeError"),
     ("senmp.config.systems:BUILTIN_SYSTEMS", "gives dict, not a senmp SystemSpec"),
@@ -179,9 +179,9 @@ def test_an_entry_point_naming_another_tag_is_refused(monkeypatch):
     import types
 
     module = types.ModuleType("senmp_test_misnamed_plugin")
-    module.SPEC = ECHO  # type: ignore[attr-defined]
+    module.SYSTEM = ECHO  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, module.__name__, module)
-    _entry_points(monkeypatch, EntryPoint("paritysystem", f"{module.__name__}:SPEC",
+    _entry_points(monkeypatch, EntryPoint("paritysystem", f"{module.__name__}:SYSTEM",
                                           registry.ENTRY_POINT_GROUP))
     with pytest.raises(ConfigError, match="registers <echosystem>, not <paritysystem>"):
         loads_config(xml("<paritysystem/>"), "p.xml")
