@@ -13,8 +13,6 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
-SYSTEM_NAMES = {"xorsystem": "xor", "doublepolesystem": "double pole",
-                "robotserver": "navigation"}
 COMPILING = "compiling kernels…"
 NOT_REACHED = "not reached"
 PLAIN_SECONDS = 10.0  # a plain line at least this often ...
@@ -22,9 +20,12 @@ PLAIN_LINES = 20  # ... and about this many over the whole run
 
 
 def system_name(config: Any) -> str:
-    """The run's label: its system ("xor", "double pole", "navigation")."""
+    """The run's label: its system's registered name ("xor", "double pole", "navigation")."""
+    from senmp.config.systems import find_system
+
     tag = config.system.tag
-    return SYSTEM_NAMES.get(tag, tag)
+    spec = find_system(tag)
+    return spec.title.lower() if spec is not None else tag
 
 
 def clock(seconds: float | None) -> str:

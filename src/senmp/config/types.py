@@ -7,7 +7,7 @@ its configuration read alike; a few properties give the thesis's words for them.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, ClassVar, Protocol
 
 from senmp.config.schema import Attr
 from senmp.search.base import METHOD_NAMES
@@ -106,6 +106,14 @@ ROBOT_ATTRS = (
     Attr("world", "str", None),
     Attr("collisionpenalty", "float", 0.2, low=0, high=1e6),
     Attr("connect", "bool", False, doc="drive the robot server at host:port, not the simulator"),
+)
+FUNCTION_ATTRS = (
+    Attr("inputs", "int", low=1, high=100_000, doc="sensory inputs the function feeds"),
+    Attr("outputs", "int", low=1, high=100_000, doc="output neurons the function reads"),
+    Attr("target", "float", None, low=0, doc="fitness at which a network counts as solved"),
+    Attr("stopifoptimal", "bool", True),
+    Attr("enabletau", "bool", True),
+    Attr("enablefeedback", "bool", True),
 )
 
 GYMNASIUM_ATTRS = (
@@ -251,6 +259,29 @@ class RobotServerConfig:
 
 
 @dataclass(frozen=True)
+class FunctionSystemConfig:
+    """``<functionsystem>``: a Python fitness function ``f(networks) -> (N,)`` (not a thesis
+    system); the file states the network's sizes, the run gives the function."""
+
+    inputs: int
+    outputs: int
+    target: float | None
+    stopifoptimal: bool
+    enabletau: bool
+    enablefeedback: bool
+    tag = "functionsystem"
+
+
+class SystemConfig(Protocol):
+    """What every system configuration declares (see ``senmp.config.systems``)."""
+
+    tag: ClassVar[str]
+    enabletau: bool
+    enablefeedback: bool
+    stopifoptimal: bool
+
+
+@dataclass(frozen=True)
 class GymnasiumSystemConfig:
     """``<gymnasiumsystem>``: any Gymnasium environment (docs/gymnasium.md)."""
 
@@ -265,17 +296,6 @@ class GymnasiumSystemConfig:
     enabletau = True
     enablefeedback = True
     tag = "gymnasiumsystem"
-
-
-SystemConfig = (XorSystemConfig | DoublePoleSystemConfig | RobotServerConfig
-                | GymnasiumSystemConfig)
-
-SYSTEMS: dict[str, tuple[type, tuple[Attr, ...]]] = {
-    "xorsystem": (XorSystemConfig, XOR_ATTRS),
-    "doublepolesystem": (DoublePoleSystemConfig, DOUBLE_POLE_ATTRS),
-    "robotserver": (RobotServerConfig, ROBOT_ATTRS),
-    "gymnasiumsystem": (GymnasiumSystemConfig, GYMNASIUM_ATTRS),
-}
 
 
 @dataclass(frozen=True)
@@ -301,4 +321,5 @@ class Config:
         return replace(self, senmp=replace(self.senmp, **changes))
 
     def with_system(self, **changes: Any) -> Config:
-        return replace(self, system=replace(self.system, **changes))
+        system: Any = self.system  # every system configuration is a frozen dataclass
+        return replace(self, system=replace(system, **changes))

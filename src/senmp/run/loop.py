@@ -10,7 +10,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -24,6 +24,9 @@ from senmp.run.records import CHECKPOINT, LOGS, SUMMARY, RunDirectory
 from senmp.search.base import Search, make_search, restore_search
 from senmp.search.senmp import evaluation_generator, mutation_params
 from senmp.tasks.base import Evaluation, Task, make_task
+
+if TYPE_CHECKING:
+    from senmp.tasks.function import Fitness
 
 
 @dataclass
@@ -47,6 +50,18 @@ class Hook(Protocol):
     def after_generation(self, run: Run, result: GenerationResult) -> None: ...
 
     def end_of_run(self, run: Run, summary: dict[str, Any]) -> None: ...
+
+
+def _task_of(config: Config, spec: NetworkSpec, task: Task | None,
+             fitness: Fitness | None) -> Task:
+    """The given task, a :class:`FunctionTask` of ``fitness``, or the registered system's."""
+    if task is not None and fitness is not None:
+        raise RunError("give a task or a fitness function, not both")
+    if fitness is not None:
+        from senmp.tasks.function import FunctionTask
+
+        return FunctionTask(fitness, config, spec)
+    return task if task is not None else make_task(config, spec)
 
 
 def fresh_seed() -> int:
@@ -77,6 +92,7 @@ class Run:
         hooks: tuple[Hook, ...] | list[Hook] = (),
         initial_population: np.ndarray | None = None,
         task: Task | None = None,
+        fitness: Fitness | None = None,
         _directory: RunDirectory | None = None,
     ) -> None:
         if seed is None:
@@ -84,7 +100,8 @@ class Run:
         self.config = config.with_seed(seed)
         self.seed = seed
         self.spec = NetworkSpec.from_config(self.config.network)
-        self.task = task or make_task(self.config, self.spec)
+        self.task = _task_of(self.config, self.spec, task, fitness)
+        self.task_given = task is not None or fitness is not None  # not rebuilt in workers
         self.workers = workers
         self.backend = backend
         self.hooks = list(hooks)
@@ -108,24 +125,27 @@ class Run:
     # -- resuming ------------------------------------------------------------------------------
     @classmethod
     def resume(cls, path: str | Path, *, workers: int | None = 1, backend: str = "local",
-               hooks: tuple[Hook, ...] | list[Hook] = ()) -> Run:
-        """The run recorded in ``path``, positioned after its last checkpointed generation.
+               hooks: tuple[Hook, ...] | list[Hook] = (), task: Task | None = None,
+               fitness: Fitness | None = None) -> Run:
+        """The run recorded in ``path``, positioned after its last checkpointed generation
+        (a run of a task or fitness function given in Python needs it again).
 
         Takes the directory's lock before reading or cutting anything; a directory whose run
         stopped before its first checkpoint starts again from generation 1 with its seed.
         """
         directory = RunDirectory.open(path)
+        given = {"task": task, "fitness": fitness}
         try:
             if not directory.has_checkpoint():
-                return cls._restart(directory, workers, backend, hooks)
-            return cls._continue(directory, workers, backend, hooks)
+                return cls._restart(directory, workers, backend, hooks, given)
+            return cls._continue(directory, workers, backend, hooks, given)
         except BaseException:
             directory.close()
             raise
 
     @classmethod
     def _restart(cls, directory: RunDirectory, workers: int | None, backend: str,
-                 hooks: tuple[Hook, ...] | list[Hook]) -> Run:
+                 hooks: tuple[Hook, ...] | list[Hook], given: dict[str, Any]) -> Run:
         """A directory with ``config.xml`` but no checkpoint: the run from its beginning."""
         if directory.recorded_generations() > 1:  # records a checkpoint should have covered
             raise RunError(f"{directory.path}: records of several generations but no "
@@ -136,17 +156,17 @@ class Run:
                            f"{CHECKPOINT}; the run cannot be resumed")
         directory.truncate(0)
         return cls(config, seed=config.senmp.seed, workers=workers, backend=backend,
-                   hooks=hooks, _directory=directory)
+                   hooks=hooks, _directory=directory, **given)
 
     @classmethod
     def _continue(cls, directory: RunDirectory, workers: int | None, backend: str,
-                  hooks: tuple[Hook, ...] | list[Hook]) -> Run:
+                  hooks: tuple[Hook, ...] | list[Hook], given: dict[str, Any]) -> Run:
         search_state, run_state, task_state, stored = directory.read_checkpoint()
         config = directory.check_config(stored) if stored is not None else directory.config()
         where = directory.path / CHECKPOINT
         _check_run_state(where, run_state, config, directory.recorded_generations())
         run = cls(config, seed=run_state["seed"], workers=workers, backend=backend,
-                  hooks=hooks, _directory=directory)
+                  hooks=hooks, _directory=directory, **given)
         run.search = _search_from_state(where, search_state, run)
         run.state = {"epochs": None, **run_state}
         try:
@@ -212,7 +232,8 @@ class Run:
 
     def _loop(self, epochs: int) -> None:
         self.task.prepare()
-        evaluator = make_evaluator(self.config, self.task, self.workers, self.backend)
+        evaluator = make_evaluator(self.config, self.task, self.workers, self.backend,
+                                   rebuildable=not self.task_given)
         wall0, started = self.state["wall_seconds"], time.perf_counter()
         try:
             while not self.finished and self.generation < epochs:

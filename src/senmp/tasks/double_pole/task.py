@@ -29,7 +29,7 @@ from senmp.model.codegen import Step, announce_compiling, kernel_module
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
-from senmp.tasks.base import Evaluation, Task, finite_networks, register
+from senmp.tasks.base import Evaluation, Task, finite_networks
 from senmp.tasks.double_pole import gruau, physics
 
 EPISODE = "senmp.tasks.double_pole.episode"
@@ -166,7 +166,6 @@ def pass_mark(setup: Setup) -> int:
     return 0 if setup.long_test_only else gruau.GENERALISATION_PASS
 
 
-@register("doublepolesystem")
 class DoublePoleTask(Task):
     """Double pole balancing with or without velocity information (DPV / DPNV)."""
 

@@ -1,6 +1,6 @@
 """Any Gymnasium environment as an SENMP system (``<gymnasiumsystem>``).
 
-Importing this package registers the task for ``<gymnasiumsystem>``.
+Its registration is the ``gymnasiumsystem`` entry of ``senmp.config.systems.BUILTIN_SYSTEMS``.
 """
 
 from senmp.tasks.gymnasium.task import GymnasiumTask

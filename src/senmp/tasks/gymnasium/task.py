@@ -21,7 +21,7 @@ from senmp.errors import ConfigError
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
-from senmp.tasks.base import Evaluation, Task, register
+from senmp.tasks.base import Evaluation, Task
 from senmp.tasks.gymnasium import spaces
 from senmp.tasks.gymnasium.episodes import (
     EpisodeRunner,
@@ -59,7 +59,6 @@ def _check_sizes(spec: NetworkSpec, runner: EpisodeRunner, source: str | None) -
                               element="gymnasiumsystem")
 
 
-@register("gymnasiumsystem")
 class GymnasiumTask(Task):
     """SENMP networks on a Gymnasium environment (see the module docstring).
 

@@ -21,7 +21,7 @@ from senmp.model.codegen import announce_compiling
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
-from senmp.tasks.base import Evaluation, Task, finite_networks, register
+from senmp.tasks.base import Evaluation, Task, finite_networks
 from senmp.tasks.navigation.robot import NOMAD_UNIT, RobotSpec
 from senmp.tasks.navigation.rosmap import MapError
 from senmp.tasks.navigation.simulator import Simulator
@@ -74,7 +74,6 @@ TURNS = "senmp.tasks.navigation.turns"
 """The template module of the compiled turn loop."""
 
 
-@register("robotserver")
 class NavigationTask(Task):
     """Robot navigation (thesis §7.3)."""
 
