@@ -1,7 +1,7 @@
 """What a run shows while it runs, and the summary it prints at the end.
 
 On a terminal: a Rich bar that keeps the generation count, elapsed time and ETA at any width
-(the fitness statistics shrink or go first) and says "compiling kernels…" until the first
+(the fitness statistics shrink or go first) and says "preparing kernels…" until the first
 generation of this process is evaluated. Elsewhere (CI logs, ``nohup``, SLURM: stderr is not a
 terminal): one plain ``senmp:`` line every few generations or seconds.
 """
@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
-COMPILING = "compiling kernels…"
+COMPILING = "preparing kernels…"  # loaded from the cache, or compiled once per machine
 NOT_REACHED = "not reached"
 PLAIN_SECONDS = 10.0  # a plain line at least this often ...
 PLAIN_LINES = 20  # ... and about this many over the whole run
