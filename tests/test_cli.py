@@ -161,3 +161,18 @@ def test_a_run_from_config_xml_is_labelled_by_its_system(tmp_path):
     assert "senmp: xor generation 2/2" in proc.stderr
     assert "config" not in proc.stderr.split("generation")[0]
     assert re.search(r"system\s+xor", proc.stdout) and "None" not in proc.stdout
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", "X.xml", "--epochs", "1_000"], ["run", "X.xml", "--epochs", "١٠"],
+    ["run", "X.xml", "--workers", "0"], ["sweep", "X.xml", "--epochs", "1e3"],
+    ["analysis", "population", "--runs", "٣"], ["bench", "double-pole", "--runs", "1_0"],
+    ["animate", "D", "--fps", "nan"], ["animate", "D", "--fps", "inf"],
+])
+def test_number_arguments_follow_the_rules_of_the_files(argv, capsys):
+    """Plain ASCII decimals within range, as in the XML (item 13's class on the command line)."""
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith(f"senmp {argv[0]}") and "allowed:" in err[-1], err

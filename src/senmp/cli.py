@@ -25,6 +25,7 @@ from pathlib import Path  # noqa: E402
 from types import ModuleType  # noqa: E402
 from typing import Any  # noqa: E402
 
+from senmp.arguments import at_least, positive  # noqa: E402
 from senmp.errors import ConfigError, SenmpError  # noqa: E402
 
 EXTENSIONS = (
@@ -280,22 +281,9 @@ def _print_sweep(title: str, stats: dict[str, Any]) -> None:
                   f"median {value['median']:10.1f}  (n={value['n']})")
 
 
-def _at_least(low: int) -> Any:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"{value} is too small (at least {low})")
-        return value
-
-    return parse
-
-
-_positive = _at_least(1)
-_workers = _positive
-_seed = _at_least(0)
+_positive = positive
+_workers = positive
+_seed = at_least(0)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable
 from pathlib import Path
 
 from senmp.analysis.chapter8 import ANALYSES, NOT_YET
+from senmp.arguments import at_least
 
 HELP = {"population": "Table 5", "radius": "Table 6, Figs. 45 and 47",
         "normalisation": "Table 7, Figs. 48 and 49", "sigma": "Table 8",
@@ -64,21 +64,6 @@ def cmd_analysis(args: argparse.Namespace) -> int:
     return 0
 
 
-def _at_least(low: int) -> Callable[[str], int]:
-    """An integer argument of at least ``low`` (``senmp.cli`` is not imported from here: under
-    ``python -m senmp.cli`` that would be a second copy of the command module)."""
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"'{text}' is not an integer") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"{value} is too small (at least {low})")
-        return value
-
-    return parse
-
-
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "analysis", help="an analysis of thesis chapter 8 (Tables 5-8, Figs. 45-49)",
@@ -87,22 +72,22 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "directory into --out. Rerunning into the same --out continues it. "
                     + "; ".join(f"{k}: {v}" for k, v in HELP.items()) + ".")
     p.add_argument("name", choices=ANALYSES, metavar="NAME", help=", ".join(ANALYSES))
-    p.add_argument("--runs", type=_at_least(1),
+    p.add_argument("--runs", type=at_least(1),
                    help="runs per value (default: the thesis's, 10 or 20; symmetry 1)")
-    p.add_argument("--seed0", type=_at_least(0), default=1,
+    p.add_argument("--seed0", type=at_least(0), default=1,
                    help="first seed; the runs of every value use seeds seed0…seed0+runs-1")
     p.add_argument("--values", type=_list, metavar="LIST",
                    help="the table's values, e.g. 2,4,8 (population), 0,0.3,F2 (radius), "
                         "none,theta,theta+phi (normalisation), 0.025,0.125 (sigma σ²)")
     p.add_argument("--systems", type=_systems, metavar="LIST",
                    help="dpv,dpnv for normalisation and sigma (default both)")
-    p.add_argument("--epochs", type=_at_least(1),
+    p.add_argument("--epochs", type=at_least(1),
                    help="generations per run (default 1,000, as the thesis)")
-    p.add_argument("--configs", type=_at_least(2), metavar="N",
+    p.add_argument("--configs", type=at_least(2), metavar="N",
                    help="population size (default: the thesis file's; not for population)")
     p.add_argument("--examples", type=Path, metavar="DIR",
                    help="directory of the thesis files dpv.xml, dpnv.xml, navigation.xml")
-    p.add_argument("--workers", type=_at_least(1),
+    p.add_argument("--workers", type=at_least(1),
                    help="runs at once (default: all cores; with ray: as many tasks in flight)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="a local process pool, or Ray tasks on the cluster RAY_ADDRESS names")

@@ -6,14 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from senmp.arguments import positive
 from senmp.errors import SenmpError
-
-
-def _positive(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError("must be at least 1")
-    return value
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -29,22 +23,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--preset", default="dpv",
                    help="preset name, a comma list, or 'all' (default: dpv)")
-    p.add_argument("--runs", type=_positive, default=10, help="SENMP runs (default 10)")
+    p.add_argument("--runs", type=positive, default=10, help="SENMP runs (default 10)")
     p.add_argument("--seed0", type=int, default=1, help="first seed (default 1)")
-    p.add_argument("--workers", type=_positive, default=1,
+    p.add_argument("--workers", type=positive, default=1,
                    help="evaluation processes per SENMP run (default 1)")
-    p.add_argument("--epochs", type=_positive, help="maximum generations (default: the file's)")
+    p.add_argument("--epochs", type=positive, help="maximum generations (default: the file's)")
     p.add_argument("--peers", default="",
                    help="comma list of peers: neat, cma, cosyne (default none)")
-    p.add_argument("--peer-runs", type=_positive, default=10, help="runs per peer (default 10)")
-    p.add_argument("--peer-max-evaluations", type=_positive, default=100_000,
+    p.add_argument("--peer-runs", type=positive, default=10, help="runs per peer (default 10)")
+    p.add_argument("--peer-max-evaluations", type=positive, default=100_000,
                    help="evaluation budget of a peer run (default 100000)")
     p.add_argument("--cma-hidden", type=int,
                    help="CMA-ES and CoSyNE network: hidden units (default 2 with velocities, "
                         "3 without)")
     p.add_argument("--cma-sigma0", type=float, default=1.0, help="CMA-ES initial step size")
-    p.add_argument("--cma-popsize", type=_positive, help="CMA-ES population (default: cma's)")
-    p.add_argument("--neat-pop-size", type=_positive,
+    p.add_argument("--cma-popsize", type=positive, help="CMA-ES population (default: cma's)")
+    p.add_argument("--neat-pop-size", type=positive,
                    help="neat-python population (default: the NEAT paper's, 150 or 1000)")
     p.add_argument("--examples", type=Path, help="directory of the thesis files")
     p.add_argument("--out", type=Path, default=Path("bench/results/double-pole"),
@@ -54,7 +48,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_double_pole)
     from senmp.bench.gymnasium import add_parser as add_gymnasium
 
-    add_gymnasium(sub, _positive)
+    add_gymnasium(sub, positive)
 
 
 def cmd_double_pole(args: argparse.Namespace) -> int:

@@ -13,6 +13,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from senmp.arguments import positive, positive_float
 from senmp.errors import RunError, SenmpError
 from senmp.viz.generations import parse_generations
 
@@ -22,20 +23,6 @@ def _generations(text: str) -> list[int]:
         return parse_generations(text)
     except SenmpError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
-
-
-def _positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError("must be at least 1")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    value = float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError("must be positive")
-    return value
 
 
 def _frame_size(text: str) -> int:
@@ -139,9 +126,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("run_dir", metavar="RUN_DIR")
     p.add_argument("--out", metavar="STEM",
                    help="output path without suffix (default: RUN_DIR/figures/migration)")
-    p.add_argument("--frames", type=_positive_int, default=120,
+    p.add_argument("--frames", type=positive, default=120,
                    help="generations shown, evenly spread (default: 120)")
-    p.add_argument("--fps", type=_positive_float, default=10.0, help="frames per second")
+    p.add_argument("--fps", type=positive_float, default=10.0, help="frames per second")
     p.add_argument("--framing", choices=("follow", "fixed"), default="follow",
                    help="follow: each frame fitted to its cloud; fixed: one frame for the run")
     p.add_argument("--size", type=_frame_size, default=560,
@@ -156,7 +143,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="HTML file (default: RUN_DIR/report.html; ./report.html for several)")
     p.add_argument("--generations", type=_generations, metavar="LIST",
                    help="generations of the neuron-distribution snapshots")
-    p.add_argument("--frames", type=_positive_int, default=48,
+    p.add_argument("--frames", type=positive, default=48,
                    help="frames of the embedded animation (default: 48)")
     p.add_argument("--no-animation", action="store_true", help="leave the animation out")
     p.set_defaults(func=cmd_report)

@@ -1,0 +1,32 @@
+"""Number arguments of the command line, read by the same rules as the experiment files: plain
+ASCII decimals (no ``1_000``, ``١٠``, ``nan`` or ``inf``) within a range, one message each."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+
+from senmp.config.schema import Attr
+
+
+def _typed(attr: Attr) -> Callable[[str], int | float]:
+    def parse(text: str) -> int | float:
+        try:
+            return attr.parse(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(f"{exc} ({attr.allowed()})") from None
+
+    return parse
+
+
+def at_least(low: int) -> Callable[[str], int]:
+    """An integer of at least ``low``."""
+    return _typed(Attr("value", "int", low=low))  # type: ignore[return-value]
+
+
+def positive_float(text: str) -> float:
+    """A finite number greater than 0."""
+    return float(_typed(Attr("value", "float", low=0, low_open=True))(text))
+
+
+positive = at_least(1)
