@@ -181,6 +181,13 @@ def _double_pole_io(system: DoublePoleSystemConfig, network: NetworkConfig) -> S
 def _robot_io(system: RobotServerConfig, network: NetworkConfig) -> Sizes:
     if system.bumpers not in (0, 2, 4):
         raise SystemProblem("bumpers", f"{system.bumpers} bumpers", "allowed: 0, 2 or 4")
+    if bool(system.nextworld) != (system.changeafter > 0):
+        raise SystemProblem("changeafter" if system.nextworld else "nextworld",
+                            "a world change needs both nextworld and changeafter",
+                            "allowed: both, or neither")
+    if system.nextworld and system.connect:
+        raise SystemProblem("nextworld", "the robot server's world cannot be changed from here",
+                            "allowed: with the embedded simulator (connect='false')")
     return Sizes(system.sonarcount + system.bumpers, (2, 4))
 
 

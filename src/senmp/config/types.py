@@ -106,6 +106,9 @@ ROBOT_ATTRS = (
     Attr("world", "str", None),
     Attr("collisionpenalty", "float", 0.2, low=0, high=1e6),
     Attr("connect", "bool", False, doc="drive the robot server at host:port, not the simulator"),
+    Attr("nextworld", "str", None, doc="the world the run moves to after changeafter generations"),
+    Attr("changeafter", "int", 0, low=0, high=10_000_000,
+         doc="generations in world before the change to nextworld (0: no change)"),
 )
 FUNCTION_ATTRS = (
     Attr("inputs", "int", low=1, high=100_000, doc="sensory inputs the function feeds"),
@@ -252,6 +255,8 @@ class RobotServerConfig:
     world: str | None
     collisionpenalty: float
     connect: bool = False
+    nextworld: str | None = None
+    changeafter: int = 0
     enabletau = True
     enablefeedback = True
     stopifoptimal = False

@@ -148,4 +148,16 @@ def navigation_fitness_figure(series: Sequence[Series], runs: Sequence[RunRecord
 
     right = ax.secondary_yaxis("right", functions=(to_units, to_metres))
     right.set_ylabel("Nomad units (0.1 inch)")
+    mark_world_changes(ax, runs)
     return fig
+
+
+def mark_world_changes(ax: Any, runs: Sequence[RunRecord]) -> None:
+    """A dashed vertical line at the first generation of each run's next world (Fig. 44)."""
+    changes = set()
+    for run in runs:
+        world = run.generations.get("world")
+        if world is not None and len(world) and (np.asarray(world) > 0).any():
+            changes.add(int(np.asarray(run.generations["generation"])[np.argmax(world)]))
+    for g in sorted(changes):
+        ax.axvline(g, color="0.4", linestyle="--", linewidth=1.0, label=f"world change ({g})")

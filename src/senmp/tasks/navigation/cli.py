@@ -120,17 +120,19 @@ def configure_run(args: argparse.Namespace, config: Config) -> Config:
 
 
 def _anchor_world(config: Config) -> Config:
-    """A world file named in the experiment file, relative to that file, as an absolute path
-    (so that the run directory's copy of the configuration finds it too)."""
+    """World files named in the experiment file (``world``, ``nextworld``), relative to that
+    file, as absolute paths (so that the run directory's copy of the configuration finds them)."""
     system = config.system
-    if not isinstance(system, RobotServerConfig) or not system.world or system.connect:
+    if not isinstance(system, RobotServerConfig) or system.connect:
         return config
     from senmp.tasks.navigation.world import shipped_worlds
 
-    if system.world in shipped_worlds() or Path(system.world).is_absolute():
-        return config
     base = Path(config.source).parent if config.source else Path.cwd()
-    candidate = base / system.world
-    if candidate.exists():
-        return config.with_system(world=str(candidate.resolve()))
+    for key in ("world", "nextworld"):
+        name = getattr(config.system, key)
+        if not name or name in shipped_worlds() or Path(name).is_absolute():
+            continue
+        candidate = base / name
+        if candidate.exists():
+            config = config.with_system(**{key: str(candidate.resolve())})
     return config

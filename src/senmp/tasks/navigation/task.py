@@ -62,12 +62,17 @@ def make_robot(config: Config, spec: NetworkSpec, world: World | None = None) ->
 
         return RemoteRobot(system.host, system.port, robot)
     if world is None:
-        try:
-            world = load_world(system.world)
-        except (WorldError, MapError) as exc:
-            raise ConfigError(config.source or "<config>", None, str(exc), element="robotserver",
-                              attribute="world") from None
+        world = configured_world(config, "world")
     return Simulator(world, robot)
+
+
+def configured_world(config: Config, attribute: str) -> World:
+    """The world a ``<robotserver>`` attribute (``world`` or ``nextworld``) names."""
+    try:
+        return load_world(getattr(config.system, attribute))
+    except (WorldError, MapError) as exc:
+        raise ConfigError(config.source or "<config>", None, str(exc), element="robotserver",
+                          attribute=attribute) from None
 
 
 TURNS = "senmp.tasks.navigation.turns"
@@ -94,6 +99,12 @@ class NavigationTask(Task):
         self.log_potentials = config.senmp.enablenodeactionpotentiallog
         self.v = np.zeros(spec.n)
         self.y = np.zeros(spec.n)
+        #: generations evaluated so far, and the world they are in (0: ``world``, 1:
+        #: ``nextworld``, entered after ``changeafter`` generations)
+        self.generation = 0
+        self.world_index = 0
+        self.next_world = (configured_world(config, "nextworld")
+                           if system.nextworld and robot is None else None)
         if isinstance(self.robot, Simulator):
             self.kernels = spec.kernels(TURNS)
 
@@ -148,7 +159,17 @@ class NavigationTask(Task):
 
     # -- the Task interface ------------------------------------------------------------------------
 
+    def change_world(self) -> None:
+        """Move to ``nextworld``: the robot at its start pose, the neurons as they were."""
+        assert self.next_world is not None
+        self.robot = Simulator(self.next_world, self.robot.robot)
+        self.world_index = 1
+
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None = None) -> Evaluation:
+        if (self.next_world is not None and self.world_index == 0
+                and self.generation >= self.system.changeafter):
+            self.change_world()
+        self.generation += 1
         start_v, start_y, start_robot = self.v.copy(), self.y.copy(), robot_state(self.robot)
         turns = self.drive(population)
         extras = {"distance": turns.distance, "onsets": turns.onsets.astype(np.float64),
@@ -174,7 +195,7 @@ class NavigationTask(Task):
             "reached_goal": float(ex["homed"].sum()),
             "start_x": float(first[0]), "start_y": float(first[1]),
             "start_heading": float(first[2]),
-        }
+        } | ({"world": float(self.world_index)} if self.next_world is not None else {})
 
     def take_over(self, v: np.ndarray, y: np.ndarray, robot: np.ndarray) -> None:
         """Put the neurons and the robot in a recorded start state (``start_v``, ``start_y``,
@@ -185,13 +206,20 @@ class NavigationTask(Task):
     def state_dict(self) -> dict[str, Any]:
         state: dict[str, Any] = {f"robot_{k}": v for k, v in self.robot.state_dict().items()}
         state.update(v=self.v.copy(), y=self.y.copy(), world=self.world.fingerprint,
-                     world_name=self.world.name)
+                     world_name=self.world.name, generation=self.generation,
+                     world_index=self.world_index)
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if not state:
             return
         self._load_neurons(state)
+        self.generation = int(state.get("generation", 0))
+        if int(state.get("world_index", 0)) == 1 and self.world_index == 0:
+            if self.next_world is None:
+                raise RunError("the saved state is in the next world, this configuration "
+                               "names none")
+            self.change_world()
         self.robot.load_state_dict({k[6:]: v for k, v in state.items() if k.startswith("robot_")})
 
     def continue_from(self, state: dict[str, Any]) -> None:
