@@ -188,7 +188,12 @@ def _robot_io(system: RobotServerConfig, network: NetworkConfig) -> Sizes:
     if system.nextworld and system.connect:
         raise SystemProblem("nextworld", "the robot server's world cannot be changed from here",
                             "allowed: with the embedded simulator (connect='false')")
-    return Sizes(system.sonarcount + system.bumpers, (2, 4))
+    if system.infrared and system.connect:
+        raise SystemProblem("infrared", "the robot server reports no infrared readings",
+                            "allowed: with the embedded simulator (connect='false')")
+    feeds = (f"{system.sonarcount} sonars, {system.infrared} infrared, {system.bumpers} "
+             f"bumpers" if system.infrared else "")
+    return Sizes(system.sonarcount + system.infrared + system.bumpers, (2, 4), feeds)
 
 
 def _gymnasium_io(system: GymnasiumSystemConfig, network: NetworkConfig) -> Sizes:

@@ -109,6 +109,8 @@ ROBOT_ATTRS = (
     Attr("nextworld", "str", None, doc="the world the run moves to after changeafter generations"),
     Attr("changeafter", "int", 0, low=0, high=10_000_000,
          doc="generations in world before the change to nextworld (0: no change)"),
+    Attr("infrared", "int", 0, low=0, high=16,
+         doc="front infrared proximity sensors (0.5 m), inputs after the sonars"),
 )
 FUNCTION_ATTRS = (
     Attr("inputs", "int", low=1, high=100_000, doc="sensory inputs the function feeds"),
@@ -257,6 +259,7 @@ class RobotServerConfig:
     connect: bool = False
     nextworld: str | None = None
     changeafter: int = 0
+    infrared: int = 0
     enabletau = True
     enablefeedback = True
     stopifoptimal = False

@@ -252,6 +252,20 @@ def normalise(distances, saturation, close_high, out, offset):
             out[offset + i] = d / saturation
 
 
+@njit(cache=True)
+def proximity(distances, ir_range, contact, out, offset):
+    """Infrared inputs ``out[offset:offset+len]`` from distances (m): ``contact / d``, 1 within
+    ``contact`` of the rim, 0 at ``ir_range`` and beyond (no reflection) (docs/decisions.md)."""
+    for i in range(distances.shape[0]):
+        d = distances[i]
+        if d >= ir_range:
+            out[offset + i] = 0.0
+        elif d <= contact:
+            out[offset + i] = 1.0
+        else:
+            out[offset + i] = contact / d
+
+
 def segment_distance(px: float, py: float, segs: np.ndarray) -> np.ndarray:
     """Distances from a point to every segment (NumPy; for loaders and checks)."""
     p = np.array([px, py])

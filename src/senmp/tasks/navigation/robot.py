@@ -22,6 +22,8 @@ RING_SONARS = 16
 SONAR_SPACING = 2 * math.pi / RING_SONARS  # 22.5 degrees
 SONAR_HALF_CONE = math.radians(12.5)
 SONAR_MAX_RANGE = 3.5
+IR_RANGE = 0.5  # m; short-range infrared proximity sensors (**D**, docs/decisions.md)
+IR_CONTACT = 0.05  # m; an infrared reading is 1 this close to the rim and contact / d beyond
 CONTROL_PERIOD = 0.1  # the 10 Hz sonar cycle
 NOMAD_UNIT = 0.00254  # one Nomad length unit, 0.1 inch, in metres
 DEFAULT_RAYS = 5
@@ -51,6 +53,16 @@ def front_sonar_indices(count: int) -> np.ndarray:
 
 def sonar_angles(count: int) -> np.ndarray:
     """Mounting angles (rad) of the ``count`` front sonars, rightmost first."""
+    return front_sonar_indices(count) * SONAR_SPACING
+
+
+def infrared_angles(count: int) -> np.ndarray:
+    """Angles (rad) of the ``count`` front infrared sensors, rightmost first: the ring's 22.5°
+    spacing, laid out as the sonars (9 sensors: −90°…+90°); each reads along one ray."""
+    if not 0 <= count <= RING_SONARS:
+        raise RobotError(f"infrared {count} is outside 0..{RING_SONARS}")
+    if count == 0:
+        return np.zeros(0)
     return front_sonar_indices(count) * SONAR_SPACING
 
 
@@ -94,9 +106,12 @@ class RobotSpec:
     closehighmeasurements: bool = False
     rays: int = DEFAULT_RAYS
     outputs: int = 2
+    infrared: int = 0
 
     def __post_init__(self) -> None:
         front_sonar_indices(self.sonarcount)
+        if self.infrared:
+            infrared_angles(self.infrared)
         bumper_sectors(self.bumpers)
         ray_offsets(self.rays)
         if not 0 < self.sonarrange <= 100:
@@ -113,7 +128,8 @@ class RobotSpec:
         """The robot of a ``<robotserver>`` configuration."""
         return cls(sonarcount=system.sonarcount, bumpers=system.bumpers, maxspeed=system.maxspeed,
                    sonarrange=system.sonarrange,
-                   closehighmeasurements=system.closehighmeasurements, rays=rays, outputs=outputs)
+                   closehighmeasurements=system.closehighmeasurements, rays=rays, outputs=outputs,
+                   infrared=system.infrared)
 
     @property
     def max_wheel_speed(self) -> float:
@@ -127,7 +143,7 @@ class RobotSpec:
 
     @property
     def n_inputs(self) -> int:
-        return self.sonarcount + self.bumpers
+        return self.sonarcount + self.infrared + self.bumpers
 
     def describe(self) -> dict[str, object]:
         """The robot description of the protocol's ``hello`` reply (docs/robot-protocol.md)."""
@@ -140,5 +156,7 @@ class RobotSpec:
             "sonar_angles_rad": [float(a) for a in sonar_angles(self.sonarcount)],
             "sonar_half_cone_rad": SONAR_HALF_CONE,
             "sonar_range_m": self.saturation_range,
+            "infrared_angles_rad": [float(a) for a in infrared_angles(self.infrared)],
+            "infrared_range_m": IR_RANGE,
             "bumper_sectors_rad": [[float(a), float(b)] for a, b in bumper_sectors(self.bumpers)],
         }

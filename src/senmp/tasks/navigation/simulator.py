@@ -11,14 +11,25 @@ import math
 
 import numpy as np
 
-from senmp.tasks.navigation.geometry import CONTACT_TOL, MAX_SUBSTEP, drive, normalise, sense
+from senmp.tasks.navigation.geometry import (
+    CONTACT_TOL,
+    MAX_SUBSTEP,
+    drive,
+    normalise,
+    proximity,
+    sense,
+    sonar_scan,
+)
 from senmp.tasks.navigation.robot import (
     CONTROL_PERIOD,
+    IR_CONTACT,
+    IR_RANGE,
     RADIUS,
     WHEEL_BASE,
     RobotError,
     RobotSpec,
     bumper_sectors,
+    infrared_angles,
     ray_offsets,
     sonar_angles,
 )
@@ -43,7 +54,11 @@ class Simulator:
         self.offsets = ray_offsets(self.robot.rays)
         self.sectors = bumper_sectors(self.robot.bumpers)
         self.max_range = self.robot.saturation_range
-        self.reach = RADIUS + max(self.max_range, MAX_SUBSTEP) + CONTACT_TOL
+        self.ir_angles = infrared_angles(self.robot.infrared)
+        self.ir_offsets = np.zeros(1)  # one ray per infrared sensor
+        self.ir_range = IR_RANGE if self.robot.infrared else 0.0
+        self.ir_distances = np.zeros(self.robot.infrared)
+        self.reach = RADIUS + max(self.max_range, self.ir_range, MAX_SUBSTEP) + CONTACT_TOL
         self.pose = np.zeros(3)
         self.cull = np.zeros(3)
         self.local = np.zeros(max(1, self.segs.shape[0]), dtype=np.int64)
@@ -69,9 +84,14 @@ class Simulator:
         self.flags[0] = 1 if touching else 0
 
     def _sense(self) -> bool:
-        return bool(sense(self.pose, RADIUS, self.reach, self.segs, self.cull, self.local,
-                          self.nloc, self.angles, self.offsets, self.max_range, self.sectors,
-                          self.distances, self.bumpers))
+        touching = bool(sense(self.pose, RADIUS, self.reach, self.segs, self.cull, self.local,
+                              self.nloc, self.angles, self.offsets, self.max_range, self.sectors,
+                              self.distances, self.bumpers))
+        if self.robot.infrared:
+            sonar_scan(self.pose[0], self.pose[1], self.pose[2], self.segs, self.local,
+                       self.nloc[0], self.ir_angles, self.ir_offsets, RADIUS, self.ir_range,
+                       self.ir_distances)
+        return touching
 
     @property
     def touching(self) -> bool:
@@ -102,10 +122,12 @@ class Simulator:
         return self.distances.copy()
 
     def inputs(self) -> np.ndarray:
-        """The network's sensory inputs now: normalised sonars, then the bumpers."""
+        """The network's sensory inputs now: normalised sonars, infrared readings, bumpers."""
         out = np.zeros(self.robot.n_inputs)
         normalise(self.distances, self.max_range, self.robot.closehighmeasurements, out, 0)
-        out[self.robot.sonarcount:] = self.bumpers
+        n_s = self.robot.sonarcount
+        proximity(self.ir_distances, self.ir_range, IR_CONTACT, out, n_s)
+        out[n_s + self.robot.infrared:] = self.bumpers
         return out
 
     def step(self, left: float, right: float, dt: float = CONTROL_PERIOD) -> int:

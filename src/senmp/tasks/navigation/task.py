@@ -153,8 +153,8 @@ class NavigationTask(Task):
                   sim.reach, sim.angles, sim.offsets, sim.max_range,
                   sim.robot.closehighmeasurements, sim.sectors, sim.robot.max_wheel_speed,
                   out_slice.start, out_slice.stop - out_slice.start, goal, start,
-                  node_y, node_v, path, out.fitness, out.distance, out.onsets, out.steps,
-                  out.homed, out.start_pose, out.nonfinite)
+                  sim.ir_angles, sim.ir_range, node_y, node_v, path, out.fitness, out.distance,
+                  out.onsets, out.steps, out.homed, out.start_pose, out.nonfinite)
         sim.distances[:] = sim.sonar_distances()
 
     # -- the Task interface ------------------------------------------------------------------------

@@ -23,9 +23,10 @@ from senmp.tasks.navigation.geometry import (
     drive,
     ensure_local,
     normalise,
+    proximity,
     sonar_scan,
 )
-from senmp.tasks.navigation.robot import CONTROL_PERIOD, RADIUS, WHEEL_BASE
+from senmp.tasks.navigation.robot import CONTROL_PERIOD, IR_CONTACT, RADIUS, WHEEL_BASE
 
 
 def turn_fitness(distance: float | np.ndarray, onsets: int | np.ndarray,
@@ -87,7 +88,7 @@ def step(wf, wr, tau, v, y, inputs):
 @njit(cache=True)
 def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
               pose, flags, bumpers, cull, local, nloc, segs, reach, angles, offsets, max_range,
-              close_high, sectors, top_speed, out0, n_out, goal, start,
+              close_high, sectors, top_speed, out0, n_out, goal, start, ir_angles, ir_range,
               log_y, log_v, trace,
               fitness, distance, onsets, taken, homed, start_pose, nonfinite):
     """Drive every network of the ensemble in order; results into the ``(N,)`` output arrays.
@@ -105,8 +106,11 @@ def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
     size = wf.shape[0]
     n_s = angles.shape[0]
     n_b = sectors.shape[0]
-    inputs = np.zeros(n_s + n_b)
+    n_ir = ir_angles.shape[0]
+    inputs = np.zeros(n_s + n_ir + n_b)
     dist = np.zeros(n_s)
+    ir_dist = np.zeros(n_ir)
+    ir_ray = np.zeros(1)
     want_y = log_y.shape[0] > 0
     want_v = log_v.shape[0] > 0
     want_trace = trace.shape[0] > 0
@@ -129,8 +133,12 @@ def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
             sonar_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], angles, offsets, RADIUS,
                        max_range, dist)
             normalise(dist, max_range, close_high, inputs, 0)
+            if n_ir > 0:
+                sonar_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], ir_angles, ir_ray,
+                           RADIUS, ir_range, ir_dist)
+                proximity(ir_dist, ir_range, IR_CONTACT, inputs, n_s)
             for k in range(n_b):
-                inputs[n_s + k] = bumpers[k]
+                inputs[n_s + n_ir + k] = bumpers[k]
             step(wf[i], wr[i], tau[i], v, y, inputs)
             if not _outputs_finite(y, out0, n_out):
                 nonfinite[i] = True
