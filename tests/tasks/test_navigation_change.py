@@ -77,3 +77,14 @@ def test_the_fitness_figure_marks_the_change(tmp_path):
     mark_world_changes(ax, [load_run(tmp_path / "a")])
     lines = [line for line in ax.get_lines() if "world change" in str(line.get_label())]
     assert len(lines) == 1 and list(lines[0].get_xdata()) == [3, 3]
+
+
+def test_a_replay_after_the_change_is_exact_in_the_new_world(tmp_path):
+    from senmp.viz.navigation import replay_generation
+
+    Run(config(), seed=3, out=tmp_path / "a").run()
+    rec = load_run(tmp_path / "a")
+    for g in (2, 3, 4):
+        _, turns, task = replay_generation(rec, g)
+        assert task.world.name == ("corridor-turns" if g == 2 else "corridor-obstacles")
+        assert np.array_equal(turns.fitness, rec.fitness[g - 1])

@@ -68,11 +68,12 @@ def replay_generation(record: RunRecord, generation: int, task=None):  # -> (Tra
     from senmp.tasks.navigation import NavigationTask, Simulator, load_world
     from senmp.tasks.navigation.task import robot_of
 
-    if task is None:
-        world = load_world(getattr(record.config.system, "world", None))
-        robot = Simulator(world, robot_of(record.config, record.spec))
-        task = NavigationTask(record.config, record.spec, robot=robot)
     i = generation - 1
+    name = world_of(record, generation)
+    if task is None or getattr(task, "replay_world", None) != name:
+        robot = Simulator(load_world(name), robot_of(record.config, record.spec))
+        task = NavigationTask(record.config, record.spec, robot=robot)
+        task.replay_world = name  # type: ignore[attr-defined]
     if replay_is_exact(record, generation):
         task.take_over(*(np.array(_log(record, k)[i]) for k in TAKE_OVER_LOGS))
     else:
@@ -88,6 +89,15 @@ def replay_generation(record: RunRecord, generation: int, task=None):  # -> (Tra
     turns = task.drive(ensemble(record, generation), trace=True)
     positions, handovers = join_turns(turns.trace, turns.steps)
     return Trace(positions=positions, handovers=handovers), turns, task
+
+
+def world_of(record: RunRecord, generation: int) -> str | None:
+    """The world ``generation`` drove in: ``nextworld`` once the run's ``world`` column says so."""
+    system = record.config.system
+    column = record.generations.get("world")
+    if column is not None and len(column) >= generation and column[generation - 1] > 0:
+        return str(getattr(system, "nextworld", None))
+    return getattr(system, "world", None)
 
 
 def _log(record: RunRecord, key: str) -> np.ndarray:
