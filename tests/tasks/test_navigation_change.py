@@ -88,3 +88,24 @@ def test_a_replay_after_the_change_is_exact_in_the_new_world(tmp_path):
         _, turns, task = replay_generation(rec, g)
         assert task.world.name == ("corridor-turns" if g == 2 else "corridor-obstacles")
         assert np.array_equal(turns.fitness, rec.fitness[g - 1])
+
+
+def test_the_flags_make_the_same_run_as_the_attributes(tmp_path, capsys):
+    from senmp.cli import main
+
+    exp = tmp_path / "nav.xml"
+    text = THESIS.read_text().replace("configs='48'", "configs='4'")
+    exp.write_text(text.replace("time='200'", "time='30' world='corridor-turns'"))
+    flags = ["--next-world", "corridor-obstacles", "--change-after", "2"]
+    assert main(["run", str(exp), "--epochs", "4", "--seed", "3", *flags, "--out",
+                 str(tmp_path / "f"), "--quiet"]) == 0
+    Run(config(), seed=3, out=tmp_path / "a").run()
+    f, a = load_run(tmp_path / "f"), load_run(tmp_path / "a")
+    assert np.array_equal(f.fitness, a.fitness)
+    assert list(f.generations["world"]) == [0, 0, 1, 1]
+    for bad in (flags[:2], flags[2:], ["--next-world", "nowhere", "--change-after", "2"],
+                [*flags, "--connect"]):
+        code = main(["run", str(exp), *bad, "--out", str(tmp_path / "x"), "--quiet"])
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1 and err.startswith("senmp:")
+    assert not (tmp_path / "x").exists()

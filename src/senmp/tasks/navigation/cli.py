@@ -96,9 +96,43 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--connect", action="store_true",
                         help="navigation: drive the robot server at the file's <robotserver> "
                              "host and port instead of the embedded simulator")
+    parser.add_argument("--next-world", metavar="W",
+                        help="navigation: move to world W after --change-after generations "
+                             "(the nextworld attribute)")
+    parser.add_argument("--change-after", metavar="G", type=int,
+                        help="navigation: generations before the change to --next-world "
+                             "(the changeafter attribute)")
 
 
 def configure_run(args: argparse.Namespace, config: Config) -> Config:
+    """The configuration with the navigation flags applied (``--world``, ``--connect``,
+    ``--next-world``, ``--change-after``)."""
+    return _world_change(args, _configure_world(args, config))
+
+
+def _world_change(args: argparse.Namespace, config: Config) -> Config:
+    """``--next-world W --change-after G``: a world change within the run (docs/navigation.md)."""
+    nxt: str | None = getattr(args, "next_world", None)
+    after: int | None = getattr(args, "change_after", None)
+    if nxt is None and after is None:
+        return config
+    if not isinstance(config.system, RobotServerConfig):
+        raise SenmpError(f"--next-world applies to navigation experiments (<robotserver>), "
+                         f"not <{config.system.tag}>")
+    if nxt is None or after is None or after < 1:
+        raise SenmpError("--next-world and --change-after (a generation count >= 1) come "
+                         "together")
+    if config.system.connect:
+        raise SenmpError("--next-world changes the embedded simulator's world, not the robot "
+                         "server's (--connect)")
+    from senmp.tasks.navigation.world import load_world, shipped_worlds
+
+    load_world(nxt)  # fails here, before the run directory exists
+    name = nxt if nxt in shipped_worlds() else str(Path(nxt).resolve())
+    return config.with_system(nextworld=name, changeafter=after)
+
+
+def _configure_world(args: argparse.Namespace, config: Config) -> Config:
     world: str | None = getattr(args, "world", None)
     connect = getattr(args, "connect", False)
     if not (world or connect):
