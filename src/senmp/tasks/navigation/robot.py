@@ -156,7 +156,5 @@ class RobotSpec:
             "sonar_angles_rad": [float(a) for a in sonar_angles(self.sonarcount)],
             "sonar_half_cone_rad": SONAR_HALF_CONE,
             "sonar_range_m": self.saturation_range,
-            "infrared_angles_rad": [float(a) for a in infrared_angles(self.infrared)],
-            "infrared_range_m": IR_RANGE,
             "bumper_sectors_rad": [[float(a), float(b)] for a, b in bumper_sectors(self.bumpers)],
         }
