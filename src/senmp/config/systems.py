@@ -181,7 +181,19 @@ def _double_pole_io(system: DoublePoleSystemConfig, network: NetworkConfig) -> S
 def _robot_io(system: RobotServerConfig, network: NetworkConfig) -> Sizes:
     if system.bumpers not in (0, 2, 4):
         raise SystemProblem("bumpers", f"{system.bumpers} bumpers", "allowed: 0, 2 or 4")
-    return Sizes(system.sonarcount + system.bumpers, (2, 4))
+    if bool(system.nextworld) != (system.changeafter > 0):
+        raise SystemProblem("changeafter" if system.nextworld else "nextworld",
+                            "a world change needs both nextworld and changeafter",
+                            "allowed: both, or neither")
+    if system.nextworld and system.connect:
+        raise SystemProblem("nextworld", "the robot server's world cannot be changed from here",
+                            "allowed: with the embedded simulator (connect='false')")
+    if system.infrared and system.connect:
+        raise SystemProblem("infrared", "the robot server reports no infrared readings",
+                            "allowed: with the embedded simulator (connect='false')")
+    feeds = (f"{system.sonarcount} sonars, {system.infrared} infrared, {system.bumpers} "
+             f"bumpers" if system.infrared else "")
+    return Sizes(system.sonarcount + system.infrared + system.bumpers, (2, 4), feeds)
 
 
 def _gymnasium_io(system: GymnasiumSystemConfig, network: NetworkConfig) -> Sizes:

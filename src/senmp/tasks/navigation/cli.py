@@ -96,9 +96,43 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--connect", action="store_true",
                         help="navigation: drive the robot server at the file's <robotserver> "
                              "host and port instead of the embedded simulator")
+    parser.add_argument("--next-world", metavar="W",
+                        help="navigation: move to world W after --change-after generations "
+                             "(the nextworld attribute)")
+    parser.add_argument("--change-after", metavar="G", type=int,
+                        help="navigation: generations before the change to --next-world "
+                             "(the changeafter attribute)")
 
 
 def configure_run(args: argparse.Namespace, config: Config) -> Config:
+    """The configuration with the navigation flags applied (``--world``, ``--connect``,
+    ``--next-world``, ``--change-after``)."""
+    return _world_change(args, _configure_world(args, config))
+
+
+def _world_change(args: argparse.Namespace, config: Config) -> Config:
+    """``--next-world W --change-after G``: a world change within the run (docs/navigation.md)."""
+    nxt: str | None = getattr(args, "next_world", None)
+    after: int | None = getattr(args, "change_after", None)
+    if nxt is None and after is None:
+        return config
+    if not isinstance(config.system, RobotServerConfig):
+        raise SenmpError(f"--next-world applies to navigation experiments (<robotserver>), "
+                         f"not <{config.system.tag}>")
+    if nxt is None or after is None or after < 1:
+        raise SenmpError("--next-world and --change-after (a generation count >= 1) come "
+                         "together")
+    if config.system.connect:
+        raise SenmpError("--next-world changes the embedded simulator's world, not the robot "
+                         "server's (--connect)")
+    from senmp.tasks.navigation.world import load_world, shipped_worlds
+
+    load_world(nxt)  # fails here, before the run directory exists
+    name = nxt if nxt in shipped_worlds() else str(Path(nxt).resolve())
+    return config.with_system(nextworld=name, changeafter=after)
+
+
+def _configure_world(args: argparse.Namespace, config: Config) -> Config:
     world: str | None = getattr(args, "world", None)
     connect = getattr(args, "connect", False)
     if not (world or connect):
@@ -120,17 +154,19 @@ def configure_run(args: argparse.Namespace, config: Config) -> Config:
 
 
 def _anchor_world(config: Config) -> Config:
-    """A world file named in the experiment file, relative to that file, as an absolute path
-    (so that the run directory's copy of the configuration finds it too)."""
+    """World files named in the experiment file (``world``, ``nextworld``), relative to that
+    file, as absolute paths (so that the run directory's copy of the configuration finds them)."""
     system = config.system
-    if not isinstance(system, RobotServerConfig) or not system.world or system.connect:
+    if not isinstance(system, RobotServerConfig) or system.connect:
         return config
     from senmp.tasks.navigation.world import shipped_worlds
 
-    if system.world in shipped_worlds() or Path(system.world).is_absolute():
-        return config
     base = Path(config.source).parent if config.source else Path.cwd()
-    candidate = base / system.world
-    if candidate.exists():
-        return config.with_system(world=str(candidate.resolve()))
+    for key in ("world", "nextworld"):
+        name = getattr(config.system, key)
+        if not name or name in shipped_worlds() or Path(name).is_absolute():
+            continue
+        candidate = base / name
+        if candidate.exists():
+            config = config.with_system(**{key: str(candidate.resolve())})
     return config
