@@ -132,3 +132,35 @@ def test_a_signal_held_while_the_directory_is_set_up_says_how_to_resume(tmp_path
     assert main(argv) == 130
     last = capsys.readouterr().err.strip().splitlines()[-1]
     assert last.endswith(f"resume with: senmp resume {out}"), last
+    from senmp.run.lock import DirectoryLock
+
+    assert out.resolve() not in DirectoryLock._held  # the command gave its directory up
+
+
+def test_a_signal_while_a_generation_is_recorded_waits_for_its_checkpoint(tmp_path, monkeypatch,
+                                                                          capsys):
+    """Ctrl-C in the middle of writing the checkpoint (there, inside the zip writer of
+    ``np.savez``) is held until the generation is recorded and reported: the message names the
+    generation the checkpoint holds, and nothing half-written complains at exit."""
+    from senmp.cli import main
+    from senmp.run.records import RunDirectory
+
+    real = RunDirectory.write_checkpoint
+    calls = {"n": 0}
+
+    def write(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 3:  # generation 2 (after the generation-0 and generation-1 ones)
+            os.kill(os.getpid(), signal.SIGINT)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(RunDirectory, "write_checkpoint", write)
+    out = tmp_path / "d"
+    assert main(["run", str(XOR), "--epochs", "50", "--seed", "1", "--out", str(out),
+                 "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert err.strip().splitlines()[-1] == (f"senmp: interrupted after generation 2; resume "
+                                            f"with: senmp resume {out}")
+    monkeypatch.setattr(RunDirectory, "write_checkpoint", real)
+    with Run.resume(out) as again:
+        assert again.generation == 2

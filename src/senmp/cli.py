@@ -122,6 +122,8 @@ def _new_run(task_state: Any = None, **kwargs: Any) -> Any:
             if task_state is not None and hasattr(run.task, "continue_from"):
                 run.task.continue_from(task_state)
     except KeyboardInterrupt as exc:  # held until the directory was whole: it exists now
+        if run is not None:
+            run.close()
         raise Interrupted(exc, run, 0) from None
     return run
 
@@ -170,6 +172,8 @@ def cmd_resume(args: argparse.Namespace) -> int:
         with interrupts.deferred():
             run = Run.resume(args.dir, workers=args.workers, backend=args.backend)
     except KeyboardInterrupt as exc:  # held until the resume was set up
+        if run is not None:
+            run.close()
         raise Interrupted(exc, run, run.generation if run is not None else 0) from None
     if run.finished:
         print(f"senmp: {args.dir} is finished", file=sys.stderr)

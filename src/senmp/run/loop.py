@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from senmp import __version__
+from senmp import __version__, interrupts
 from senmp.config import Config, config_to_xml
 from senmp.errors import RunError
 from senmp.model.genome import diameters, population_sha256
@@ -216,7 +216,8 @@ class Run:
                 if self.directory is not None:
                     self.directory.acquire()
                     if self.generation == 0:  # resumable before the first generation ends
-                        self._checkpoint(self.search.state_dict())
+                        with interrupts.deferred():
+                            self._checkpoint(self.search.state_dict())
                 self._loop(epochs)
                 if not self.finished:  # epochs lowered below the configured ones on a resume
                     self.state["finished"] = True
@@ -287,15 +288,18 @@ class Run:
         else:
             self.search.tell(fitness)
         st["wall_seconds"] = wall0 + time.perf_counter() - started
-        if self.directory is not None:
-            keys = (*LOGS, *self.task.recorded_extras)
-            logs = {k: ev.extras[k] for k in keys if k in ev.extras}
-            self.directory.append(row, population, fitness, logs)
-            self._checkpoint(self.search.state_dict())
-        result = GenerationResult(g, evaluations, population, ev, diam, row, index)
-        for hook in self.hooks:
-            if hasattr(hook, "after_generation"):
-                hook.after_generation(self, result)
+        # under the command line's signal handling a Ctrl-C waits until the generation is
+        # recorded, checkpointed and reported (library use: no handler, nothing changes)
+        with interrupts.deferred():
+            if self.directory is not None:
+                keys = (*LOGS, *self.task.recorded_extras)
+                logs = {k: ev.extras[k] for k in keys if k in ev.extras}
+                self.directory.append(row, population, fitness, logs)
+                self._checkpoint(self.search.state_dict())
+            result = GenerationResult(g, evaluations, population, ev, diam, row, index)
+            for hook in self.hooks:
+                if hasattr(hook, "after_generation"):
+                    hook.after_generation(self, result)
 
     def summary(self) -> dict[str, Any]:
         st = self.state
