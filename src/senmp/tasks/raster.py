@@ -9,6 +9,7 @@ from __future__ import annotations
 import importlib.util
 import os
 import sys
+from typing import Any
 
 import numpy as np
 
@@ -121,3 +122,29 @@ def close(state: dict[str, object]) -> None:
 
         plt.close(state.pop("figure"))  # type: ignore[arg-type]
         state.pop("image", None)
+
+
+class Rendered:
+    """``render()`` and ``close()`` of an environment that draws its frames itself
+    (``_frame()``): the RGB frame (``rgb_array``), a window (``human``), or nothing without a
+    render mode. Mixed in before ``gymnasium.Env``; ``env_id`` titles the window."""
+
+    env_id: str
+    render_mode: str | None
+    metadata: dict[str, Any]
+    _window: dict[str, object]
+
+    def _frame(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            return None
+        frame = self._frame()
+        if self.render_mode == "human":
+            show(frame, self._window, self.env_id, self.metadata["render_fps"])
+            return None
+        return frame
+
+    def close(self) -> None:
+        close(self._window)

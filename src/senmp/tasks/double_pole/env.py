@@ -45,9 +45,10 @@ class DoublePoleError(SenmpError, ValueError):
     """Impossible settings of the double pole environment or task."""
 
 
-class DoublePoleEnv(gym.Env):
+class DoublePoleEnv(raster.Rendered, gym.Env):
     """Double pole balancing (thesis §7.2) with the thesis or the Gruau protocol."""
 
+    env_id = ENV_ID
     metadata: dict[str, Any] = {"render_modes": raster.render_modes(),
                                 "render_fps": round(1 / (physics.RK4_STEP * physics.SUBSTEPS))}
 
@@ -148,19 +149,6 @@ class DoublePoleEnv(gym.Env):
             self.render()
         return self._observe(), reward, terminated, truncated, info
 
-    def render(self) -> np.ndarray | None:
-        """The cart and poles on the track: an RGB frame (``rgb_array``) or a window
-        (``human``); nothing without a render mode."""
-        if self.render_mode is None:
-            return None
-        frame = self._frame()
-        if self.render_mode == "human":
-            raster.show(frame, self._window, ENV_ID, self.metadata["render_fps"])
-            return None
-        return frame
-
-    def close(self) -> None:
-        raster.close(self._window)
 
     def _frame(self) -> np.ndarray:
         width, height = FRAME

@@ -38,9 +38,10 @@ from senmp.tasks.navigation.world import World, load_world
 FRAME_WIDTH = 600  # pixels; the height follows the world's aspect
 
 
-class NavigationEnv(gym.Env):
+class NavigationEnv(raster.Rendered, gym.Env):
     """A Nomad Super Scout turn in a world (thesis §7.3); kwargs follow ``<robotserver>``."""
 
+    env_id = ENV_ID
     metadata: dict[str, Any] = {"render_modes": raster.render_modes(),
                                 "render_fps": round(1 / CONTROL_PERIOD)}
 
@@ -108,19 +109,6 @@ class NavigationEnv(gym.Env):
             self.render()
         return self.sim.inputs(), reward, terminated, truncated, self._info()
 
-    def render(self) -> np.ndarray | None:
-        """The world and the robot: an RGB frame (``rgb_array``) or a window (``human``);
-        nothing without a render mode."""
-        if self.render_mode is None:
-            return None
-        frame = self._frame()
-        if self.render_mode == "human":
-            raster.show(frame, self._window, ENV_ID, self.metadata["render_fps"])
-            return None
-        return frame
-
-    def close(self) -> None:
-        raster.close(self._window)
 
     def _pixels(self) -> tuple[float, float, float, int, int]:
         """World-to-pixel mapping: x0, y1 (the top left corner), pixels per metre, size."""
