@@ -15,6 +15,7 @@ from senmp.errors import RunError
 from senmp.model.networks import Networks
 from senmp.run import Run
 from senmp.tasks.xor import EPSILON, PATTERNS, TARGETS
+from stop_at import StopAt
 
 FUNCTION_SYSTEM = ("<functionsystem inputs='2' outputs='1' enabletau='false' "
                    "enablefeedback='false' stopifoptimal='false'/>")
@@ -42,14 +43,6 @@ def _strip(summary):
     return {k: v for k, v in summary.items() if k not in ("wall_seconds", "system")}
 
 
-class _StopAt:
-    def __init__(self, g):
-        self.g = g
-
-    def after_generation(self, run, result):
-        if result.generation == self.g:
-            raise KeyboardInterrupt
-
 
 def test_a_fitness_function_reproduces_the_xor_task(files):
     """Same outputs, same fitness, same search: the same ensembles bit for bit (and with
@@ -66,7 +59,7 @@ def test_a_function_run_resumes_with_its_function(files, tmp_path):
     whole = Run(function, seed=2, out=tmp_path / "whole", fitness=xor_fitness).run()
     with pytest.raises(KeyboardInterrupt):
         Run(function, seed=2, out=tmp_path / "cut", fitness=xor_fitness,
-            hooks=[_StopAt(5)]).run()
+            hooks=[StopAt(5)]).run()
     with pytest.raises(RunError, match=r"Run.resume\(path, fitness=f\)"):
         Run.resume(tmp_path / "cut")
     done = subprocess.run([sys.executable, "-m", "senmp.cli", "resume", str(tmp_path / "cut")],

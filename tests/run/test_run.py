@@ -13,6 +13,7 @@ import senmp
 from senmp.model import population_sha256
 from senmp.run import Run, load_run
 from senmp.run.records import RunDirectory
+from stop_at import StopAt
 
 REQUIRED = {"seed", "generations", "evaluations", "solved", "solved_generation",
             "solved_evaluations", "best_fitness", "wall_seconds", "final_population_sha256"}
@@ -26,16 +27,6 @@ def xor(thesis_file):
 def _strip(summary):
     return {k: v for k, v in summary.items() if k != "wall_seconds"}
 
-
-class _StopAt:
-    """Raise KeyboardInterrupt after generation ``g`` (as Ctrl-C would)."""
-
-    def __init__(self, g):
-        self.g = g
-
-    def after_generation(self, run, result):
-        if result.generation == self.g:
-            raise KeyboardInterrupt
 
 
 def test_same_seed_same_run_different_seed_different_run(xor, tmp_path):
@@ -86,7 +77,7 @@ def test_stop_if_optimal_counts_evaluations_to_the_solver(xor):
 
 def test_resume_after_ctrl_c_equals_uninterrupted_run(xor, tmp_path):
     whole = Run(xor, seed=5, out=tmp_path / "whole").run()
-    run = Run(xor, seed=5, out=tmp_path / "cut", hooks=[_StopAt(17)])
+    run = Run(xor, seed=5, out=tmp_path / "cut", hooks=[StopAt(17)])
     with pytest.raises(KeyboardInterrupt):
         run.run()
     assert not (tmp_path / "cut/summary.json").exists()

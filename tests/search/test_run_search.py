@@ -18,6 +18,7 @@ from senmp.run import Run, load_run
 from senmp.run.records import CHECKPOINT
 from senmp.run.sweep import sweep
 from senmp.search.cmaes import CmaEs
+from stop_at import StopAt
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "cmaes" / "xor-cmaes.xml"
 RECORDS = ("ensembles.f64", "fitness.f64", "generations.csv")
@@ -34,16 +35,6 @@ def _strip(summary):
             if k not in ("wall_seconds", "first_run", "sweep_run")}
 
 
-class _StopAt:
-    """Raise KeyboardInterrupt after generation ``g`` (as Ctrl-C would)."""
-
-    def __init__(self, g):
-        self.g = g
-
-    def after_generation(self, run, result):
-        if result.generation == self.g:
-            raise KeyboardInterrupt
-
 
 def test_the_example_is_a_cmaes_run_of_the_thesis_xor(thesis_file):
     example, thesis = senmp.load_config(EXAMPLE), senmp.load_config(thesis_file("xor"))
@@ -54,7 +45,7 @@ def test_the_example_is_a_cmaes_run_of_the_thesis_xor(thesis_file):
 def test_cmaes_run_resumes_exactly_after_an_interruption(cmaes_xor, tmp_path):
     whole = Run(cmaes_xor, seed=4, out=tmp_path / "whole").run()
     assert isinstance(Run(cmaes_xor, seed=4).search, CmaEs)
-    cut = Run(cmaes_xor, seed=4, out=tmp_path / "cut", hooks=[_StopAt(7)])
+    cut = Run(cmaes_xor, seed=4, out=tmp_path / "cut", hooks=[StopAt(7)])
     with pytest.raises(KeyboardInterrupt):
         cut.run()
     resumed = Run.resume(tmp_path / "cut")
@@ -75,7 +66,7 @@ def test_checkpoints_of_the_earlier_format_still_resume(thesis_file, tmp_path):
     xor = senmp.load_config(thesis_file("xor")).with_epochs(12)
     whole = Run(xor, seed=3).run()
     with pytest.raises(KeyboardInterrupt):
-        Run(xor, seed=3, out=tmp_path / "old", hooks=[_StopAt(5)]).run()
+        Run(xor, seed=3, out=tmp_path / "old", hooks=[StopAt(5)]).run()
     path = tmp_path / "old" / CHECKPOINT
     with np.load(path, allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}

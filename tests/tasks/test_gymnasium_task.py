@@ -19,6 +19,7 @@ from senmp.run.records import RunDirectory
 from senmp.tasks import make_task
 from senmp.tasks.gymnasium.episodes import RunningStats, lane_kernels, merge_stats
 from senmp.tasks.gymnasium.spaces import ActionMap, EnvError, ObservationMap, parse_envargs
+from stop_at import StopAt
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples" / "gymnasium"
@@ -311,21 +312,13 @@ def test_serial_and_two_workers_give_the_same_run(tmp_path):
         assert np.asarray(a[key]).tobytes() == np.asarray(b[key]).tobytes()
 
 
-class _StopAt:
-    def __init__(self, g):
-        self.g = g
-
-    def after_generation(self, run, result):
-        if result.generation == self.g:
-            raise KeyboardInterrupt
-
 
 def test_resume_equals_an_uninterrupted_run(tmp_path):
     """The running statistics are checkpointed: a resumed run normalises as the whole one."""
     config = small_cartpole().with_epochs(4)
     _, whole, _ = _rows(config, 1, tmp_path / "whole")
     with pytest.raises(KeyboardInterrupt):
-        _rows(config, 1, tmp_path / "cut", hooks=[_StopAt(2)])
+        _rows(config, 1, tmp_path / "cut", hooks=[StopAt(2)])
     resumed = Run.resume(tmp_path / "cut")
     assert resumed.task.stats.count > 0
     again = resumed.run()
@@ -343,7 +336,7 @@ def test_carried_state_runs_in_one_process_and_resumes(tmp_path):
     state = run.task.state_dict()
     assert np.any(state["action_potential"] != 0)
     with pytest.raises(KeyboardInterrupt):
-        _rows(config, 1, tmp_path / "cut", hooks=[_StopAt(1)])
+        _rows(config, 1, tmp_path / "cut", hooks=[StopAt(1)])
     again = Run.resume(tmp_path / "cut").run()
     assert again["final_population_sha256"] == whole["final_population_sha256"]
     assert (tmp_path / "cut/fitness.f64").read_bytes() == (
