@@ -51,9 +51,10 @@ def test_continuous_force_law():
     assert math.isnan(f(math.nan, 0.0)) and math.isnan(f(math.inf, FLOOR))
 
 
-def plain_episode(wf, wr, tau, state, markov, max_steps, min_force=0.0):
+def plain_episode(wf, wr, tau, state, markov, max_steps, min_force=0.0, force_gain=1.0):
     """A continuous-force episode as a plain loop: steps balanced and the jiggle after each
-    balanced step; the force is 5·(y0 − y1) N (tanh outputs), clipped, with a floor."""
+    balanced step; the force is force_gain·5·(y0 − y1) N (tanh outputs), clipped to ±10 N,
+    with a floor."""
     v, y = np.zeros(tau.shape[0]), np.zeros(tau.shape[0])
     state = np.array(state, dtype=float)
     idx = [0, 1, 2, 3, 4, 5] if markov else [0, 2, 4]
@@ -61,7 +62,7 @@ def plain_episode(wf, wr, tau, state, markov, max_steps, min_force=0.0):
     for t in range(max_steps):
         inputs = state[idx] / physics.INPUT_SCALE[idx]
         linear_step(wf, wr, tau, v, y, inputs)
-        force = min(10.0, max(-10.0, 5.0 * (y[0] - y[1])))
+        force = min(10.0, max(-10.0, force_gain * 5.0 * (y[0] - y[1])))
         if abs(force) < min_force:
             force = min_force if force >= 0 else -min_force
         physics.act(state, force)
@@ -71,12 +72,13 @@ def plain_episode(wf, wr, tau, state, markov, max_steps, min_force=0.0):
     return max_steps, jiggles
 
 
-def kernel_steps(wf, wr, tau, state, markov, max_steps, min_force=0.0, n_jig=0):
+def kernel_steps(wf, wr, tau, state, markov, max_steps, min_force=0.0, n_jig=0,
+                 force_gain=1.0):
     jig = np.zeros(n_jig)
     n = tau.shape[0]
     t = episode_kernels(linear_step).episode(wf, wr, tau, np.zeros(n), np.zeros(n),
                         np.array(state, dtype=float), markov, max_steps, 2.4, 0.5, 0, 2, 0.0,
-                        jig, np.empty((0, 7)), True, min_force)
+                        jig, np.empty((0, 7)), True, min_force, force_gain)
     return t, jig
 
 
@@ -89,6 +91,36 @@ def test_continuous_episode_matches_plain_loop(gain, min_force):
     t, jig = kernel_steps(wf, wr, tau, start, True, 1000, min_force, n_jig=1000)
     assert t == t_ref
     np.testing.assert_allclose(jig[:t], jig_ref, rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("force_gain", [0.5, 3.0, 40.0])
+def test_force_gain_episode_matches_plain_loop(force_gain):
+    """``forcegain``: F = 10 N · clip(gain · (y0 − y1)/2, ±1); 40 makes it nearly bang-bang."""
+    wf, wr, tau = linear_args()
+    wf = wf * 0.05  # unsaturated at gain 1: the gain alone decides how often the force clips
+    start = [0.0, 0.0, 0.07, 0.0, 0.0, 0.0]
+    t_ref, jig_ref = plain_episode(wf, wr, tau, start, True, 1000, force_gain=force_gain)
+    t, jig = kernel_steps(wf, wr, tau, start, True, 1000, n_jig=1000, force_gain=force_gain)
+    assert t == t_ref
+    np.testing.assert_allclose(jig[:t], jig_ref, rtol=1e-12, atol=0)
+
+
+def test_force_gain_reaches_the_trajectory():
+    config = load_config(LIT_DPV).with_system(forcegain=1.0)
+    pop = initial_population(1, make_task(config).spec.n, np.random.default_rng(4), lambda_=0.3)
+    one = make_task(config).trajectory(pop[0], 40)
+    three = make_task(config.with_system(forcegain=3.0)).trajectory(pop[0], 40)
+    # the first action comes from the same outputs: three times the force, or the clip
+    assert three[0, 6] == pytest.approx(max(-10.0, min(10.0, 3.0 * one[0, 6])), rel=1e-12)
+    assert make_task(config.with_system(forcegain=3.0)).setup.force_gain == 3.0
+
+
+def test_force_gain_refused_with_the_bang_bang_force(tmp_path):
+    text = LIT_DPV.read_text().replace("force='continuous'", "forcegain='2'")
+    path = tmp_path / "x.xml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match="forcegain"):
+        load_config(path)
 
 
 def test_damping_fitness_of_a_continuous_network_equals_plain_computation():

@@ -127,7 +127,9 @@ class PeerProblem:
         base = Setup.from_config(config, spec)
         self.step, midpoint = STEPS[unit]
         self.kernels = episode_kernels(self.step)
-        self.setup = replace(base, out0=0, n_out=1, midpoint=midpoint, reset=True)
+        # the papers' force law: no gain of SENMP's output mapping (forcegain)
+        self.setup = replace(base, out0=0, n_out=1, midpoint=midpoint, reset=True,
+                             force_gain=1.0)
         self.n_inputs = 6 if base.markov else 3
         self.seed = 0
 

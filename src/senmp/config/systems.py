@@ -175,6 +175,9 @@ def _double_pole_io(system: DoublePoleSystemConfig, network: NetworkConfig) -> S
     if system.minforce > 0 and system.force != "continuous":
         raise SystemProblem("minforce", "a bang-bang force is always 10 N",
                             "allowed: with force='continuous'")
+    if system.forcegain != 1.0 and system.force != "continuous":
+        raise SystemProblem("forcegain", "a bang-bang force has no gain",
+                            "allowed: with force='continuous'")
     return Sizes(3 if system.nonmarkov else 6, (1, 2))
 
 

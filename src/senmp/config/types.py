@@ -92,6 +92,8 @@ DOUBLE_POLE_ATTRS = (
          doc="+-10 N from the more active output (thesis), or 10 N times their difference"),
     Attr("minforce", "float", 0.0, low=0, high=10,
          doc="force='continuous': smallest force magnitude (N)"),
+    Attr("forcegain", "float", 1.0, low=0.001, high=1000,
+         doc="force='continuous': F = 10 N * clip(gain * drive, -1, 1)"),
     Attr("starttheta1", "float", None, low=-0.628329, high=0.628329,
          doc="gruau/literature: start angle of pole 1 (rad); default 0.07"),
     Attr("solutiontest", "choice", "generalisation", choices=("generalisation", "long"),
@@ -241,6 +243,7 @@ class DoublePoleSystemConfig:
     norecurrent: bool = False
     force: str = "bangbang"
     minforce: float = 0.0
+    forcegain: float = 1.0
     starttheta1: float | None = None
     solutiontest: str = "generalisation"
     enabletau = True

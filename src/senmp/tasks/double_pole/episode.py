@@ -26,10 +26,11 @@ from senmp.tasks.double_pole.physics import (
 
 
 @njit(cache=True, inline="always")
-def _force(y, out0, n_out, midpoint, continuous, min_force):
+def _force(y, out0, n_out, midpoint, continuous, min_force, gain):
     """The force of the outputs: bang-bang (thesis §7.2), or with ``continuous`` 10 N times the
     outputs' drive — (y₀ − y₁)/(2·(1 − midpoint)) for two outputs, (y₀ − midpoint)/(1 − midpoint)
-    for one (5·(y₀ − y₁) for tanh, NEAT's (y − 0.5)·20 for a logistic unit).
+    for one (5·(y₀ − y₁) for tanh, NEAT's (y − 0.5)·20 for a logistic unit), times ``gain``
+    (``forcegain``; 1 in the papers' mapping) before the clip to ±10 N.
 
     NaN when an output is NaN or infinite: a comparison would turn such an output into a
     finite force; the NaN instead reaches the state, where :func:`failed` ends the episode.
@@ -39,7 +40,7 @@ def _force(y, out0, n_out, midpoint, continuous, min_force):
             drive = (y[out0] - y[out0 + 1]) / (2.0 * (1.0 - midpoint))
         else:
             drive = (y[out0] - midpoint) / (1.0 - midpoint)
-        return continuous_force(drive, min_force)
+        return continuous_force(gain * drive, min_force)
     if n_out == 2:
         return bang_bang(y[out0], y[out0 + 1]) + (y[out0] + y[out0 + 1]) * 0.0
     return (FORCE_MAG if y[out0] >= midpoint else -FORCE_MAG) + y[out0] * 0.0
@@ -63,14 +64,16 @@ def step(wf, wr, tau, v, y, inputs):
 
 @njit(cache=True)
 def episode(wf, wr, tau, v, y, state, markov, max_steps, track_limit, half_length_1,
-            out0, n_out, midpoint, jiggles, record, continuous=False, min_force=0.0):
+            out0, n_out, midpoint, jiggles, record, continuous=False, min_force=0.0,
+            gain=1.0):
     """Balance from ``state`` (changed in place) for at most ``max_steps`` actions.
 
     Returns the number of balanced steps: actions after which neither the cart nor a pole has
     failed. ``jiggles[t]`` receives the damping term of the state after balanced step t + 1 (for
     ``t < jiggles.shape[0]``); ``record[t]`` the state before action t and its force (7 columns)
     for ``t < record.shape[0]``, and the final state after the last action. ``continuous``
-    and ``min_force`` choose the force law (:func:`_force`; default the thesis's bang-bang).
+    ``min_force`` and ``gain`` choose the force law (:func:`_force`; default the thesis's
+    bang-bang).
     """
     inputs = np.empty(6 if markov else 3)
     n_jiggle = jiggles.shape[0]
@@ -78,7 +81,7 @@ def episode(wf, wr, tau, v, y, state, markov, max_steps, track_limit, half_lengt
     for t in range(max_steps):
         scaled_inputs(state, markov, inputs)
         step(wf, wr, tau, v, y, inputs)
-        force = _force(y, out0, n_out, midpoint, continuous, min_force)
+        force = _force(y, out0, n_out, midpoint, continuous, min_force, gain)
         if t < n_record:
             record[t, :6] = state
             record[t, 6] = force
@@ -98,7 +101,8 @@ def episode(wf, wr, tau, v, y, state, markov, max_steps, track_limit, half_lengt
 
 @njit(cache=True)
 def thesis_population(wf, wr, tau, theta1, markov, max_steps, track_limit, half_length_1,
-                      out0, n_out, midpoint, reset, v, y, continuous=False, min_force=0.0):
+                      out0, n_out, midpoint, reset, v, y, continuous=False, min_force=0.0,
+            gain=1.0):
     """Balanced steps of every network ``(N,)`` from θ1 = ``theta1[i]``, the thesis protocol,
     and which episodes met a NaN or infinity ``(N,)`` bool.
 
@@ -120,14 +124,15 @@ def thesis_population(wf, wr, tau, theta1, markov, max_steps, track_limit, half_
         state[2] = theta1[i]
         steps[i] = episode(wf[i], wr[i], tau[i], v, y, state, markov, max_steps,
                            track_limit, half_length_1, out0, n_out, midpoint, no_jiggles,
-                           no_record, continuous, min_force)
+                           no_record, continuous, min_force, gain)
         nonfinite[i] = not _finished_finite(state, v, y, True)
     return steps, nonfinite
 
 
 @njit(cache=True)
 def gruau_population(wf, wr, tau, start_theta1, markov, track_limit, half_length_1,
-                     out0, n_out, midpoint, reset, v, y, continuous=False, min_force=0.0):
+                     out0, n_out, midpoint, reset, v, y, continuous=False, min_force=0.0,
+            gain=1.0):
     """Damping fitness and balanced steps of every network's 1,000-step episode from
     θ1 = ``start_theta1`` (Gruau protocol), and which episodes met a NaN or infinity."""
     size = wf.shape[0]
@@ -145,7 +150,7 @@ def gruau_population(wf, wr, tau, start_theta1, markov, track_limit, half_length
         state[2] = start_theta1
         steps[i] = episode(wf[i], wr[i], tau[i], v, y, state, markov, EPISODE_STEPS,
                            track_limit, half_length_1, out0, n_out, midpoint, jiggles,
-                           no_record, continuous, min_force)
+                           no_record, continuous, min_force, gain)
         fitness[i] = damping_fitness(jiggles, steps[i])
         nonfinite[i] = not _finished_finite(state, v, y, True)
     return fitness, steps, nonfinite
@@ -154,7 +159,7 @@ def gruau_population(wf, wr, tau, start_theta1, markov, track_limit, half_length
 @njit(cache=True)
 def gruau_solution_test(wf, wr, tau, start_theta1, long_steps, starts, markov,
                         track_limit, half_length_1, out0, n_out, midpoint, continuous=False,
-                        min_force=0.0):
+                        min_force=0.0, gain=1.0):
     """NEAT's solution test of one network: balanced steps of the long run from θ1 =
     ``start_theta1`` and, if it lasted all ``long_steps``, how many of ``starts`` (possibly
     none) it balances for 1,000 steps (−1 when the long run failed). The network is reset
@@ -168,7 +173,7 @@ def gruau_solution_test(wf, wr, tau, start_theta1, long_steps, starts, markov,
     no_record = np.empty((0, 7))
     lasted = episode(wf, wr, tau, v, y, state, markov, long_steps, track_limit,
                      half_length_1, out0, n_out, midpoint, no_jiggles, no_record, continuous,
-                     min_force)
+                     min_force, gain)
     if lasted < long_steps or not _finished_finite(state, v, y, False):
         return lasted, -1
     score = 0
@@ -178,6 +183,6 @@ def gruau_solution_test(wf, wr, tau, start_theta1, long_steps, starts, markov,
         state[:] = starts[s]
         if episode(wf, wr, tau, v, y, state, markov, EPISODE_STEPS, track_limit,
                    half_length_1, out0, n_out, midpoint, no_jiggles, no_record, continuous,
-                   min_force) == EPISODE_STEPS and _finished_finite(state, v, y, False):
+                   min_force, gain) == EPISODE_STEPS and _finished_finite(state, v, y, False):
             score += 1
     return lasted, score

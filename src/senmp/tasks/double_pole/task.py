@@ -55,6 +55,8 @@ class Setup:
     continuous: bool = False
     """The force law: bang-bang (thesis) or continuous (``force='continuous'``)."""
     min_force: float = 0.0
+    force_gain: float = 1.0
+    """The continuous force's gain on the outputs' drive (``forcegain``)."""
     start_theta1: float = gruau.START_THETA1
     """Start angle of pole 1 under the Gruau and literature protocols."""
     long_test_only: bool = False
@@ -78,6 +80,7 @@ class Setup:
             reset=config.senmp.resetactionpotential, out0=out.start, n_out=out.stop - out.start,
             midpoint=_MIDPOINTS[output_layer.function], norecurrent=system.norecurrent,
             continuous=system.force == "continuous", min_force=system.minforce,
+            force_gain=system.forcegain,
             start_theta1=(gruau.START_THETA1 if system.starttheta1 is None
                           else system.starttheta1),
             long_test_only=system.solutiontest == "long",
@@ -122,7 +125,7 @@ def evaluate_networks(kernels: ModuleType, wf: np.ndarray, wr: np.ndarray, tau: 
         theta1 = np.ascontiguousarray(draws, dtype=np.float64)
     steps, nonfinite = kernels.thesis_population(
         wf, wr, tau, theta1, s.markov, s.time, s.track_limit, s.half_length_1, s.out0,
-        s.n_out, s.midpoint, s.reset, v, y, s.continuous, s.min_force,
+        s.n_out, s.midpoint, s.reset, v, y, s.continuous, s.min_force, s.force_gain,
     )
     return Evaluation(
         fitness=steps.astype(np.float64), solved=steps >= s.time,
@@ -139,7 +142,7 @@ def _damping_evaluation(kernels: ModuleType, wf: np.ndarray, wr: np.ndarray, tau
     """The damping fitness of every network and NEAT's solution test of the champion."""
     fitness, steps, nonfinite = kernels.gruau_population(
         wf, wr, tau, s.start_theta1, s.markov, s.track_limit, s.half_length_1,
-        s.out0, s.n_out, s.midpoint, s.reset, v, y, s.continuous, s.min_force,
+        s.out0, s.n_out, s.midpoint, s.reset, v, y, s.continuous, s.min_force, s.force_gain,
     )
     size = len(fitness)
     ev = Evaluation(fitness=fitness, solved=np.zeros(size, dtype=bool),
@@ -153,7 +156,7 @@ def _damping_evaluation(kernels: ModuleType, wf: np.ndarray, wr: np.ndarray, tau
         long_steps[champ], score[champ] = kernels.gruau_solution_test(
             wf[champ], wr[champ], tau[champ], s.start_theta1, s.time, starts, s.markov,
             s.track_limit, s.half_length_1, s.out0, s.n_out, s.midpoint, s.continuous,
-            s.min_force,
+            s.min_force, s.force_gain,
         )
     ev.solved = score >= pass_mark(s)
     ev.extras.update(long_test_steps=long_steps, generalisation=score)
@@ -195,15 +198,16 @@ class DoublePoleTask(Task):
         if s.damping:
             k.gruau_population(wf, wr, tau, s.start_theta1, s.markov, s.track_limit,
                                s.half_length_1, s.out0, s.n_out, s.midpoint, s.reset, self._v,
-                               self._y, s.continuous, s.min_force)
+                               self._y, s.continuous, s.min_force, s.force_gain)
             one = np.zeros((self.spec.n, self.spec.n))
             k.gruau_solution_test(one, one, np.zeros(self.spec.n), s.start_theta1, 0,
                                   np.zeros((0, 6)), s.markov, s.track_limit, s.half_length_1,
-                                  s.out0, s.n_out, s.midpoint, s.continuous, s.min_force)
+                                  s.out0, s.n_out, s.midpoint, s.continuous, s.min_force,
+                                  s.force_gain)
         else:
             k.thesis_population(wf, wr, tau, np.zeros(0), s.markov, s.time, s.track_limit,
                                 s.half_length_1, s.out0, s.n_out, s.midpoint, s.reset, self._v,
-                                self._y, s.continuous, s.min_force)
+                                self._y, s.continuous, s.min_force, s.force_gain)
 
     def weights(self, population: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Forward and recurrent weights of the ensemble (eq. 6.1-6.2); with
@@ -272,7 +276,7 @@ class DoublePoleTask(Task):
         _, score = self.kernels.gruau_solution_test(
             wf[0], wr[0], tau[0], s.start_theta1, 0, gruau.GENERALISATION_STARTS, s.markov,
             s.track_limit, s.half_length_1, s.out0, s.n_out, s.midpoint, s.continuous,
-            s.min_force)
+            s.min_force, s.force_gain)
         return int(score)
 
     def state_dict(self) -> dict[str, np.ndarray]:
@@ -309,6 +313,6 @@ class DoublePoleTask(Task):
         done = self.kernels.episode(
             wf[0], wr[0], tau, v, y, state, s.markov, steps, s.track_limit,
             s.half_length_1, s.out0, s.n_out, s.midpoint, np.empty(0), record, s.continuous,
-            s.min_force,
+            s.min_force, s.force_gain,
         )
         return record[: done + 1]
