@@ -14,6 +14,7 @@ import pytest
 import senmp
 from senmp.cli import main
 from senmp.run import Run
+from senmp.run.records import load_run
 
 ROOT = Path(__file__).resolve().parents[2]
 XOR = ROOT / "examples/thesis/xor.xml"
@@ -57,6 +58,23 @@ def test_several_vary_give_the_cross_product_counted_over_all_runs(tmp_path, cap
                  "--vary", "configs=12", "--vary", "configs=24", "--out",
                  str(tmp_path / "twice")]) == 2
     assert "varied twice" in capsys.readouterr().err
+
+
+def test_vary_a_layer_size(tmp_path, capsys):
+    out = tmp_path / "sizes"
+    assert main(["sweep", str(XOR), "--seeds", "1", "--epochs", "2", "--workers", "1",
+                 "--vary", "layer1.size=3,5", "--out", str(out), "--quiet"]) == 0
+    for size in (3, 5):
+        config = senmp.load_config(out / f"layer1.size={size}" / "seed-1/config.xml")
+        assert [layer.size for layer in config.network.layers][1] == size
+        record = load_run(out / f"layer1.size={size}" / "seed-1")
+        assert record.spec.n == size + 3  # the run's neurons: 2 inputs, 1 output, no bias
+    for bad, says in (("layer0.size=3", "feeds 2 sensory inputs"),
+                      ("layer7.size=3", "no layer id '7'"), ("layer1.size=0", "not a layer size")):
+        assert main(["sweep", str(XOR), "--seeds", "1", "--epochs", "2", "--vary", bad,
+                     "--out", str(tmp_path / "bad")]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("senmp: ") and says in err and err.count("\n") == 1
 
 
 def test_sweeping_into_its_out_again_continues_the_sweep(tmp_path, capsys):

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from senmp.config import Config, config_to_xml, loads_config
-from senmp.errors import RunError, SenmpError
+from senmp.errors import ConfigError, RunError, SenmpError
 from senmp.run.lock import LOCK_FILE, DirectoryLock
 
 CONFIG = "config.xml"
@@ -59,7 +59,8 @@ def parse_seeds(text: str) -> list[int]:
 
 def variants(config: Config, spec: str) -> list[tuple[str, Config]]:
     """``"ATTR=V1,V2,..."`` as one configuration per value, for an attribute of ``<senmp>`` or of
-    the system element (XML names, values checked as in a file)."""
+    the system element (XML names, values checked as in a file), or ``layerID.size`` for the
+    size of the network's layer ``ID`` (``layer1.size=5,10,15``)."""
     from senmp.config.systems import system_spec
     from senmp.config.types import SENMP_ATTRS
 
@@ -67,6 +68,8 @@ def variants(config: Config, spec: str) -> list[tuple[str, Config]]:
     name = name.strip()
     if not sep or not values.strip():
         raise SenmpError(f"--vary '{spec}': expected ATTR=V1,V2,... (e.g. configs=12,24,48)")
+    if name.startswith("layer") and name.endswith(".size"):
+        return _layer_sizes(config, name, values)
     system_attrs = system_spec(config.system.tag).attrs
     where = {a.name: ("senmp", a) for a in SENMP_ATTRS if a.name != "seed"}
     where.update({a.name: ("system", a) for a in system_attrs})
@@ -84,6 +87,37 @@ def variants(config: Config, spec: str) -> list[tuple[str, Config]]:
         changed = (config.with_senmp(**{attr.py: value}) if element == "senmp"
                    else config.with_system(**{attr.py: value}))
         out.append((f"{name}={text.strip()}", changed))
+    return out
+
+
+def _layer_sizes(config: Config, name: str, values: str) -> list[tuple[str, Config]]:
+    """``layerID.size=V1,V2,...``: the network with layer ``ID`` of each size, every variant
+    checked as a file is (an input or output layer must keep the system's size)."""
+    from dataclasses import replace
+
+    layer_id = name[len("layer"):-len(".size")]
+    ids = [layer.id for layer in config.network.layers]
+    if layer_id not in ids:
+        raise SenmpError(f"--vary {name}: the network has no layer id '{layer_id}' "
+                         f"(layers: {', '.join(ids)})")
+    out = []
+    for text in values.split(","):
+        try:
+            size = int(text)
+            if size < 1:
+                raise ValueError
+        except ValueError:
+            raise SenmpError(f"--vary {name}: '{text.strip()}' is not a layer size "
+                             f"(an integer >= 1)") from None
+        layers = tuple(replace(layer, size=size) if layer.id == layer_id else layer
+                       for layer in config.network.layers)
+        changed = config.with_senmp(network=replace(config.network, layers=layers))
+        try:
+            loads_config(config_to_xml(changed), f"--vary {name}={size}")
+        except ConfigError as exc:  # the message without the generated file's line
+            allowed = f" ({exc.allowed})" if exc.allowed else ""
+            raise SenmpError(f"--vary {name}={size}: {exc.message}{allowed}") from None
+        out.append((f"{name}={size}", changed))
     return out
 
 
