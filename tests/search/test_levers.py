@@ -85,6 +85,53 @@ def test_the_attribute_is_checked() -> None:
                         "dpv.xml").senmp.restart == 50
 
 
+def test_restart_when_the_cloud_reaches_the_diameter() -> None:
+    """``restartdiameter='D'``: the ensemble told is drawn afresh when its mean diameter is at
+    least D; below it the step is the thesis's (the same draws as ``next_generation``)."""
+    from senmp.model.genome import X, diameters
+    from senmp.search.operators import next_generation
+
+    config = load_config(ROOT / "examples" / "thesis" / "dpv.xml").with_senmp(
+        configs=6, restartdiameter=0.5)
+    s = Senmp.from_config(config, seed=5)
+    assert s.params.restart_diameter == 0.5
+    f = np.linspace(0.0, 1.0, 6)
+    pop = s.population.copy()
+    rng = np.random.Generator(np.random.PCG64())
+    rng.bit_generator.state = s.rng.bit_generator.state
+    s.tell(f)  # a diameter of ≈ 0.03: no restart
+    np.testing.assert_array_equal(s.population, next_generation(pop, f, rng, s.params))
+    assert s.restarts == 0
+    warm = s.population.copy()
+    warm[:, 0, X] += 0.2
+    warm[:, 1, X] -= 0.2  # every network's diameter within 0.4 ± 0.1: below D, the thesis step
+    assert 0.3 < diameters(warm).min() and diameters(warm).max() < 0.5
+    s.population = warm.copy()
+    rng.bit_generator.state = s.rng.bit_generator.state
+    s.tell(f)
+    np.testing.assert_array_equal(s.population, next_generation(warm, f, rng, s.params))
+    hot = s.population.copy()
+    hot[:, 0, X] += 0.5
+    hot[:, 1, X] -= 0.5  # every diameter ≥ 0.9: drawn afresh
+    assert diameters(hot).min() >= 0.5
+    s.population = hot
+    state = s.rng.bit_generator.state
+    s.tell(f)
+    assert s.restarts == 1
+    rng.bit_generator.state = state
+    fresh = initial_population(6, s.population.shape[1], rng, lambda_=0.01, offset_radius=0.0,
+                               offset_sigma=0.05)
+    np.testing.assert_array_equal(s.population, fresh)  # a fresh draw from the search's stream
+    assert s.generation == 3 and s.evaluations == 18
+    again = Senmp.from_state_dict(s.state_dict())  # the restarts survive a checkpoint
+    assert again.restarts == s.restarts and again.params.restart_diameter == 0.5
+    assert loads_config((ROOT / "examples" / "thesis" / "dpv.xml").read_text().replace(
+        "<senmp ", "<senmp restartdiameter='0.3' ", 1), "dpv.xml").senmp.restartdiameter == 0.3
+    with pytest.raises(ConfigError, match="restartdiameter"):
+        loads_config((ROOT / "examples" / "thesis" / "dpv.xml").read_text().replace(
+            "<senmp ", "<senmp restartdiameter='-1' ", 1), "dpv.xml")
+
+
 def test_crossover_zero_copies_whole_parents_and_one_is_the_thesis() -> None:
     from senmp.search.operators import factored_sampling
 

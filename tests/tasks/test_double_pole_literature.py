@@ -116,7 +116,8 @@ def test_force_gain_reaches_the_trajectory():
 
 
 def test_force_gain_refused_with_the_bang_bang_force(tmp_path):
-    text = LIT_DPV.read_text().replace("force='continuous'", "forcegain='2'")
+    text = LIT_DPV.read_text().replace("force='continuous'", "force='bangbang'")
+    assert "forcegain='4'" in text
     path = tmp_path / "x.xml"
     path.write_text(text)
     with pytest.raises(ConfigError, match="forcegain"):
@@ -139,7 +140,8 @@ def test_damping_fitness_of_a_continuous_network_equals_plain_computation():
         while t < 1000:
             inputs[:] = state[[0, 2, 4]] / physics.INPUT_SCALE[[0, 2, 4]]
             task.spec.step(wf[i], wr[i], tau, v, y, inputs)
-            physics.act(state, min(10.0, max(-10.0, 5.0 * (y[-2] - y[-1]))))
+            gain = task.setup.force_gain  # the file's forcegain
+            physics.act(state, min(10.0, max(-10.0, gain * 5.0 * (y[-2] - y[-1]))))
             if abs(state[0]) > 2.4 or abs(state[2]) > 0.628329 or abs(state[4]) > 0.628329:
                 break
             jiggles.append(abs(state[0]) + abs(state[1]) + abs(state[2]) + abs(state[3]))

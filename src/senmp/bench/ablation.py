@@ -23,7 +23,7 @@ from typing import Any
 
 from senmp.bench.double_pole import FIELDS, Preset, RunRecord, _fmt, _stats, default_examples
 from senmp.config import Config, config_to_xml, loads_config
-from senmp.errors import SenmpError
+from senmp.errors import ConfigError, SenmpError
 
 
 @dataclass(frozen=True)
@@ -49,8 +49,9 @@ def parse_lever(base: Config, text: str) -> Variant:
         [(_, config)] = [v for v in variants(config, part)]
     try:  # every variant a valid configuration before any run
         loads_config(config_to_xml(config), f"--lever {text}")
-    except SenmpError as exc:
-        raise SenmpError(f"--lever {text}: {exc}") from None
+    except ConfigError as exc:  # the message without the generated file's line
+        allowed = f" ({exc.allowed})" if exc.allowed else ""
+        raise SenmpError(f"--lever {text}: {exc.message}{allowed}") from None
     return Variant("/".join(parts), config)
 
 

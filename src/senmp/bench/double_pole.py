@@ -186,7 +186,8 @@ def run_senmp(config: Config, seed: int, workers: int | None = 1) -> dict[str, A
         "wall_seconds": summary["wall_seconds"],
         "population_size": summary["population_size"],
         "best_fitness": summary["best_fitness"],
-        "network": f"{config.senmp.configs} networks of the thesis file",
+        "network": (f"{config.senmp.configs} networks of "
+                    f"{'-'.join(str(layer.size) for layer in config.network.layers)} neurons"),
     }
 
 

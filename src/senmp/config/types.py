@@ -71,6 +71,8 @@ SENMP_ATTRS = (
     Attr("restart", "int", 0, low=0, high=10_000_000,
          doc="generations without a new best fitness after which the ensemble is drawn "
              "afresh (0: never)"),
+    Attr("restartdiameter", "float", 0.0, low=0, high=1000,
+         doc="mean diameter of the ensemble at which it is drawn afresh (0: never)"),
 )
 XOR_ATTRS = (
     Attr("mseenabled", "bool", False),
@@ -211,6 +213,7 @@ class SenmpConfig:
     elite: int = 0
     crossover: float = 1.0
     restart: int = 0
+    restartdiameter: float = 0.0
 
     @property
     def population_size(self) -> int:

@@ -34,6 +34,9 @@ class MutationParams:
     restart: int = 0
     """Generations without a new best fitness after which the ensemble is drawn afresh
     (0: never, the thesis)."""
+    restart_diameter: float = 0.0
+    """The ensemble's mean diameter (the temperature) at which it is drawn afresh (0: never,
+    the thesis)."""
     offset_radius: float = 0.0
     offset_sigma: float = 0.05
     """The initial ensemble's settings (``offsetradius``, ``offsetsigma``), for a restart."""

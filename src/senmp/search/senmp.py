@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from senmp.model.genome import diameters
 from senmp.model.genome import initial_population as _initial_population
 from senmp.search.base import Search, checked_fitness, network_size
 from senmp.search.operators import METHODS, MutationParams, next_generation
@@ -42,7 +43,8 @@ def mutation_params(config: Config) -> MutationParams:
         lock_sigma=s.locksigma, enable_tau=bool(config.system.enabletau),
         enable_feedback=bool(config.system.enablefeedback),
         normalization_radius=s.normalizationradius, selection=s.selection, beta=s.beta,
-        elite=s.elite, crossover=s.crossover, restart=s.restart, offset_radius=s.offsetradius,
+        elite=s.elite, crossover=s.crossover, restart=s.restart, restart_diameter=s.restartdiameter,
+        offset_radius=s.offsetradius,
         offset_sigma=s.offsetsigma,
     )
 
@@ -117,12 +119,19 @@ class Senmp(Search):
             else:
                 self.stalled += 1
             if self.stalled >= self.params.restart:  # stalled: start again from a fresh draw
-                self.population = self._fresh()
-                self.best, self.stalled = -math.inf, 0
-                self.restarts += 1
+                self._restart()
                 return
+        if self.params.restart_diameter and (
+                float(diameters(self.population).mean()) >= self.params.restart_diameter):
+            self._restart()  # the cloud too hot: start again from a fresh draw
+            return
         self.population = next_generation(self.population, fitness, self.rng, self.params,
                                           self.method)
+
+    def _restart(self) -> None:
+        self.population = self._fresh()
+        self.best, self.stalled = -math.inf, 0
+        self.restarts += 1
 
     def _fresh(self) -> np.ndarray:
         p = self.params
@@ -143,7 +152,7 @@ class Senmp(Search):
                 "params": asdict(self.params),
                 **({"restart": [self.best if math.isfinite(self.best) else None,
                                 self.stalled, self.restarts]}
-                   if self.params.restart else {}),
+                   if self.params.restart or self.params.restart_diameter else {}),
             }),
         }
 
