@@ -163,7 +163,8 @@ def test_a_sweep_recorded_before_attributes_were_added_continues(tmp_path, capsy
     assert main([*args, "--out", str(out)]) == 0
     recorded = out / "config.xml"
     text = recorded.read_text()
-    older = text.replace("\n         crossover='1.0'", "").replace("\n         restart='0'", "")
+    older = (text.replace("\n         crossover='1.0'", "").replace("\n         restart='0'", "")
+             .replace("\n         restartdiameter='0.0'", ""))
     assert older != text and "restart" not in older
     recorded.write_text(older)
     assert main([*args, "--seeds", "1-2", "--out", str(out)]) == 0
