@@ -40,7 +40,9 @@ class ConfigError(SenmpError):
         elif element is not None:
             subject = f"<{element}>: "
         tail = f" ({allowed})" if allowed else ""
-        super().__init__(f"{where}: {subject}{message}{tail}")
+        self.detail = f"{subject}{message}{tail}"
+        """What is wrong, without the file and line (for a configuration made in memory)."""
+        super().__init__(f"{where}: {self.detail}")
 
 
 class RunError(SenmpError):

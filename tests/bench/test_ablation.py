@@ -48,8 +48,9 @@ def test_levers_are_checked_as_in_a_file() -> None:
     assert (bang.force, bang.forcegain) == ("bangbang", 1.0)
     assert parse_lever(base, "layer1.size=10").config.network.layers[1].size == 10
     for bad, message in (("nosuch=1", "not an attribute"), ("beta=-1", "beta"),
-                         ("force=bangbang", "^--lever force=bangbang: a bang-bang force has no "
-                          "gain \\(allowed: with force='continuous'\\)$"),
+                         ("force=bangbang", "^--lever force=bangbang: attribute 'forcegain' of "
+                          "<doublepolesystem>: a bang-bang force has no gain \\(allowed: "
+                          "with force='continuous'\\)$"),
                          ("beta=1,2", "one ATTR=VALUE"), ("beta", "one ATTR=VALUE"),
                          ("elite=48", "elite")):
         with pytest.raises(SenmpError, match=message):

@@ -49,9 +49,8 @@ def parse_lever(base: Config, text: str) -> Variant:
         [(_, config)] = [v for v in variants(config, part)]
     try:  # every variant a valid configuration before any run
         loads_config(config_to_xml(config), f"--lever {text}")
-    except ConfigError as exc:  # the message without the generated file's line
-        allowed = f" ({exc.allowed})" if exc.allowed else ""
-        raise SenmpError(f"--lever {text}: {exc.message}{allowed}") from None
+    except ConfigError as exc:  # without the generated file's line
+        raise SenmpError(f"--lever {text}: {exc.detail}") from None
     return Variant("/".join(parts), config)
 
 

@@ -114,9 +114,8 @@ def _layer_sizes(config: Config, name: str, values: str) -> list[tuple[str, Conf
         changed = config.with_senmp(network=replace(config.network, layers=layers))
         try:
             loads_config(config_to_xml(changed), f"--vary {name}={size}")
-        except ConfigError as exc:  # the message without the generated file's line
-            allowed = f" ({exc.allowed})" if exc.allowed else ""
-            raise SenmpError(f"--vary {name}={size}: {exc.message}{allowed}") from None
+        except ConfigError as exc:  # without the generated file's line
+            raise SenmpError(f"--vary {name}={size}: {exc.detail}") from None
         out.append((f"{name}={size}", changed))
     return out
 
