@@ -132,6 +132,14 @@ def test_restart_when_the_cloud_reaches_the_diameter() -> None:
             "<senmp ", "<senmp restartdiameter='-1' ", 1), "dpv.xml")
 
 
+@pytest.mark.parametrize("attr", ["restart='5'", "restartdiameter='0.3'"])
+def test_restarts_are_refused_for_cma_es(attr: str) -> None:
+    text = (ROOT / "examples" / "thesis" / "dpv.xml").read_text().replace(
+        "<senmp ", f"<senmp method='cmaes' {attr} ", 1)
+    with pytest.raises(ConfigError, match=f"attribute '{attr.split('=')[0]}'.*factoredsampling"):
+        loads_config(text, "dpv.xml")
+
+
 def test_crossover_zero_copies_whole_parents_and_one_is_the_thesis() -> None:
     from senmp.search.operators import factored_sampling
 

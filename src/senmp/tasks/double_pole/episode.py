@@ -102,7 +102,7 @@ def episode(wf, wr, tau, v, y, state, markov, max_steps, track_limit, half_lengt
 @njit(cache=True)
 def thesis_population(wf, wr, tau, theta1, markov, max_steps, track_limit, half_length_1,
                       out0, n_out, midpoint, reset, v, y, continuous=False, min_force=0.0,
-            gain=1.0):
+                      gain=1.0):
     """Balanced steps of every network ``(N,)`` from θ1 = ``theta1[i]``, the thesis protocol,
     and which episodes met a NaN or infinity ``(N,)`` bool.
 
@@ -132,7 +132,7 @@ def thesis_population(wf, wr, tau, theta1, markov, max_steps, track_limit, half_
 @njit(cache=True)
 def gruau_population(wf, wr, tau, start_theta1, markov, track_limit, half_length_1,
                      out0, n_out, midpoint, reset, v, y, continuous=False, min_force=0.0,
-            gain=1.0):
+                     gain=1.0):
     """Damping fitness and balanced steps of every network's 1,000-step episode from
     θ1 = ``start_theta1`` (Gruau protocol), and which episodes met a NaN or infinity."""
     size = wf.shape[0]
