@@ -21,7 +21,15 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from senmp.bench.double_pole import FIELDS, Preset, RunRecord, _fmt, _stats, default_examples
+from senmp.bench.double_pole import (
+    FIELDS,
+    Preset,
+    RunRecord,
+    _fmt,
+    _stats,
+    add_output_arguments,
+    default_examples,
+)
 from senmp.config import Config, config_to_xml, loads_config
 from senmp.errors import ConfigError, SenmpError
 
@@ -168,8 +176,5 @@ def add_parser(sub: Any, positive: Any) -> None:
     p.add_argument("--workers", type=positive, default=1, help="runs at once (default 1)")
     p.add_argument("--epochs", type=positive, help="maximum generations (default: the file's)")
     p.add_argument("--examples", type=Path, help="directory of the thesis files")
-    p.add_argument("--out", type=Path, default=Path("bench/results/ablation"),
-                   help="results directory; one subdirectory per preset")
-    p.add_argument("--no-save", action="store_true", help="print only, write no files")
-    p.add_argument("--quiet", action="store_true", help="no line per run")
+    add_output_arguments(p, Path("bench/results/ablation"), "preset")
     p.set_defaults(func=cmd_ablation)

@@ -11,7 +11,7 @@ from senmp.errors import SenmpError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from senmp.bench.double_pole import PRESETS
+    from senmp.bench.double_pole import PRESETS, add_output_arguments
 
     bench = subparsers.add_parser("bench", help="benchmarks (seeded repeated runs)")
     sub = bench.add_subparsers(dest="benchmark", required=True, metavar="BENCHMARK")
@@ -47,10 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="CoSyNE peer: the paper's Algorithm 1 (default) or the authors' "
                         "CoSyNE 1.1 code (docs/benchmark.md)")
     p.add_argument("--examples", type=Path, help="directory of the thesis files")
-    p.add_argument("--out", type=Path, default=Path("bench/results/double-pole"),
-                   help="results directory; one subdirectory per preset")
-    p.add_argument("--no-save", action="store_true", help="print only, write no files")
-    p.add_argument("--quiet", action="store_true", help="no line per run")
+    add_output_arguments(p, Path("bench/results/double-pole"), "preset")
     p.set_defaults(func=cmd_double_pole)
     from senmp.bench.ablation import add_parser as add_ablation
     from senmp.bench.gymnasium import add_parser as add_gymnasium

@@ -121,6 +121,15 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
 )}
 
 
+def add_output_arguments(parser: Any, default: Path, per: str) -> None:
+    """``--out`` (results directory, one subdirectory per ``per``), ``--no-save``, ``--quiet``:
+    the output options every ``senmp bench`` command shares."""
+    parser.add_argument("--out", type=Path, default=default,
+                        help=f"results directory; one subdirectory per {per}")
+    parser.add_argument("--no-save", action="store_true", help="print only, write no files")
+    parser.add_argument("--quiet", action="store_true", help="no line per run")
+
+
 def default_examples() -> Path:
     """``examples/thesis`` of the source tree, else of the working directory."""
     here = Path(__file__).resolve().parents[3] / "examples" / "thesis"

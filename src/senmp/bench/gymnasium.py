@@ -31,6 +31,7 @@ from senmp.bench.double_pole import (
     ResultWriter,
     RunRecord,
     SeededMethod,
+    add_output_arguments,
     format_table,
     run_seeded,
     run_senmp,
@@ -228,10 +229,7 @@ def add_parser(sub: argparse._SubParsersAction, positive: Any) -> None:
     p.add_argument("--cma-sigma0", type=float, default=1.0, help="CMA-ES initial step size")
     p.add_argument("--cma-popsize", type=positive, help="CMA-ES population (default: cma's)")
     p.add_argument("--neat-pop-size", type=positive, help="neat-python population (default 150)")
-    p.add_argument("--out", type=Path, default=Path("bench/results/gymnasium"),
-                   help="results directory; one subdirectory per env")
-    p.add_argument("--no-save", action="store_true", help="print only, write no files")
-    p.add_argument("--quiet", action="store_true", help="no line per run")
+    add_output_arguments(p, Path("bench/results/gymnasium"), "env")
     p.set_defaults(func=cmd_gymnasium)
 
 
