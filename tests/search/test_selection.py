@@ -54,6 +54,25 @@ def test_boltzmann_on_hand_made_vectors():
     assert p[3] / p[0] > 100  # strong pressure where f/Σf would be nearly uniform
 
 
+def test_exprank_on_hand_made_vectors():
+    # ranks from the top 2, 3, 1: weights e^{-b}, e^{-2b}, 1
+    b = 0.5
+    w = np.array([np.exp(-b), np.exp(-2 * b), 1.0])
+    np.testing.assert_allclose(selection_probabilities(np.array([0.2, 0.1, 0.3]), "exprank", b),
+                               w / w.sum(), rtol=1e-15)
+    # ties share the mean of their ranks from the top: 1.5, 1.5, 3
+    w = np.array([np.exp(-0.5 * b), np.exp(-0.5 * b), np.exp(-2 * b)])
+    np.testing.assert_allclose(selection_probabilities(np.array([7.0, 7.0, 1.0]), "exprank", b),
+                               w / w.sum(), rtol=1e-15)
+    np.testing.assert_allclose(selection_probabilities(np.zeros(4), "exprank", 3.0),
+                               np.full(4, 0.25), rtol=1e-15)
+    # depends on the order alone: an outlier takes no more than its rank gives it
+    a = selection_probabilities(np.array([1.0, 2.0, 3.0, 4.0]), "exprank", 1.0)
+    c = selection_probabilities(np.array([1.0, 2.0, 3.0, 4000.0]), "exprank", 1.0)
+    np.testing.assert_array_equal(a, c)
+    assert c[3] / c[2] == pytest.approx(np.e, rel=1e-14)
+
+
 def test_unknown_selection_refused():
     with pytest.raises(ValueError, match="unknown selection"):
         selection_probabilities(np.ones(3), "tournament")

@@ -59,10 +59,13 @@ SENMP_ATTRS = (
     Attr("normalizationradius", "float", None, low=0, high=1000),
     Attr("cmasigma", "float", 1.0, low=0, low_open=True,
          doc="method='cmaes': initial step size in units of the SENMP mutation's steps"),
-    Attr("selection", "choice", "proportional", choices=("proportional", "rank", "boltzmann"),
-         doc="factored sampling's pi: f/sum f (thesis), linear rank, or exp(beta*z-score)"),
+    Attr("selection", "choice", "proportional",
+         choices=("proportional", "rank", "boltzmann", "exprank"),
+         doc="factored sampling's pi: f/sum f (thesis), linear rank, exp(beta*z-score) or "
+             "exp(-beta*(rank from the top - 1))"),
     Attr("beta", "float", 2.0, low=0, low_open=True, high=100,
-         doc="selection='boltzmann': inverse temperature on the z-scored fitness"),
+         doc="selection='boltzmann': inverse temperature on the z-scored fitness; "
+             "selection='exprank': on the rank from the top"),
     Attr("elite", "int", 0, low=0, high=10_000_000,
          doc="networks of highest fitness carried over whole and unmutated"),
     Attr("crossover", "float", 1.0, low=0, high=1,

@@ -42,7 +42,7 @@ class MutationParams:
     """The initial ensemble's settings (``offsetradius``, ``offsetsigma``), for a restart."""
 
 
-SELECTIONS = ("proportional", "rank", "boltzmann")
+SELECTIONS = ("proportional", "rank", "boltzmann", "exprank")
 
 
 def selection_probabilities(fitness: np.ndarray, selection: str = "proportional",
@@ -53,8 +53,11 @@ def selection_probabilities(fitness: np.ndarray, selection: str = "proportional"
     ``rank``: π_i ∝ r_i, the rank from 1 (lowest fitness) to N, tied networks sharing the mean
     of their ranks. ``boltzmann``: π_i ∝ exp(β·(f_i − max f)/sd f) with the population's sd,
     uniform when sd = 0 — a selection pressure that does not depend on the fitness's scale (the
-    damping fitness of balancing networks differs by a few percent). Fitness must be finite
-    and >= 0.
+    damping fitness of balancing networks differs by a few percent). ``exprank``: π_i ∝
+    exp(−β·(q_i − 1)) with q_i the rank from the top (1 for the fittest, tied networks sharing
+    the mean of their ranks) — a pressure that depends neither on the fitness's scale nor on
+    its shape (one outlier does not take the whole ensemble, as it can under ``boltzmann``'s
+    z-score). Fitness must be finite and >= 0.
     """
     f = np.asarray(fitness, dtype=np.float64)
     if f.ndim != 1 or f.size == 0:
@@ -64,6 +67,9 @@ def selection_probabilities(fitness: np.ndarray, selection: str = "proportional"
                          "selection")
     if selection == "rank":
         return _normalised(_mean_ranks(f))
+    if selection == "exprank":
+        from_top = f.size + 1.0 - _mean_ranks(f)
+        return _normalised(np.exp(-beta * (from_top - 1.0)))
     if selection == "boltzmann":
         sd = f.std()
         if not sd > 0.0:
