@@ -121,6 +121,21 @@ def test_config_attributes_reach_the_search(tmp_path):
     assert (thesis.selection, thesis.elite) == ("proportional", 0)
 
 
+def test_exprank_from_a_file_shapes_the_resampling(tmp_path):
+    text = (ROOT / "examples/thesis/dpnv.xml").read_text().replace(
+        "<senmp configs='48'", "<senmp configs='48' selection='exprank' beta='0.5'")
+    path = tmp_path / "x.xml"
+    path.write_text(text)
+    params = mutation_params(load_config(path))
+    assert (params.selection, params.beta) == ("exprank", 0.5)
+    pop = initial_population(6, 4, np.random.default_rng(3), lambda_=0.1)
+    fitness = np.array([0.5, 0.1, 0.9, 0.3, 0.7, 0.2])
+    a, b = np.random.default_rng(4), np.random.default_rng(4)
+    shaped = selection_probabilities(fitness, "exprank", 0.5)
+    expected = mutate(factored_sampling(pop, fitness, a, shaped), a, params)
+    np.testing.assert_array_equal(next_generation(pop, fitness, b, params), expected)
+
+
 @pytest.mark.parametrize("attr,name", [("elite='48'", "elite"), ("selection='best'", "selection"),
                                        ("beta='0'", "beta")])
 def test_bad_selection_attributes_are_one_line_errors(tmp_path, attr, name):
