@@ -10,7 +10,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar, Protocol
 
 from senmp.config.schema import Attr
-from senmp.search.base import METHOD_NAMES
+from senmp.search.base import METHOD_NAMES, SELECTIONS
 
 NODE_FUNCTIONS = ("linear", "threshold", "tanh", "logistic", "pulsed")
 LAYER_TYPES = ("input", "hidden", "output")
@@ -60,7 +60,7 @@ SENMP_ATTRS = (
     Attr("cmasigma", "float", 1.0, low=0, low_open=True,
          doc="method='cmaes': initial step size in units of the SENMP mutation's steps"),
     Attr("selection", "choice", "proportional",
-         choices=("proportional", "rank", "boltzmann", "exprank"),
+         choices=SELECTIONS,
          doc="factored sampling's pi: f/sum f (thesis), linear rank, exp(beta*z-score) or "
              "exp(-beta*(rank from the top - 1))"),
     Attr("beta", "float", 2.0, low=0, low_open=True, high=100,

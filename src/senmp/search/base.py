@@ -34,6 +34,10 @@ The XML choices, ``senmp validate``, the run loop and the checkpoints all read t
 
 METHOD_NAMES: tuple[str, ...] = tuple(SEARCHES)
 
+SELECTIONS: tuple[str, ...] = ("proportional", "rank", "boltzmann", "exprank")
+"""The ``<senmp selection>`` values, each a shape of factored sampling's π
+(:func:`senmp.search.operators.selection_probabilities`)."""
+
 
 def network_size(config: Config, n_neurons: int | None = None) -> int:
     """The neurons of ``config``'s network; ``n_neurons``, when given, must be that number."""

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from senmp.model.genome import FEEDBACK, PHASE, SIGMA, TAU, X, Y, diameters
+from senmp.search.base import SELECTIONS
 
 
 @dataclass(frozen=True)
@@ -42,7 +43,6 @@ class MutationParams:
     """The initial ensemble's settings (``offsetradius``, ``offsetsigma``), for a restart."""
 
 
-SELECTIONS = ("proportional", "rank", "boltzmann", "exprank")
 
 
 def selection_probabilities(fitness: np.ndarray, selection: str = "proportional",
