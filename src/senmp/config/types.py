@@ -59,8 +59,7 @@ SENMP_ATTRS = (
     Attr("normalizationradius", "float", None, low=0, high=1000),
     Attr("cmasigma", "float", 1.0, low=0, low_open=True,
          doc="method='cmaes': initial step size in units of the SENMP mutation's steps"),
-    Attr("selection", "choice", "proportional",
-         choices=SELECTIONS,
+    Attr("selection", "choice", "proportional", choices=SELECTIONS,
          doc="factored sampling's pi: f/sum f (thesis), linear rank, exp(beta*z-score) or "
              "exp(-beta*(rank from the top - 1))"),
     Attr("beta", "float", 2.0, low=0, low_open=True, high=100,

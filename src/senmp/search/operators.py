@@ -68,8 +68,7 @@ def selection_probabilities(fitness: np.ndarray, selection: str = "proportional"
     if selection == "rank":
         return _normalised(_mean_ranks(f))
     if selection == "exprank":
-        from_top = f.size + 1.0 - _mean_ranks(f)
-        return _normalised(np.exp(-beta * (from_top - 1.0)))
+        return _normalised(np.exp(-beta * (f.size - _mean_ranks(f))))  # q − 1 = N − r
     if selection == "boltzmann":
         sd = f.std()
         if not sd > 0.0:
