@@ -160,3 +160,55 @@ def test_crossover_zero_copies_whole_parents_and_one_is_the_thesis() -> None:
     same = [max(np.mean((k == parent).all(axis=1)) for parent in big) for k in kids]
     # a neuron matches the own parent when kept (1/2) or drawn again from it (1/2 * 1/40)
     assert 0.4 < float(np.mean(same)) < 0.62
+
+
+def test_the_mutation_range_driven_by_the_diameter() -> None:
+    """``lambdadiameter='k'``: network i mutates with λ·(d_i/d_0)^k, d_0 = 2√2·(offsetradius
+    + λ); the same draws as the thesis's mutation, scaled (hand-made diameters)."""
+    from dataclasses import replace
+
+    from senmp.model.genome import FEEDBACK, PHASE, X, Y, diameters
+    from senmp.search.operators import MutationParams, mutate, mutation_ranges
+
+    lam = 0.01
+    d0 = 2.0 * np.sqrt(2.0) * lam  # offsetradius 0: the diagonal of the 2λ square
+    pop = np.zeros((3, 4, 6))
+    pop[..., 5] = 0.05
+    pop[0, 1, X] = 2.0 * d0  # diameter 2·d0
+    pop[1, 1, X], pop[1, 2, Y] = 4.0 * d0 * 0.6, 4.0 * d0 * 0.8  # 4·d0 (a 3-4-5 box)
+    np.testing.assert_allclose(diameters(pop), [2 * d0, 4 * d0, 0.0], rtol=1e-12)
+    thesis = MutationParams(lambda_=lam)
+    assert mutation_ranges(pop, thesis) is None
+    half = replace(thesis, lambda_diameter=0.5)
+    np.testing.assert_allclose(mutation_ranges(pop, half)[:, 0], [np.sqrt(2), 2.0, 1.0],
+                               rtol=1e-12)
+    np.testing.assert_allclose(
+        mutation_ranges(pop, replace(thesis, lambda_diameter=-1.0))[:, 0], [0.5, 0.25, 1.0],
+        rtol=1e-12)
+    spread = replace(half, offset_radius=lam)  # d_0 doubles with the initial square
+    np.testing.assert_allclose(mutation_ranges(pop, spread)[:, 0], [1.0, np.sqrt(2), 1.0],
+                               rtol=1e-12)
+    # the same generator state: every step is the thesis's step times m_i
+    a, b = (np.random.Generator(np.random.PCG64(11)) for _ in range(2))
+    plain, scaled = mutate(pop, a, thesis), mutate(pop, b, half)
+    m = np.array([np.sqrt(2), 2.0, 1.0])[:, None]
+    for gene in (X, Y, PHASE, FEEDBACK):
+        np.testing.assert_allclose(scaled[..., gene] - pop[..., gene],
+                                   m * (plain[..., gene] - pop[..., gene]), rtol=1e-9,
+                                   atol=1e-15)
+    np.testing.assert_array_equal(scaled[2], plain[2])  # m = 1: bit for bit
+    assert a.bit_generator.state == b.bit_generator.state  # no extra draw
+
+
+def test_the_diameter_exponent_is_read_checked_and_kept() -> None:
+    text = (ROOT / "examples" / "thesis" / "dpv.xml").read_text()
+    config = loads_config(text.replace("<senmp ", "<senmp lambdadiameter='-0.5' ", 1), "dpv.xml")
+    s = Senmp.from_config(config, seed=2)
+    assert config.senmp.lambdadiameter == -0.5 and s.params.lambda_diameter == -0.5
+    assert Senmp.from_state_dict(s.state_dict()).params.lambda_diameter == -0.5
+    assert loads_config(text, "dpv.xml").senmp.lambdadiameter == 0.0  # the thesis: off
+    with pytest.raises(ConfigError, match="lambdadiameter"):
+        loads_config(text.replace("<senmp ", "<senmp lambdadiameter='5' ", 1), "dpv.xml")
+    with pytest.raises(ConfigError, match="attribute 'lambdadiameter'.*factoredsampling"):
+        loads_config(text.replace("<senmp ", "<senmp method='cmaes' lambdadiameter='1' ", 1),
+                     "dpv.xml")

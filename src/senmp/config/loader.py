@@ -289,6 +289,10 @@ def _check_system(config: Config, spec: SystemSpec, sys_node: Node, senmp_node: 
         raise attr_error(senmp_node, path, "restartdiameter", f"restarts are for "
                          f"factoredsampling and ea (this file: '{config.senmp.method}')",
                          "allowed: 0 with this method")
+    if config.senmp.lambdadiameter and config.senmp.method not in ("factoredsampling", "ea"):
+        raise attr_error(senmp_node, path, "lambdadiameter", f"the range of SENMP's mutation "
+                         f"is for factoredsampling and ea (this file: '{config.senmp.method}')",
+                         "allowed: 0 with this method")
     if config.senmp.method == "ea" and config.senmp.configs < 2:  # pragma: no cover - low=2
         raise attr_error(senmp_node, path, "configs", "the EA needs two parents")
 

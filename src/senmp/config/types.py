@@ -75,6 +75,9 @@ SENMP_ATTRS = (
              "afresh (0: never)"),
     Attr("restartdiameter", "float", 0.0, low=0, high=1000,
          doc="mean diameter of the ensemble at which it is drawn afresh (0: never)"),
+    Attr("lambdadiameter", "float", 0.0, low=-4, high=4,
+         doc="exponent k of a mutation range driven by the diameter: each network mutates "
+             "with lambda*(d/d0)^k, d0 the initial square's diagonal (0: lambda, the thesis)"),
 )
 XOR_ATTRS = (
     Attr("mseenabled", "bool", False),
@@ -216,6 +219,7 @@ class SenmpConfig:
     crossover: float = 1.0
     restart: int = 0
     restartdiameter: float = 0.0
+    lambdadiameter: float = 0.0
 
     @property
     def population_size(self) -> int:

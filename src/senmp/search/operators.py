@@ -41,6 +41,9 @@ class MutationParams:
     offset_radius: float = 0.0
     offset_sigma: float = 0.05
     """The initial ensemble's settings (``offsetradius``, ``offsetsigma``), for a restart."""
+    lambda_diameter: float = 0.0
+    """Exponent k of the mutation range driven by the diameter (:func:`mutation_ranges`);
+    0: every network mutates with λ (the thesis)."""
 
 
 
@@ -149,18 +152,40 @@ def normalising_diameter(population: np.ndarray, params: MutationParams) -> np.n
     return np.where(d > 0.0, d, 1.0)
 
 
+def mutation_ranges(population: np.ndarray, params: MutationParams) -> np.ndarray | None:
+    """Each network's range factor m_i of ``lambdadiameter`` = k, ``(N, 1)``, or None at k = 0.
+
+    Network i mutates with λ·m_i, m_i = (d_i / d_0)^k: d_i its diameter before mutation,
+    d_0 = 2√2·(``offsetradius`` + λ) the diagonal of the square the initial positions are drawn
+    in (a network of zero diameter has m = 1). k = 1 keeps the steps a fixed fraction of the
+    network's size, so the lateral geometry and the 1/d phase steps no longer anneal; k < 0
+    cools faster than the thesis's λ.
+    """
+    k = params.lambda_diameter
+    if not k:
+        return None
+    d0 = 2.0 * np.sqrt(2.0) * (params.offset_radius + params.lambda_)
+    d = diameters(population)
+    return np.where(d > 0.0, np.power(np.where(d > 0.0, d, d0) / d0, k), 1.0)[:, None]
+
+
 def mutate(population: np.ndarray, rng: np.random.Generator, params: MutationParams) -> np.ndarray:
     """The SENMP mutation of every gene of every network (a new array).
 
     ν ~ U[−λ, λ] afresh per parameter; d is each network's diameter before mutation, so the
     phase (and optionally feedback and τ) noise shrinks as 1/d while the cloud spreads — the
-    annealing schedule of SENMP.
+    annealing schedule of SENMP. With ``lambda_diameter`` ≠ 0 every ν of network i is
+    scaled by :func:`mutation_ranges`'s m_i (the same draws, so ν ~ U[−λm_i, λm_i]).
     """
     lam = params.lambda_
     size, neurons = population.shape[:2]
     d = normalising_diameter(population, params)[:, None]
     nu = rng.uniform(-lam, lam, (5, size, neurons))
     nu_sigma = rng.uniform(-lam / 10.0, lam / 10.0, (size, neurons))
+    m = mutation_ranges(population, params)
+    if m is not None:
+        nu = nu * m
+        nu_sigma = nu_sigma * m
     out = population.copy()
     out[..., X] += nu[0]
     out[..., Y] += nu[1]

@@ -45,7 +45,7 @@ def mutation_params(config: Config) -> MutationParams:
         normalization_radius=s.normalizationradius, selection=s.selection, beta=s.beta,
         elite=s.elite, crossover=s.crossover, restart=s.restart, restart_diameter=s.restartdiameter,
         offset_radius=s.offsetradius,
-        offset_sigma=s.offsetsigma,
+        offset_sigma=s.offsetsigma, lambda_diameter=s.lambdadiameter,
     )
 
 
