@@ -212,3 +212,22 @@ def test_the_diameter_exponent_is_read_checked_and_kept() -> None:
     with pytest.raises(ConfigError, match="attribute 'lambdadiameter'.*factoredsampling"):
         loads_config(text.replace("<senmp ", "<senmp method='cmaes' lambdadiameter='1' ", 1),
                      "dpv.xml")
+
+
+def test_the_range_factor_is_capped_and_an_overflow_stops_the_search() -> None:
+    """A diameter far beyond d_0 mutates with at most 1000 λ (no geometric growth of the
+    cloud at k ≥ 1), and genes that are no longer finite are never handed out to evaluate."""
+    from dataclasses import replace
+
+    from senmp.model.genome import X
+    from senmp.search.operators import MAX_RANGE_FACTOR, MutationParams, mutation_ranges
+
+    pop = np.zeros((2, 3, 6))
+    pop[..., 5] = 0.05
+    pop[:, 1, X] = 1e6
+    params = replace(MutationParams(), lambda_diameter=1.0)
+    np.testing.assert_array_equal(mutation_ranges(pop, params), [[MAX_RANGE_FACTOR]] * 2)
+    s = _search(restart=0)
+    s.population[0, 0, X] = np.inf
+    with pytest.raises(FloatingPointError, match="generation 1: .*no longer finite"):
+        s.tell(np.ones(s.population_size))

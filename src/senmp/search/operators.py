@@ -152,6 +152,10 @@ def normalising_diameter(population: np.ndarray, params: MutationParams) -> np.n
     return np.where(d > 0.0, d, 1.0)
 
 
+MAX_RANGE_FACTOR = 1000.0
+"""The largest factor ``lambdadiameter`` puts on λ: every step stays within ±1000 λ."""
+
+
 def mutation_ranges(population: np.ndarray, params: MutationParams) -> np.ndarray | None:
     """Each network's range factor m_i of ``lambdadiameter`` = k, ``(N, 1)``, or None at k = 0.
 
@@ -159,14 +163,16 @@ def mutation_ranges(population: np.ndarray, params: MutationParams) -> np.ndarra
     d_0 = 2√2·(``offsetradius`` + λ) the diagonal of the square the initial positions are drawn
     in (a network of zero diameter has m = 1). k = 1 keeps the steps a fixed fraction of the
     network's size, so the lateral geometry and the 1/d phase steps no longer anneal; k < 0
-    cools faster than the thesis's λ.
+    cools faster than the thesis's λ. m is capped at :data:`MAX_RANGE_FACTOR`: with k ≥ 1 the
+    cloud would otherwise grow geometrically until its positions overflow.
     """
     k = params.lambda_diameter
     if not k:
         return None
     d0 = 2.0 * np.sqrt(2.0) * (params.offset_radius + params.lambda_)
     d = diameters(population)
-    return np.where(d > 0.0, np.power(np.where(d > 0.0, d, d0) / d0, k), 1.0)[:, None]
+    m = np.where(d > 0.0, np.power(np.where(d > 0.0, d, d0) / d0, k), 1.0)
+    return np.minimum(m, MAX_RANGE_FACTOR)[:, None]
 
 
 def mutate(population: np.ndarray, rng: np.random.Generator, params: MutationParams) -> np.ndarray:

@@ -125,8 +125,12 @@ class Senmp(Search):
                 float(diameters(self.population).mean()) >= self.params.restart_diameter):
             self._restart()  # the cloud too hot: start again from a fresh draw
             return
-        self.population = next_generation(self.population, fitness, self.rng, self.params,
-                                          self.method)
+        population = next_generation(self.population, fitness, self.rng, self.params,
+                                     self.method)
+        if not np.all(np.isfinite(population)):  # a NaN gene would be evaluated as a network
+            raise FloatingPointError(f"generation {self.generation}: the ensemble's genes are "
+                                     "no longer finite (a position or step overflowed)")
+        self.population = population
 
     def _restart(self) -> None:
         self.population = self._fresh()
