@@ -281,18 +281,11 @@ def _check_system(config: Config, spec: SystemSpec, sys_node: Node, senmp_node: 
         raise attr_error(senmp_node, path, "crossover", f"{config.senmp.crossover:g} is for "
                          f"method='factoredsampling' (this file: '{config.senmp.method}')",
                          "allowed: 1 with this method")
-    if config.senmp.restart and config.senmp.method not in ("factoredsampling", "ea"):
-        raise attr_error(senmp_node, path, "restart", f"restarts are for factoredsampling and "
-                         f"ea (this file: '{config.senmp.method}')", "allowed: 0 with this "
-                         "method")
-    if config.senmp.restartdiameter and config.senmp.method not in ("factoredsampling", "ea"):
-        raise attr_error(senmp_node, path, "restartdiameter", f"restarts are for "
-                         f"factoredsampling and ea (this file: '{config.senmp.method}')",
-                         "allowed: 0 with this method")
-    if config.senmp.lambdadiameter and config.senmp.method not in ("factoredsampling", "ea"):
-        raise attr_error(senmp_node, path, "lambdadiameter", f"the range of SENMP's mutation "
-                         f"is for factoredsampling and ea (this file: '{config.senmp.method}')",
-                         "allowed: 0 with this method")
+    for attr, what in (("restart", "restarts are"), ("restartdiameter", "restarts are"),
+                       ("lambdadiameter", "the range of SENMP's mutation is")):
+        if getattr(config.senmp, attr) and config.senmp.method not in ("factoredsampling", "ea"):
+            raise attr_error(senmp_node, path, attr, f"{what} for factoredsampling and ea (this "
+                             f"file: '{config.senmp.method}')", "allowed: 0 with this method")
     if config.senmp.method == "ea" and config.senmp.configs < 2:  # pragma: no cover - low=2
         raise attr_error(senmp_node, path, "configs", "the EA needs two parents")
 
