@@ -171,7 +171,7 @@ def mutation_ranges(population: np.ndarray, params: MutationParams) -> np.ndarra
         return None
     d0 = 2.0 * np.sqrt(2.0) * (params.offset_radius + params.lambda_)
     d = diameters(population)
-    m = np.where(d > 0.0, np.power(np.where(d > 0.0, d, d0) / d0, k), 1.0)
+    m = np.power(np.where(d > 0.0, d, d0) / d0, k)  # zero diameter: (d0/d0)^k = 1
     return np.minimum(m, MAX_RANGE_FACTOR)[:, None]
 
 
