@@ -6,10 +6,10 @@ from __future__ import annotations
 import argparse
 import logging
 import math
-import signal
 import sys
 from pathlib import Path
 
+from senmp import interrupts
 from senmp.config.types import Config, RobotServerConfig
 from senmp.errors import SenmpError
 
@@ -18,7 +18,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "robot-server", help="serve the simulated robot over TCP (docs/robot-protocol.md)",
         description="Serve the simulated Nomad Super Scout over the senmp robot protocol: one "
-                    "JSON object per line. One client at a time; others are refused as busy.")
+                    "JSON object per line. One client at a time; others are refused as busy. "
+                    "Beyond loopback a shared token is required (--token-file or "
+                    "$SENMP_ROBOT_TOKEN); the protocol is not encrypted.")
     p.add_argument("--world", help="world name, .world file or ROS map .yaml "
                                    "(default: corridor-turns)")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1)")
@@ -28,23 +30,38 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--read-timeout", type=_seconds, default=10.0, metavar="S",
                    help="end a session whose line takes longer than S seconds to arrive "
                         "(default: 10)")
+    p.add_argument("--max-session", type=_session_seconds, default=86_400.0, metavar="S",
+                   help="end a session S seconds after its client connected, so that no client "
+                        "holds the robot for ever (default: 86400, a day)")
+    p.add_argument("--token-file", metavar="FILE",
+                   help="serve only clients that prove they know the token in FILE (default: "
+                        "$SENMP_ROBOT_TOKEN if set; required beyond loopback)")
     p.add_argument("--rays", type=_rays, default=5, help="rays per sonar cone (default: 5)")
-    p.add_argument("--quiet", action="store_true", help="no log of sessions")
+    p.add_argument("--quiet", action="store_true",
+                   help="no log of sessions (refused clients are still logged)")
     p.set_defaults(func=cmd_robot_server)
 
 
-def _seconds(text: str) -> float:
+def _seconds(text: str, high: float | None = None) -> float:
     """A finite, positive number of seconds of at most a day (argparse type)."""
     from senmp.tasks.navigation.server import MAX_TIMEOUT
 
+    high = MAX_TIMEOUT if high is None else high
     try:
         value = float(text)
     except ValueError:
         value = math.nan
-    if not 0 < value <= MAX_TIMEOUT:
+    if not 0 < value <= high:
         raise argparse.ArgumentTypeError(f"{text[:40]!r} is not a number of seconds in "
-                                         f"(0, {MAX_TIMEOUT:g}]")
+                                         f"(0, {high:g}]")
     return value
+
+
+def _session_seconds(text: str) -> float:
+    """A session's longest life: positive seconds, at most 30 days (argparse type)."""
+    from senmp.tasks.navigation.server import MAX_SESSION
+
+    return _seconds(text, MAX_SESSION)
 
 
 def _bounded_int(text: str, low: int, high: int, what: str) -> int:
@@ -66,27 +83,40 @@ def _rays(text: str) -> int:
 
 
 def cmd_robot_server(args: argparse.Namespace) -> int:
+    """Serve until Ctrl-C or SIGTERM, which end it with 130 or 143 like every command."""
+    from senmp.tasks.navigation.protocol import token_from
     from senmp.tasks.navigation.server import RobotServer
     from senmp.tasks.navigation.world import load_world
 
     world = load_world(args.world)
+    token = token_from(args.token_file)
     try:
         server = RobotServer(world, args.host, args.port, idle_timeout=args.idle_timeout,
-                             read_timeout=args.read_timeout, rays=args.rays)
+                             read_timeout=args.read_timeout, rays=args.rays, token=token,
+                             max_session=args.max_session)
     except OSError as exc:
         raise SenmpError(f"cannot listen on {args.host}:{args.port}: "
                          f"{exc.strerror or exc}") from None
-    if not args.quiet:
-        logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s",
-                            stream=sys.stderr)
+    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO,
+                        format="%(asctime)s %(message)s", stream=sys.stderr)
     host, port = server.address
-    print(f"senmp robot server: world {world.name} on {host}:{port} (Ctrl-C stops)",
+    if not server.loopback:
+        print(f"senmp: warning: serving the robot beyond loopback on {host}:{port}: any host "
+              f"that reaches the port and holds the token can drive it, and the protocol is "
+              f"not encrypted (use an SSH tunnel or a VPN on untrusted networks; "
+              f"docs/robot-protocol.md)", file=sys.stderr, flush=True)
+    guarded = "with a token" if token is not None else "without a token"
+    print(f"senmp robot server: world {world.name} on {host}:{port}, {guarded} (Ctrl-C stops)",
           file=sys.stderr, flush=True)
-    signal.signal(signal.SIGTERM, lambda *_: server.close())
     try:
         server.serve_forever()
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         server.close()
+        verb = "terminated" if isinstance(exc, interrupts.Terminated) else "interrupted"
+        served = server.sessions_served
+        print(f"senmp: {verb}; the robot server on {host}:{port} stopped after serving "
+              f"{served} session{'' if served == 1 else 's'}", file=sys.stderr)
+        return interrupts.exit_code(exc)
     return 0
 
 
@@ -96,6 +126,9 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--connect", action="store_true",
                         help="navigation: drive the robot server at the file's <robotserver> "
                              "host and port instead of the embedded simulator")
+    parser.add_argument("--token-file", metavar="FILE",
+                        help="navigation, with --connect: prove the robot server's shared token "
+                             "in FILE (default: $SENMP_ROBOT_TOKEN if set)")
     parser.add_argument("--next-world", metavar="W",
                         help="navigation: move to world W after --change-after generations "
                              "(the nextworld attribute)")
@@ -106,8 +139,25 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 
 def configure_run(args: argparse.Namespace, config: Config) -> Config:
     """The configuration with the navigation flags applied (``--world``, ``--connect``,
-    ``--next-world``, ``--change-after``)."""
-    return _world_change(args, _configure_world(args, config))
+    ``--next-world``, ``--change-after``, ``--token-file``)."""
+    config = _world_change(args, _configure_world(args, config))
+    _configure_token(args, config)
+    return config
+
+
+def _configure_token(args: argparse.Namespace, config: Config) -> None:
+    """``--token-file F``: the token the robot client proves (never stored in the run)."""
+    path: str | None = getattr(args, "token_file", None)
+    if path is None:
+        return
+    system = config.system
+    if not (isinstance(system, RobotServerConfig) and system.connect):
+        raise SenmpError("--token-file applies to a navigation run driving a robot server "
+                         "(--connect or connect='true')")
+    from senmp.tasks.navigation.client import use_token
+    from senmp.tasks.navigation.protocol import read_token_file
+
+    use_token(read_token_file(path))
 
 
 def _world_change(args: argparse.Namespace, config: Config) -> Config:

@@ -2,22 +2,32 @@
 
 Every message has a ``type``; every request gets exactly one reply line, whose ``type`` is the
 request's or ``error``. A request may carry an ``id`` (any JSON value), echoed in its reply.
+Version 2 added the ``challenge`` handshake: a server with a shared token serves only a client
+whose ``hello`` carries ``proof``, the HMAC of the token and the challenge's nonce.
 """
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import json
 import math
+import os
+from pathlib import Path
 from typing import Any
 
 from senmp.errors import SenmpError
 
 PROTOCOL = "senmp-robot"
-VERSION = 1
+VERSION = 2
 MAX_LINE = 64 * 1024  # bytes, newline included
 MAX_DEPTH = 32  # nested arrays and objects in one message
 MAX_DIGITS = 15  # digits of an integer: every one is exact as a double
-REQUESTS = ("hello", "reset", "sense", "act", "pose", "bye")
+MAX_COORDINATE = 1e6  # metres: the largest |x| or |y| of a pose the client accepts
+REQUESTS = ("challenge", "hello", "reset", "sense", "act", "pose", "bye")
+TOKEN_ENV = "SENMP_ROBOT_TOKEN"
+TOKEN_MIN, TOKEN_MAX = 16, 1024  # characters of a shared token
+NONCE_BYTES = 32  # random bytes of a challenge (64 hex digits)
 
 # error codes
 MALFORMED = "malformed"  # not a JSON object on one line, or a line too long
@@ -27,6 +37,7 @@ NO_HELLO = "no-hello"  # a request before the hello
 BAD_VERSION = "version"
 BUSY = "busy"  # another client has the robot
 TIMEOUT = "timeout"
+UNAUTHORIZED = "unauthorized"  # a hello without the token's proof, or a request before it
 
 
 class ProtocolError(SenmpError):
@@ -165,3 +176,56 @@ def pose_field(message: dict[str, Any], key: str = "pose") -> tuple[float, float
         raise ProtocolError(BAD_REQUEST, f"'{key}' must be [x, y, heading] (metres, radians), "
                                          f"got {shorten(repr(value), 80)}")
     return x, y, heading
+
+
+# -- the shared token ------------------------------------------------------------------------------
+
+def check_token(token: str, where: str) -> str:
+    """``token`` if it is 16 to 1024 printable ASCII characters without spaces; a one-line
+    :class:`~senmp.errors.SenmpError` naming ``where`` (a file or variable) otherwise."""
+    if not TOKEN_MIN <= len(token) <= TOKEN_MAX:
+        raise SenmpError(f"{where}: a robot token must have {TOKEN_MIN} to {TOKEN_MAX} "
+                         f"characters, this one has {len(token)}")
+    if not all("!" <= char <= "~" for char in token):
+        raise SenmpError(f"{where}: a robot token is printable ASCII without spaces or line "
+                         "breaks (e.g. python -c 'import secrets; print(secrets.token_hex(32))')")
+    return token
+
+
+def read_token_file(path: str | Path) -> str:
+    """The token in the file ``path`` (surrounding whitespace, such as the final newline, is
+    not part of it)."""
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(TOKEN_MAX + 4096)
+    except OSError as exc:
+        raise SenmpError(f"{path}: cannot read the robot token: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("ascii")
+    except UnicodeDecodeError:
+        raise SenmpError(f"{path}: a robot token is printable ASCII, this file is not "
+                         "text") from None
+    return check_token(text.strip(), str(path))
+
+
+def token_from(path: str | Path | None) -> str | None:
+    """The token of a ``--token-file`` (``path``), else of the ``SENMP_ROBOT_TOKEN``
+    environment variable, else None (an empty variable counts as unset)."""
+    if path is not None:
+        return read_token_file(path)
+    value = os.environ.get(TOKEN_ENV, "").strip()
+    return check_token(value, f"environment variable {TOKEN_ENV}") if value else None
+
+
+def proof(token: str, nonce: str) -> str:
+    """What a client's ``hello`` sends for a challenge's ``nonce``: HMAC-SHA256 keyed with the
+    token over ``senmp-robot 2 NONCE``, as 64 hex digits (the token itself never travels)."""
+    message = f"{PROTOCOL} {VERSION} {nonce}".encode("ascii")
+    return hmac.new(token.encode("ascii"), message, hashlib.sha256).hexdigest()
+
+
+def proof_matches(token: str, nonce: str, given: object) -> bool:
+    """Whether ``given`` is the proof for ``token`` and ``nonce`` (compared in constant time)."""
+    if not isinstance(given, str) or not given.isascii():
+        return False
+    return hmac.compare_digest(proof(token, nonce), given)

@@ -3,16 +3,22 @@
 One robot, one client at a time: a client that connects while another holds the robot is
 answered ``busy`` and disconnected. The robot stays where the last client left it. A session
 ends with ``bye``, when the client vanishes, when it stays silent for ``idle_timeout`` seconds,
-or when it takes more than ``read_timeout`` seconds to finish a line it started; the server
-then serves the next client. Malformed or unknown messages are answered with an error and the
-session carries on.
+when it takes more than ``read_timeout`` seconds to finish a line it started, or
+``max_session`` seconds after it connected; the server then serves the next client. Malformed
+or unknown messages are answered with an error and the session carries on.
+
+With a shared ``token`` (required to listen beyond loopback) a client must first ask for a
+``challenge`` and answer it in its ``hello`` within ``read_timeout`` seconds of connecting;
+anything else before that is answered ``unauthorized`` and the connection closed.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ipaddress
 import logging
 import math
+import secrets
 import socket
 import threading
 import time
@@ -34,6 +40,8 @@ DEFAULT_PORT = 7020
 HARDWARE_MAXSPEED = 400.0  # Nomad units (≈ 1.0 m/s): the top speed a client may ask for
 MAX_RAYS = 64  # rays per sonar cone
 MAX_TIMEOUT = 86_400.0  # seconds: the longest idle or read timeout (one day)
+DEFAULT_MAX_SESSION = 86_400.0  # seconds: a session's default longest life (one day)
+MAX_SESSION = 30 * 86_400.0  # seconds: the longest max_session (30 days)
 
 
 class ServerError(SenmpError, ValueError):
@@ -42,13 +50,40 @@ class ServerError(SenmpError, ValueError):
     exit_code = 2
 
 
-def check_timeout(name: str, seconds: float) -> float:
-    """``seconds`` if it is a number in (0, MAX_TIMEOUT]; :class:`ServerError` otherwise."""
+def check_timeout(name: str, seconds: float, high: float = MAX_TIMEOUT) -> float:
+    """``seconds`` if it is a number in (0, high]; :class:`ServerError` otherwise."""
     if isinstance(seconds, bool) or not isinstance(seconds, int | float) or not (
-            0 < seconds <= MAX_TIMEOUT):
-        raise ServerError(f"{name} must be a number of seconds in (0, {MAX_TIMEOUT:g}], "
+            0 < seconds <= high):
+        raise ServerError(f"{name} must be a number of seconds in (0, {high:g}], "
                           f"not {seconds!r}")
     return float(seconds)
+
+
+def is_loopback(host: str) -> bool:
+    """Whether every address ``host`` stands for is a loopback one (127.0.0.0/8, ::1): only
+    processes on this machine can reach a server bound there. A name is looked up locally
+    (``localhost``); one that cannot be resolved, ``0.0.0.0`` and ``::`` are not loopback."""
+    def loopback(text: str) -> bool:
+        try:
+            address = ipaddress.ip_address(text.split("%", 1)[0])
+        except ValueError:
+            return False
+        if isinstance(address, ipaddress.IPv6Address) and address.ipv4_mapped is not None:
+            address = address.ipv4_mapped
+        return address.is_loopback
+
+    bare = host.strip("[]")
+    try:
+        ipaddress.ip_address(bare.split("%", 1)[0])
+    except ValueError:
+        pass
+    else:
+        return loopback(bare)
+    try:
+        infos = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)
+    except (OSError, UnicodeError):
+        return False
+    return bool(infos) and all(loopback(str(info[4][0])) for info in infos)
 
 
 class _Closed(Exception):
@@ -56,14 +91,28 @@ class _Closed(Exception):
 
 
 class RobotServer:
-    """Serve ``world``'s simulated robot on ``host:port`` (port 0: any free port)."""
+    """Serve ``world``'s simulated robot on ``host:port`` (port 0: any free port).
+
+    ``token``: the shared secret a client must prove it knows (docs/robot-protocol.md); without
+    one the server refuses to listen on an address beyond loopback, before binding it.
+    """
 
     def __init__(self, world: World, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, *,
                  idle_timeout: float = 300.0, read_timeout: float = 10.0, rays: int = 5,
-                 max_speed: float = HARDWARE_MAXSPEED) -> None:
+                 max_speed: float = HARDWARE_MAXSPEED, token: str | None = None,
+                 max_session: float = DEFAULT_MAX_SESSION) -> None:
         self.world = world
         self.idle_timeout = check_timeout("idle_timeout", idle_timeout)
         self.read_timeout = check_timeout("read_timeout", read_timeout)
+        self.max_session = check_timeout("max_session", max_session, MAX_SESSION)
+        if token is not None and not isinstance(token, str):
+            raise ServerError(f"token must be a string, not {type(token).__name__}")
+        self.token = None if token is None else P.check_token(token, "token")
+        self.loopback = is_loopback(host)
+        if not self.loopback and self.token is None:
+            raise ServerError(f"refusing to serve the robot on {host!r} without a token: beyond "
+                              f"loopback anyone who reaches the port could drive it; give "
+                              f"--token-file FILE or set {P.TOKEN_ENV} (docs/robot-protocol.md)")
         if isinstance(rays, bool) or not isinstance(rays, int) or not 1 <= rays <= MAX_RAYS:
             raise ServerError(f"rays must be an integer in 1..{MAX_RAYS}, not {rays!r}")
         if isinstance(max_speed, bool) or not (
@@ -122,6 +171,7 @@ class RobotServer:
     # -- one connection ------------------------------------------------------------------------
 
     def _connection(self, conn: socket.socket, peer: tuple) -> None:
+        connected = time.monotonic()
         with conn:
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             if not self._robot_lock.acquire(blocking=False):
@@ -130,7 +180,7 @@ class RobotServer:
                     conn.sendall(P.encode(P.error(P.BUSY, "the robot is serving another client; "
                                                           "try again when it has finished")))
                 return
-            session = _Session(self, conn)
+            session = _Session(self, conn, peer, connected)
             try:
                 log.info("session with %s", peer)
                 session.run()
@@ -143,12 +193,17 @@ class RobotServer:
 
 
 class _Session:
-    def __init__(self, server: RobotServer, conn: socket.socket) -> None:
+    def __init__(self, server: RobotServer, conn: socket.socket, peer: tuple = ("?", 0),
+                 connected: float | None = None) -> None:
         self.server = server
         self.conn = conn
+        self.peer = peer
+        self.connected = time.monotonic() if connected is None else connected
         self.buffer = bytearray()
         self.sim: Simulator | None = None
         self.linger = False  # the session was closed by the server, the client may still send
+        self.authenticated = server.token is None
+        self.nonce: str | None = None  # of the last challenge, until a hello used it
 
     def run(self) -> None:
         try:
@@ -189,6 +244,7 @@ class _Session:
         overlong = False
         scanned = 0  # bytes of the buffer known to hold no newline
         while True:
+            self._check_deadlines()
             end = self.buffer.find(b"\n", scanned)
             if end >= 0:
                 line = bytes(self.buffer[:end])
@@ -213,7 +269,8 @@ class _Session:
                     began + self.server.read_timeout - now)
             if left <= 0:
                 self._timeout(kind, limit)
-            chunk = self._recv(min(left, 0.5))  # wake up now and then to notice close()
+            left = min(left, *(end - now for end, _, _ in self._deadlines()))
+            chunk = self._recv(max(0.0, min(left, 0.5)))  # wake up now and then for close()
             if chunk and began is None:
                 began = time.monotonic()
             self.buffer += chunk
@@ -233,9 +290,32 @@ class _Session:
             raise _Closed
         return chunk
 
+    def _deadlines(self) -> list[tuple[float, str, float]]:
+        """The session's own deadlines as (monotonic time, kind, seconds): its maximum length,
+        and with a token, the handshake until a hello proved it."""
+        out = [(self.connected + self.server.max_session, "session", self.server.max_session)]
+        if not self.authenticated:
+            out.append((self.connected + self.server.read_timeout, "handshake",
+                        self.server.read_timeout))
+        return out
+
+    def _check_deadlines(self) -> None:
+        now = time.monotonic()
+        for end, kind, seconds in self._deadlines():
+            if now >= end:
+                self._timeout(kind, seconds)
+
     def _timeout(self, what: str, seconds: float) -> None:
-        message = (f"idle timeout: no request for {seconds:g} s" if what == "idle" else
-                   f"read timeout: a line took longer than {seconds:g} s")
+        message = {
+            "idle": f"idle timeout: no request for {seconds:g} s",
+            "read": f"read timeout: a line took longer than {seconds:g} s",
+            "session": f"session limit: the session reached the server's maximum of "
+                       f"{seconds:g} s (--max-session)",
+            "handshake": f"handshake timeout: no hello with the token's proof within "
+                         f"{seconds:g} s of connecting",
+        }[what]
+        if what in ("session", "handshake"):
+            log.warning("ended the session with %s: %s", self.peer, message)
         with contextlib.suppress(_Closed):
             self._send(P.error(P.TIMEOUT, message + "; closing the session"))
             self.linger = True
@@ -254,6 +334,16 @@ class _Session:
     # -- messages ------------------------------------------------------------------------------
 
     def _handle(self, line: bytes) -> tuple[dict[str, Any], bool]:
+        """The reply to ``line`` and whether the session ends with it. Before a server with a
+        token has seen a proven hello, every error ends the session."""
+        reply, done = self._answer(line)
+        if not self.authenticated and reply["type"] == "error":
+            log.warning("refused %s: %s: %s", self.peer, reply["code"], reply["message"])
+            self.linger = True
+            return reply, True
+        return reply, done
+
+    def _answer(self, line: bytes) -> tuple[dict[str, Any], bool]:
         request: dict[str, Any] | None = None
         try:
             if not line.strip():
@@ -266,8 +356,14 @@ class _Session:
                                                       f"{', '.join(P.REQUESTS)})")
             if kind == "bye":
                 return self._reply(request, {"type": "bye"}), True
+            if kind == "challenge":
+                return self._reply(request, self._challenge()), False
             if kind == "hello":
                 return self._reply(request, self._hello(request)), False
+            if not self.authenticated:
+                raise P.ProtocolError(P.UNAUTHORIZED, f"this server needs a token: ask for a "
+                                                      f"'challenge', then send 'hello' with "
+                                                      f"its 'proof' before '{kind}'")
             if self.sim is None:
                 raise P.ProtocolError(P.NO_HELLO, f"send 'hello' before '{kind}'")
             body = getattr(self, f"_{kind}")(request)
@@ -299,7 +395,10 @@ class _Session:
                                                  f"speaks {P.VERSION}), not {shown}")
         if version != P.VERSION:
             raise P.ProtocolError(P.BAD_VERSION, f"this server speaks version {P.VERSION}, "
-                                                 f"not {shown}")
+                                                 f"not {shown} (version 2 added the "
+                                                 "'challenge' handshake; docs/robot-protocol.md)")
+        if not self.authenticated:
+            self._authenticate(request)
         sonarcount = P.integer(request, "sonarcount", 7, 1, 16)
         bumpers = P.integer(request, "bumpers", 2, 0, 4)
         if bumpers not in (0, 2, 4):
@@ -319,6 +418,26 @@ class _Session:
                 "server": f"senmp {__version__}", "robot": spec.describe(),
                 "world": self.server.world.describe(), "can_reset": True,
                 **self._readings()}
+
+    def _challenge(self) -> dict[str, Any]:
+        self.nonce = secrets.token_hex(P.NONCE_BYTES)
+        return {"type": "challenge", "protocol": P.PROTOCOL, "version": P.VERSION,
+                "nonce": self.nonce, "auth": self.server.token is not None}
+
+    def _authenticate(self, request: dict[str, Any]) -> None:
+        """Accept the hello's ``proof`` of the last challenge's nonce (used once) or refuse."""
+        token, nonce, self.nonce = self.server.token, self.nonce, None
+        assert token is not None
+        if nonce is None:
+            raise P.ProtocolError(P.UNAUTHORIZED, "this server needs a token: ask for a "
+                                                  "'challenge' before 'hello'")
+        if "proof" not in request:
+            raise P.ProtocolError(P.UNAUTHORIZED, "this server needs a token: 'hello' lacks "
+                                                  "the 'proof' of the challenge")
+        if not P.proof_matches(token, nonce, request["proof"]):
+            raise P.ProtocolError(P.UNAUTHORIZED, "wrong token: the 'proof' does not match "
+                                                  "the challenge")
+        self.authenticated = True
 
     def _reset(self, request: dict[str, Any]) -> dict[str, Any]:
         assert self.sim is not None
