@@ -627,6 +627,23 @@ class TestLoopbackAndToken:
         assert token_from(file) == "another-token-from-a-file-0123"  # the file wins
 
 
+    def test_a_run_takes_a_token_file_only_to_connect(self, tmp_path, capsys):
+        from senmp.cli import main
+
+        token = tmp_path / "token"
+        token.write_text(TOKEN)
+        xor = THESIS.parent / "xor.xml"
+        out = tmp_path / "run"
+        assert main(["run", str(xor), "--token-file", str(token), "--out", str(out)]) == 2
+        err = capsys.readouterr().err.splitlines()
+        assert len(err) == 1 and "--token-file applies to a navigation run" in err[0]
+        assert not out.exists()
+        assert main(["run", str(THESIS), "--connect", "--token-file", str(tmp_path / "x"),
+                     "--out", str(out)]) == 2
+        assert "cannot read the robot token" in capsys.readouterr().err
+        assert not out.exists()
+
+
 def _no_bind(*args, **kwargs):
     raise AssertionError("the server bound a socket")
 
@@ -644,7 +661,8 @@ class TestHandshake:
 
     @pytest.mark.parametrize("attempt", [
         "no-challenge", "no-proof", "wrong-token", "proof-not-a-string", "sense-first",
-        "act-first", "garbage-first", "old-version", "replayed-nonce", "second-hello",
+        "act-first", "garbage-first", "overlong-first", "old-version", "replayed-nonce",
+        "second-hello",
     ])
     def test_a_client_without_the_token_gets_no_session(self, guarded, caplog, attempt):
         caplog.set_level(logging.WARNING, logger="senmp.robot_server")
@@ -671,6 +689,8 @@ class TestHandshake:
             r = c.ask({"type": "act", "left": 0.5, "right": 0.5})
         elif attempt == "garbage-first":
             r = c.ask(b"not json\n")
+        elif attempt == "overlong-first":
+            r = c.ask(b"x" * (MAX_LINE + 10) + b"\n")
         elif attempt == "old-version":
             r = hello(c, version=1)
         elif attempt == "replayed-nonce":
@@ -682,8 +702,8 @@ class TestHandshake:
             assert c.closed()
             r = {"type": "error", "code": "unauthorized", "message": ""}
         assert r["type"] == "error", r
-        expected = {"garbage-first": "malformed", "old-version": "version"}.get(attempt,
-                                                                                "unauthorized")
+        expected = {"garbage-first": "malformed", "overlong-first": "malformed",
+                    "old-version": "version"}.get(attempt, "unauthorized")
         assert r["code"] == expected, r
         assert c.closed()
         refusals = [rec for rec in caplog.records if "refused" in rec.getMessage()]

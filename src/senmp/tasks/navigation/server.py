@@ -209,7 +209,12 @@ class _Session:
         try:
             while not self.server._stop.is_set():
                 line = self._readline()
-                if line is None:
+                if line is None:  # an over-long line, answered
+                    if not self.authenticated:
+                        log.warning("refused %s: a line longer than %d bytes", self.peer,
+                                    P.MAX_LINE)
+                        self.linger = True
+                        break
                     continue
                 reply, done = self._handle(line)
                 self._send(reply)
@@ -270,7 +275,9 @@ class _Session:
             if left <= 0:
                 self._timeout(kind, limit)
             left = min(left, *(end - now for end, _, _ in self._deadlines()))
-            chunk = self._recv(max(0.0, min(left, 0.5)))  # wake up now and then for close()
+            if left <= 0:
+                continue  # a session deadline: answered at the top of the loop
+            chunk = self._recv(min(left, 0.5))  # wake up now and then to notice close()
             if chunk and began is None:
                 began = time.monotonic()
             self.buffer += chunk
