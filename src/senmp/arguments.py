@@ -24,6 +24,11 @@ def at_least(low: int) -> Callable[[str], int]:
     return _typed(Attr("value", "int", low=low))  # type: ignore[return-value]
 
 
+def between(low: int, high: int) -> Callable[[str], int]:
+    """An integer from ``low`` to ``high``."""
+    return _typed(Attr("value", "int", low=low, high=high))  # type: ignore[return-value]
+
+
 def positive_float(text: str) -> float:
     """A finite number greater than 0."""
     return float(_typed(Attr("value", "float", low=0, low_open=True))(text))

@@ -203,7 +203,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from senmp.config import config_to_xml, load_config, loads_config
-    from senmp.run.evaluators import default_workers
+    from senmp.run.evaluators import usable_workers
     from senmp.run.lock import DirectoryLock
     from senmp.run.sweep import grid, make_directory, parse_seeds, sweep
 
@@ -221,6 +221,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         except ConfigError as exc:
             raise SenmpError(f"--vary {label}: {exc.message}") from None
     total = len(seeds) * len(cases)
+    workers = usable_workers(args.workers, len(seeds), f"{len(seeds)} seed"
+                             f"{'s' if len(seeds) != 1 else ''}, one run each")
     done = {"n": 0}
 
     def counter(label: str) -> Any:
@@ -240,8 +242,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                 _check_grid_directory(base)
             for label, case in cases:
                 out = base / label if (base is not None and label) else base
-                result = sweep(case, seeds, out, workers=args.workers or default_workers(),
-                               progress=counter(label))
+                result = sweep(case, seeds, out, workers=workers, progress=counter(label))
                 _print_sweep(f"{args.file}{' with ' + label if label else ''}",
                              result["statistics"])
     except KeyboardInterrupt as exc:

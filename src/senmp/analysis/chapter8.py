@@ -22,6 +22,7 @@ from senmp.analysis import thesis_tables as tt
 from senmp.analysis.runner import Case
 from senmp.config import Config, config_to_xml, load_config, loads_config
 from senmp.errors import ConfigError, SenmpError
+from senmp.run.sweep import MAX_SEEDS
 
 THESIS_EPOCHS = 1000
 ANALYSES = ("population", "radius", "normalisation", "sigma", "symmetry", "plasticity")
@@ -152,6 +153,10 @@ def design(name: str, options: Options | None = None) -> Design:
     d = builders[name](options)
     if not d.cases:
         raise SenmpError(f"--values: the {name} analysis has no value to run")
+    labels = [case.label for case in d.cases]
+    twice = next((label for label in labels if labels.count(label) > 1), None)
+    if twice is not None:  # two values that are one row (0.3 and 0.30): one directory
+        raise SenmpError(f"--values: two values give the row {twice} (give each value once)")
     for case in d.cases:  # every case a valid configuration before any run
         try:
             loads_config(config_to_xml(case.config), f"{FILES[case.system]} with {case.label}")
@@ -164,6 +169,8 @@ def _runs(options: Options, thesis: int) -> list[int]:
     runs = options.runs if options.runs is not None else thesis
     if runs < 1 or options.seed0 < 0:
         raise SenmpError("--runs must be at least 1 and --seed0 non-negative")
+    if runs > MAX_SEEDS:
+        raise SenmpError(f"--runs {runs}: at most {MAX_SEEDS:,} runs per value")
     return list(range(options.seed0, options.seed0 + runs))
 
 

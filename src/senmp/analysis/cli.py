@@ -36,7 +36,7 @@ def cmd_analysis(args: argparse.Namespace) -> int:
     from senmp import interrupts
     from senmp.analysis.chapter8 import Options, design
     from senmp.errors import SenmpError
-    from senmp.run.evaluators import default_workers
+    from senmp.run.evaluators import default_workers, usable_workers
 
     plasticity = args.name == "plasticity"
     own = {"--experiments": args.experiments, "--source-generations": args.source_generations,
@@ -65,15 +65,17 @@ def cmd_analysis(args: argparse.Namespace) -> int:
             configs=args.configs, examples=args.examples)
         total = len(pd.sources) + len(pd.experiments)
     out = Path(args.out) if args.out else Path("analyses") / args.name
+    workers = (usable_workers(args.workers, total, f"the analysis has {total} runs",
+                              args.backend) if args.workers else default_workers())
     import senmp.viz._mpl  # noqa: F401 - the figures need the viz extra: say so before any run
     from senmp.analysis.study import run_analysis, run_plasticity_analysis
 
     try:
         if plasticity:
-            result = run_plasticity_analysis(pd, out, workers=args.workers or default_workers(),
+            result = run_plasticity_analysis(pd, out, workers=workers,
                                              backend=args.backend, quiet=args.quiet)
         else:
-            result = run_analysis(d, out, workers=args.workers or default_workers(),
+            result = run_analysis(d, out, workers=workers,
                                   backend=args.backend, quiet=args.quiet)
     except KeyboardInterrupt as exc:  # every run directory stays resumable
         verb = "terminated" if isinstance(exc, interrupts.Terminated) else "interrupted"

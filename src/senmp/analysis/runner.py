@@ -30,6 +30,7 @@ from senmp.run.sweep import (
     _stop,
     _write_table,
     make_directory,
+    pool_size,
     summarise,
 )
 
@@ -82,9 +83,10 @@ def plan(cases: Sequence[Case], seeds: Seeds, base: Path,
     for case in cases:
         d = case_directory(base, case)
         make_directory(d)
-        _adopt(d, config_to_xml(case.config))
+        xml = config_to_xml(case.config)
+        _adopt(d, xml)
         own = seeds[case.label] if isinstance(seeds, Mapping) else seeds
-        finished, resume, start = _plan(d, list(own))
+        finished, resume, start = _plan(d, list(own), xml)
         done[case.label] = list(finished.values())
         source = (sources or {}).get(case.label)
         jobs += [Job(case, s, d / f"seed-{s}", s in resume, source) for s in [*resume, *start]]
@@ -145,7 +147,7 @@ def _run_local(jobs: list[Job], workers: int, finished: Callable[[Job, dict[str,
     if not jobs:
         return
     ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx)
+    pool = ProcessPoolExecutor(max_workers=pool_size(workers, len(jobs)), mp_context=ctx)
     try:
         futures: dict[Future[dict[str, Any]], Job] = {
             pool.submit(_one, _xml(j), j.seed, str(j.out), j.resume, j.source): j

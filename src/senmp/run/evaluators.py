@@ -136,20 +136,39 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+def usable_workers(asked: int | None, work: int, what: str, backend: str = "local") -> int:
+    """Processes worth starting for ``work`` independent pieces (networks of an ensemble, runs):
+    at most ``work`` and, on this machine, its cores; ``asked`` ``None``: as many as that.
+    Asking for more is answered by one line on stderr saying how many are used and why (a
+    forked pool starts every worker at once, whether or not there is work for it)."""
+    cores = default_workers() if backend == "local" else None
+    usable = max(1, min(work, cores) if cores is not None else work)
+    if asked is None or asked <= usable:
+        return usable if asked is None else asked
+    why = (f"{what}" if cores is None or work <= cores
+           else f"this machine has {cores} core{'s' if cores != 1 else ''}")
+    print(f"senmp: --workers {asked}: using {usable} ({why})", file=sys.stderr, flush=True)
+    return usable
+
+
 def make_evaluator(config: Config, task: Task, workers: int | None,
                    backend: str = "local", rebuildable: bool = True) -> Evaluator:
-    """The evaluator for ``workers`` processes (``None``: all cores where the task gains).
+    """The evaluator for ``workers`` processes (``None``: all cores where the task gains), at
+    most one per network of the ensemble and, locally, per core (:func:`usable_workers`).
 
     Workers build their task from the configuration, through the system's registration; a task
     object given to the run (``rebuildable=False``) is evaluated in this process only.
     """
-    if workers is None:
-        worthwhile = rebuildable and getattr(task, "parallel_worthwhile", False)
-        workers = default_workers() if worthwhile else 1
-    if workers < 1:
-        raise ValueError("workers must be at least 1")
     if backend not in ("local", "ray"):
         raise ValueError(f"unknown backend {backend!r} (known: 'local', 'ray')")
+    size = config.senmp.configs
+    if workers is None:
+        worthwhile = rebuildable and getattr(task, "parallel_worthwhile", False)
+        workers = min(default_workers(), size) if worthwhile else 1
+    elif workers < 1:
+        raise ValueError("workers must be at least 1")
+    else:
+        workers = usable_workers(workers, size, f"the ensemble has {size} networks", backend)
     if workers == 1 or not task.parallel_safe:
         return LocalEvaluator(task)
     if not rebuildable:

@@ -21,6 +21,8 @@ import itertools
 import json
 import math
 import multiprocessing
+import os
+import re
 import sys
 from collections.abc import Callable, Iterable
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
@@ -38,23 +40,39 @@ SUMMARY = "summary.json"
 TABLE = "sweep.json"
 
 
+MAX_SEEDS = 100_000
+"""The most seeds one sweep (or analysis, or benchmark) runs: far beyond any study of the
+thesis, and a bound checked before a list of seeds is made."""
+_SEED_ITEM = re.compile(r"\s*([0-9]+)\s*(?:-\s*([0-9]+)\s*)?", re.ASCII)
+
+
 def parse_seeds(text: str) -> list[int]:
-    """``"1-100"``, ``"1,5,9"`` or ``"1-10,20"`` as a list of seeds."""
+    """``"1-100"``, ``"1,5,9"`` or ``"1-10,20"`` as a list of seeds: at most
+    :data:`MAX_SEEDS` of them, each once (a seed given twice is refused: it would be one run
+    counted twice)."""
     seeds: list[int] = []
-    try:
-        for part in text.split(","):
-            if "-" in part:
-                a, b = (int(x) for x in part.split("-", 1))
-                if b < a:
-                    raise ValueError
-                seeds.extend(range(a, b + 1))
-            else:
-                seeds.append(int(part))
-    except ValueError:
-        raise SenmpError(f"seeds '{text}': expected e.g. 1-100 or 1,5,9") from None
-    if any(s < 0 for s in seeds):
-        raise SenmpError(f"seeds '{text}': seeds are non-negative")
+    seen: set[int] = set()
+    for part in text.split(","):
+        match = _SEED_ITEM.fullmatch(part)
+        if match is None or (match[2] is not None and int(match[2]) < int(match[1])):
+            raise SenmpError(f"--seeds '{_cut(text)}': expected e.g. 1-100 or 1,5,9 (seeds "
+                             f"are whole numbers >= 0)")
+        a = int(match[1])
+        b = a if match[2] is None else int(match[2])
+        if len(seeds) + (b - a + 1) > MAX_SEEDS:
+            raise SenmpError(f"--seeds '{_cut(text)}': more than {MAX_SEEDS:,} seeds (at most "
+                             f"{MAX_SEEDS:,} runs a sweep)")
+        twice = next((s for s in range(a, b + 1) if s in seen), None)
+        if twice is not None:
+            raise SenmpError(f"--seeds '{_cut(text)}': seed {twice} is given twice (each seed "
+                             f"is one run)")
+        seeds.extend(range(a, b + 1))
+        seen.update(range(a, b + 1))
     return seeds
+
+
+def _cut(text: str, limit: int = 60) -> str:
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def variants(config: Config, spec: str) -> list[tuple[str, Config]]:
@@ -87,6 +105,20 @@ def variants(config: Config, spec: str) -> list[tuple[str, Config]]:
         changed = (config.with_senmp(**{attr.py: value}) if element == "senmp"
                    else config.with_system(**{attr.py: value}))
         out.append((f"{name}={text.strip()}", changed))
+    return _distinct(name, values, out)
+
+
+def _distinct(name: str, values: str, out: list[tuple[str, Config]]
+              ) -> list[tuple[str, Config]]:
+    """Refuse two ``values`` of one ``--vary`` that are the same configuration (``0.01`` and
+    ``1e-2``): it would be one sweep run twice, into two directories."""
+    seen: dict[str, str] = {}
+    for text, (_, changed) in zip(values.split(","), out, strict=True):
+        xml = config_to_xml(changed)
+        if xml in seen:
+            raise SenmpError(f"--vary {name}: '{seen[xml]}' and '{text.strip()}' are the same "
+                             f"value (give each value once)")
+        seen[xml] = text.strip()
     return out
 
 
@@ -117,7 +149,7 @@ def _layer_sizes(config: Config, name: str, values: str) -> list[tuple[str, Conf
         except ConfigError as exc:  # without the generated file's line
             raise SenmpError(f"--vary {name}={size}: {exc.detail}") from None
         out.append((f"{name}={size}", changed))
-    return out
+    return _distinct(name, values, out)
 
 
 def grid(config: Config, specs: list[str]) -> list[tuple[str, Config]]:
@@ -205,13 +237,17 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def sweep(config: Config, seeds: list[int], out: str | Path | None = None, *,
-          workers: int = 1, epochs: int | None = None,
+          workers: int | None = 1, epochs: int | None = None,
           progress: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
-    """Run ``config`` (with ``epochs``, if given) once per seed; with ``out``, each run in
-    ``out/seed-S`` and the table in ``out/runs.csv`` and ``out/sweep.json``, continuing a sweep
-    found there. Returns the statistics and the per-run rows."""
+    """Run ``config`` (with ``epochs``, if given) once per seed, ``workers`` runs at once
+    (``None``: all cores; never more than the runs to do or the cores); with ``out``, each run
+    in ``out/seed-S`` and the table in ``out/runs.csv`` and ``out/sweep.json``, continuing a
+    sweep found there. Returns the statistics and the per-run rows."""
     if epochs is not None:
         config = config.with_epochs(epochs)
+    if len(set(seeds)) != len(seeds):
+        twice = next(s for s in seeds if seeds.count(s) > 1)
+        raise SenmpError(f"seed {twice} is given twice (each seed is one run)")
     xml = config_to_xml(config)
     base = Path(out) if out is not None else None
     if base is None:
@@ -226,13 +262,45 @@ def sweep(config: Config, seeds: list[int], out: str | Path | None = None, *,
 
 
 def make_directory(path: Path) -> None:
-    """Create ``path`` (and its parents) or say in one line why not."""
+    """Create ``path`` (and its parents) and check that it can be written, or say in one line
+    why not: before anything is computed, not after the first run."""
     if path.exists() and not path.is_dir():
         raise RunError(f"{path}: exists and is not a directory (--out names a directory)")
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise RunError(f"{path}: cannot create the directory ({exc.strerror})") from None
+    check_writable(path)
+
+
+PROBE_BYTES = 64 * 1024
+"""What :func:`check_writable` writes: a disk with less room than this is full for a run."""
+
+
+def check_writable(path: Path) -> None:
+    """Write (and remove) a small file in the directory ``path``: a read-only directory, a full
+    disk or a file-size limit is one :class:`RunError` line naming it."""
+    from senmp.run.loop import _file_size_limit_as_error
+
+    probe = path / f".senmp-write-test-{os.getpid()}"
+    try:
+        with _file_size_limit_as_error():  # EFBIG, not death by SIGXFSZ, under ulimit -f
+            fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC, 0o600)
+            try:
+                data = b"\0" * PROBE_BYTES
+                while data:
+                    data = data[os.write(fd, data):]
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+    except OSError as exc:
+        raise RunError(f"{path}: cannot write into the directory "
+                       f"({exc.strerror or type(exc).__name__})") from None
+    finally:
+        try:
+            probe.unlink()
+        except OSError:
+            pass
 
 
 def _adopt(base: Path, xml: str) -> None:
@@ -264,11 +332,14 @@ def _same_config(recorded: Path, xml: str) -> bool:
         return False
 
 
-def _plan(base: Path | None, seeds: list[int]) -> tuple[dict[int, dict[str, Any]], list[int],
-                                                         list[int]]:
-    """Finished runs (their rows), runs to resume and runs to start, by seed."""
+def _plan(base: Path | None, seeds: list[int], xml: str
+          ) -> tuple[dict[int, dict[str, Any]], list[int], list[int]]:
+    """Finished runs (their rows), runs to resume and runs to start, by seed; every run
+    directory found must be the run of ``xml`` (the sweep's configuration) with its seed
+    (:func:`check_run`)."""
     if base is None:
         return {}, [], list(seeds)
+    config = loads_config(xml, "<sweep config>")
     previous = {}
     if (base / TABLE).exists():
         try:
@@ -279,12 +350,10 @@ def _plan(base: Path | None, seeds: list[int]) -> tuple[dict[int, dict[str, Any]
     resume, start = [], []
     for s in seeds:
         d = base / f"seed-{s}"
+        if d.exists() and any(p.name != LOCK_FILE for p in d.iterdir()):
+            check_run(d, config.with_seed(s))
         if (d / SUMMARY).exists():
-            try:
-                row = json.loads((d / SUMMARY).read_text())
-            except ValueError:
-                raise RunError(f"{d / SUMMARY}: unreadable summary (remove {d} to rerun "
-                               f"that seed)") from None
+            row = _summary(d)
             old = previous.get(s, {})
             done[s] = {**row, "first_run": old.get("first_run", True), "sweep_run": "reused"}
         elif d.exists() and any(p.name != LOCK_FILE for p in d.iterdir()):
@@ -297,15 +366,76 @@ def _plan(base: Path | None, seeds: list[int]) -> tuple[dict[int, dict[str, Any]
     return done, resume, start
 
 
-def _sweep(xml: str, seeds: list[int], base: Path | None, workers: int,
+def check_run(d: Path, expected: Config) -> None:
+    """Refuse the run directory ``d`` unless it holds the run of ``expected`` (the sweep's
+    configuration with the directory's seed): the same resolved configuration in its
+    ``config.xml`` and its checkpoint, the same seed and the same bound on the generations in
+    its checkpoint and ``summary.json``. The one-line error names ``d`` and the first
+    difference."""
+    from senmp.run.records import CHECKPOINT, RunDirectory, first_change
+
+    seed = expected.senmp.seed
+    refuse = f"{d}: not the run this sweep makes for seed {seed}"
+    remedy = f"remove {d} to rerun that seed, or choose another --out"
+    want = config_to_xml(expected)
+    if not (d / CONFIG).is_file():
+        raise RunError(f"{refuse} (no {CONFIG}); {remedy}")
+    try:
+        found = config_to_xml(loads_config((d / CONFIG).read_bytes().decode("utf-8"),
+                                           str(d / CONFIG)))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RunError(f"{d / CONFIG}: cannot read ({getattr(exc, 'strerror', None) or exc}); "
+                       f"{remedy}") from None
+    except ConfigError as exc:
+        raise RunError(f"{refuse} ({exc}); {remedy}") from None
+    if found != want:
+        raise RunError(f"{refuse} ({first_change(want, found, d / CONFIG)}, the sweep's value "
+                       f"first); {remedy}")
+    bounds: list[tuple[str, Any]] = []
+    if (d / CHECKPOINT).exists():
+        _, state, _, stored = RunDirectory(d).read_checkpoint()
+        if stored is not None and stored != want:
+            try:
+                stored = config_to_xml(loads_config(stored, str(d / CHECKPOINT)))
+            except ConfigError as exc:
+                raise RunError(f"{refuse} ({d / CHECKPOINT}: damaged stored configuration: "
+                               f"{exc.detail}); {remedy}") from None
+            if stored != want:
+                raise RunError(f"{refuse} ({d / CHECKPOINT}: started with another "
+                               f"configuration: {first_change(want, stored, d / CONFIG)}); "
+                               f"{remedy}")
+        bounds.append((str(d / CHECKPOINT), state))
+    if (d / SUMMARY).exists():
+        bounds.append((str(d / SUMMARY), _summary(d)))
+    for where, record in bounds:
+        if record.get("seed", seed) != seed:
+            raise RunError(f"{refuse} ({where}: seed {record['seed']!r}); {remedy}")
+        if record.get("epochs") not in (None, expected.epochs):
+            raise RunError(f"{refuse} ({where}: run to at most {record['epochs']!r} "
+                           f"generations, the sweep's runs to {expected.epochs}); {remedy}")
+
+
+def _summary(d: Path) -> dict[str, Any]:
+    """The ``summary.json`` of the finished run in ``d``."""
+    try:
+        row = json.loads((d / SUMMARY).read_bytes().decode("utf-8"))
+    except (OSError, ValueError):
+        row = None
+    if not isinstance(row, dict):
+        raise RunError(f"{d / SUMMARY}: unreadable summary (remove {d} to rerun that seed)")
+    return row
+
+
+def _sweep(xml: str, seeds: list[int], base: Path | None, workers: int | None,
            progress: Callable[[dict[str, Any]], None] | None) -> dict[str, Any]:
-    done, resume, start = _plan(base, seeds)
+    done, resume, start = _plan(base, seeds, xml)
     rows = list(done.values())
     if progress is not None:
         for row in rows:
             progress(row)
     ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    pool = ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx)
+    pool = ProcessPoolExecutor(max_workers=pool_size(workers, len(resume) + len(start)),
+                               mp_context=ctx)
     try:
         futures: dict[Future[dict[str, Any]], int] = {}
         for s in [*resume, *start]:
@@ -322,6 +452,16 @@ def _sweep(xml: str, seeds: list[int], base: Path | None, workers: int,
     pool.shutdown()
     rows.sort(key=lambda r: r["seed"])
     return {"statistics": summarise(rows), "runs": rows}
+
+
+def pool_size(workers: int | None, runs: int, backend: str = "local") -> int:
+    """Processes for ``runs`` runs: ``workers`` (``None``: all cores), but never more than the
+    runs or, locally, the cores (a forked pool starts all its processes at once)."""
+    from senmp.run.evaluators import default_workers
+
+    cores = default_workers()
+    asked = cores if workers is None else workers
+    return max(1, min(asked, runs, cores) if backend == "local" else min(asked, runs))
 
 
 def _stop(pool: ProcessPoolExecutor) -> None:
