@@ -65,7 +65,8 @@ def cmd_analysis(args: argparse.Namespace) -> int:
             configs=args.configs, examples=args.examples)
         total = len(pd.sources) + len(pd.experiments)
     out = Path(args.out) if args.out else Path("analyses") / args.name
-    workers = (usable_workers(args.workers, total, f"the analysis has {total} runs",
+    workers = (usable_workers(args.workers, total, f"the analysis has {total} run"
+                              f"{'s' if total != 1 else ''}",
                               args.backend) if args.workers else default_workers())
     import senmp.viz._mpl  # noqa: F401 - the figures need the viz extra: say so before any run
     from senmp.analysis.study import run_analysis, run_plasticity_analysis

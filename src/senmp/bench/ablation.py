@@ -21,14 +21,17 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from senmp.arguments import at_least
 from senmp.bench.double_pole import (
     FIELDS,
     Preset,
+    ResultWriter,
     RunRecord,
     _fmt,
     _stats,
     add_output_arguments,
     default_examples,
+    runs_count,
 )
 from senmp.config import Config, config_to_xml, loads_config
 from senmp.errors import ConfigError, SenmpError
@@ -68,19 +71,40 @@ def _one(xml: str, seed: int) -> dict[str, Any]:
     return run_senmp(loads_config(xml, "<ablation config>"), seed, workers=1)
 
 
+def ablation_variants(preset: Preset, levers: Sequence[str], *, epochs: int | None = None,
+                      examples: Path | None = None) -> list[Variant]:
+    """The preset and each lever's variant, every one a valid configuration and each a
+    different one (a lever that changes nothing, or repeats another, is refused: its runs
+    would be the same runs counted twice)."""
+    base = preset.config(examples or default_examples())
+    if epochs is not None:
+        base = base.with_epochs(epochs)
+    found = [Variant("preset", base)]
+    seen = {config_to_xml(base): "the preset"}
+    for text in levers:
+        variant = parse_lever(base, text)
+        xml = config_to_xml(variant.config)
+        if xml in seen:
+            raise SenmpError(f"--lever {text}: the same configuration as {seen[xml]} (give "
+                             f"each variant once)")
+        seen[xml] = f"--lever {text}"
+        found.append(variant)
+    return found
+
+
 def run_ablation(preset: Preset, levers: Sequence[str], *, runs: int, seed0: int,
                  workers: int, epochs: int | None = None, examples: Path | None = None,
                  report: Callable[[RunRecord], None] | None = None
                  ) -> tuple[list[Variant], list[RunRecord]]:
-    """Seeds ``seed0 … seed0 + runs − 1`` of the preset and of each lever's variant."""
-    base = preset.config(examples or default_examples())
-    if epochs is not None:
-        base = base.with_epochs(epochs)
-    found = [Variant("preset", base), *(parse_lever(base, t) for t in levers)]
+    """Seeds ``seed0 … seed0 + runs − 1`` of the preset and of each lever's variant, at most
+    ``workers`` runs at once (and no more than the runs or the cores)."""
+    from senmp.run.sweep import pool_size
+
+    found = ablation_variants(preset, levers, epochs=epochs, examples=examples)
     jobs = [(v, s) for v in found for s in range(seed0, seed0 + runs)]
     records: list[RunRecord] = []
     ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    with ProcessPoolExecutor(max_workers=max(1, min(workers, len(jobs))), mp_context=ctx) as pool:
+    with ProcessPoolExecutor(max_workers=pool_size(workers, len(jobs)), mp_context=ctx) as pool:
         futures = {pool.submit(_one, config_to_xml(v.config), s): (v, s) for v, s in jobs}
         try:
             for fut in as_completed(futures):
@@ -137,28 +161,37 @@ def cmd_ablation(args: Any) -> int:
 
     if args.preset not in PRESETS:
         raise SenmpError(f"unknown preset {args.preset!r} (known: {', '.join(PRESETS)})")
+    from senmp.run.evaluators import usable_workers
+
     preset = PRESETS[args.preset]
+    levers = args.lever or []
+    total = args.runs * len(ablation_variants(preset, levers, epochs=args.epochs,
+                                              examples=args.examples))
+    workers = usable_workers(args.workers, total, f"the ablation has {total} run"
+                                                   f"{'s' if total != 1 else ''}")
+    out = None if args.no_save else args.out / preset.name
     started = time.strftime("%Y-%m-%d %H:%M:%S")
     wall = time.perf_counter()
+    with ResultWriter(out) as writer:  # owned and writable before any run; rows as they end
 
-    def report(r: RunRecord) -> None:
-        if not args.quiet:
-            state = "solved" if r.solved else "unsolved"
-            print(f"{r.method} seed {r.seed}: {state}, {r.evaluations:,} evaluations",
-                  flush=True)
+        def report(r: RunRecord) -> None:
+            writer.add(r)
+            if not args.quiet:
+                state = "solved" if r.solved else "unsolved"
+                print(f"{r.method} seed {r.seed}: {state}, {r.evaluations:,} evaluations",
+                      flush=True)
 
-    variants, records = run_ablation(preset, args.lever or [], runs=args.runs,
-                                     seed0=args.seed0, workers=args.workers,
-                                     epochs=args.epochs, examples=args.examples, report=report)
-    print(ablation_table(preset, variants, records))
-    elapsed = time.perf_counter() - wall
-    print(f"{len(records)} runs in {elapsed:.0f} s of wall time")
-    if not args.no_save:
-        out = args.out / preset.name
-        write_results(out, preset, variants, records, {
-            "started": started, "wall_seconds": round(elapsed, 1), "runs": args.runs,
-            "seed0": args.seed0, "workers": args.workers, "levers": args.lever or []})
-        print(f"results: {out}/table.md, {out}/runs.csv")
+        variants, records = run_ablation(preset, levers, runs=args.runs, seed0=args.seed0,
+                                         workers=workers, epochs=args.epochs,
+                                         examples=args.examples, report=report)
+        print(ablation_table(preset, variants, records))
+        elapsed = time.perf_counter() - wall
+        print(f"{len(records)} runs in {elapsed:.0f} s of wall time")
+        if out is not None:
+            write_results(out, preset, variants, records, {
+                "started": started, "wall_seconds": round(elapsed, 1), "runs": args.runs,
+                "seed0": args.seed0, "workers": workers, "levers": levers})
+            print(f"results: {out}/table.md, {out}/runs.csv")
     return 0
 
 
@@ -171,8 +204,8 @@ def add_parser(sub: Any, positive: Any) -> None:
     p.add_argument("--preset", default="literature-dpnv", help="preset (default literature-dpnv)")
     p.add_argument("--lever", action="append", metavar="ATTR=V[/ATTR=V]",
                    help="one variant: attributes of <senmp> or the system set (repeatable)")
-    p.add_argument("--runs", type=positive, default=50, help="runs per variant (default 50)")
-    p.add_argument("--seed0", type=int, default=101, help="first seed (default 101)")
+    p.add_argument("--runs", type=runs_count, default=50, help="runs per variant (default 50)")
+    p.add_argument("--seed0", type=at_least(0), default=101, help="first seed (default 101)")
     p.add_argument("--workers", type=positive, default=1, help="runs at once (default 1)")
     p.add_argument("--epochs", type=positive, help="maximum generations (default: the file's)")
     p.add_argument("--examples", type=Path, help="directory of the thesis files")

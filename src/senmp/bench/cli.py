@@ -6,12 +6,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from senmp.arguments import positive
+from senmp.arguments import at_least, positive
 from senmp.errors import SenmpError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from senmp.bench.double_pole import PRESETS, add_output_arguments
+    from senmp.bench.double_pole import PRESETS, add_output_arguments, runs_count
 
     bench = subparsers.add_parser("bench", help="benchmarks (seeded repeated runs)")
     sub = bench.add_subparsers(dest="benchmark", required=True, metavar="BENCHMARK")
@@ -23,14 +23,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--preset", default="dpv",
                    help="preset name, a comma list, or 'all' (default: dpv)")
-    p.add_argument("--runs", type=positive, default=10, help="SENMP runs (default 10)")
-    p.add_argument("--seed0", type=int, default=1, help="first seed (default 1)")
+    p.add_argument("--runs", type=runs_count, default=10, help="SENMP runs (default 10)")
+    p.add_argument("--seed0", type=at_least(0), default=1, help="first seed (default 1)")
     p.add_argument("--workers", type=positive, default=1,
                    help="evaluation processes per SENMP run (default 1)")
     p.add_argument("--epochs", type=positive, help="maximum generations (default: the file's)")
     p.add_argument("--peers", default="",
                    help="comma list of peers: neat, cma, cosyne (default none)")
-    p.add_argument("--peer-runs", type=positive, default=10, help="runs per peer (default 10)")
+    p.add_argument("--peer-runs", type=runs_count, default=10, help="runs per peer (default 10)")
     p.add_argument("--peer-max-evaluations", type=positive, default=100_000,
                    help="evaluation budget of a peer run (default 100000)")
     p.add_argument("--cma-hidden", type=int,

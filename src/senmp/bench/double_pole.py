@@ -22,8 +22,11 @@ from typing import Any
 
 import numpy as np
 
+from senmp.arguments import between
 from senmp.config import Config, load_config
 from senmp.errors import SenmpError
+from senmp.run.lock import DirectoryLock
+from senmp.run.sweep import MAX_SEEDS, make_directory
 
 PEER_UNITS = {"neat-python": "sigmoid", "cma-es": "tanh", "cosyne": "tanh"}
 
@@ -121,6 +124,10 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
 )}
 
 
+runs_count = between(1, MAX_SEEDS)
+"""``--runs`` of a benchmark: at most as many seeds as a sweep takes."""
+
+
 def add_output_arguments(parser: Any, default: Path, per: str) -> None:
     """``--out`` (results directory, one subdirectory per ``per``), ``--no-save``, ``--quiet``:
     the output options every ``senmp bench`` command shares."""
@@ -179,6 +186,17 @@ def warm_up_peer(config: Config, unit: str) -> None:
     problem = PeerProblem(config, unit)
     n = problem.n_inputs
     problem.evaluate(DenseBatch(np.zeros((2, 1, n + 1)), np.zeros((2, 2, 1)), np.ones((2, 1))), 1)
+
+
+def senmp_workers(workers: int | None, config: Config) -> int | None:
+    """``--workers`` of the SENMP runs (evaluation processes per run), capped once, with one
+    line, at the networks of the ensemble and the cores (not again at every run)."""
+    from senmp.run.evaluators import usable_workers
+
+    if workers is None:
+        return None
+    size = config.senmp.configs
+    return usable_workers(workers, size, f"the ensemble has {size} networks")
 
 
 def run_senmp(config: Config, seed: int, workers: int | None = 1) -> dict[str, Any]:
@@ -345,14 +363,34 @@ def format_table(summary: dict[str, Any]) -> str:
 
 
 class ResultWriter:
-    """``runs.csv`` (a row per finished run, written as it finishes) and ``summary.json``."""
+    """``runs.csv`` (a row per finished run, written as it finishes) and ``summary.json``.
+
+    The results directory is this process's while the writer is open (:func:`results_lock`):
+    a second benchmark into it stops at once, naming the first one's pid.
+    """
 
     def __init__(self, out: Path | None) -> None:
         self.out = out
+        self.lock = results_lock(out)
         if out is not None:
-            out.mkdir(parents=True, exist_ok=True)
-            with open(out / "runs.csv", "w", newline="") as fh:
-                csv.writer(fh).writerow(FIELDS)
+            try:
+                with open(out / "runs.csv", "w", newline="") as fh:
+                    csv.writer(fh).writerow(FIELDS)
+            except BaseException:
+                self.close()
+                raise
+
+    def close(self) -> None:
+        """Give the results directory up (idempotent)."""
+        lock, self.lock = self.lock, None
+        if lock is not None:
+            lock.release()
+
+    def __enter__(self) -> ResultWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def add(self, record: RunRecord) -> None:
         if self.out is not None:
@@ -365,6 +403,16 @@ class ResultWriter:
             doc = {"meta": meta, "summary": summary, "runs": [asdict(r) for r in records]}
             (self.out / "summary.json").write_text(json.dumps(doc, indent=2) + "\n")
             (self.out / "table.md").write_text(format_table(summary) + "\n")
+
+
+def results_lock(out: Path | None) -> DirectoryLock | None:
+    """Create the results directory ``out``, check that it can be written and own it (the lock
+    of a sweep, :class:`~senmp.run.lock.DirectoryLock`), before any run: one line, exit 2, for
+    a directory that cannot be written or that another benchmark is writing."""
+    if out is None:
+        return None
+    make_directory(out)
+    return DirectoryLock(out).acquire()
 
 
 SeededMethod = tuple[Callable[[int], dict[str, Any]], int, Callable[[], None] | None]
@@ -412,12 +460,12 @@ def run_benchmark(
     config = preset.config(examples or default_examples())
     if epochs is not None:
         config = config.with_epochs(epochs)
+    workers = senmp_workers(workers, config)
     peer_options = peer_options or PeerOptions()
     methods: dict[str, tuple[Callable[[Config, int], dict[str, Any]], int]] = {
         "senmp": (lambda c, s: run_senmp(c, s, workers), runs)}
     for name, fn in peer_runners(peers, preset, peer_options).items():
         methods[name] = (fn, peer_options.runs)
-    writer = ResultWriter(out)
     started = time.strftime("%Y-%m-%d %H:%M:%S")
     seeded: dict[str, SeededMethod] = {}
     for method, (fn, count) in methods.items():
@@ -425,10 +473,11 @@ def run_benchmark(
         warm = (partial(warm_up, config) if unit is None
                 else partial(warm_up_peer, config, unit))
         seeded[method] = (partial(fn, config), count, warm)
-    records = run_seeded(preset.name, seeded, seed0=seed0, writer=writer, report=report)
-    summary = summarise(records, preset)
-    meta = {"started": started, "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
-            "runs": runs, "seed0": seed0, "workers": workers, "epochs": config.epochs,
-            "peer_options": asdict(peer_options), "preset": asdict(preset)}
-    writer.finish(records, summary, meta)
+    with ResultWriter(out) as writer:
+        records = run_seeded(preset.name, seeded, seed0=seed0, writer=writer, report=report)
+        summary = summarise(records, preset)
+        meta = {"started": started, "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
+                "runs": runs, "seed0": seed0, "workers": workers, "epochs": config.epochs,
+                "peer_options": asdict(peer_options), "preset": asdict(preset)}
+        writer.finish(records, summary, meta)
     return summary

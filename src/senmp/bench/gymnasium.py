@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from senmp.arguments import at_least
 from senmp.bench.double_pole import (
     PeerOptions,
     Preset,
@@ -35,6 +36,8 @@ from senmp.bench.double_pole import (
     format_table,
     run_seeded,
     run_senmp,
+    runs_count,
+    senmp_workers,
     summarise,
     warm_up,
 )
@@ -189,17 +192,18 @@ def run_gymnasium_benchmark(
     options = peer_options or PeerOptions(runs=runs,
                                           max_evaluations=config.epochs * config.senmp.configs)
     preset = Preset(env, str(config.source), describe(config))
-    writer = ResultWriter(out)
+    workers = senmp_workers(workers, config)
+    seeded = methods(config, runs, workers, list(peers or ()), options)
     started = time.strftime("%Y-%m-%d %H:%M:%S")
-    records: list[RunRecord] = run_seeded(
-        env, methods(config, runs, workers, list(peers or ()), options), seed0=seed0,
-        writer=writer, report=report)
-    summary = summarise(records, preset)
-    meta = {"started": started, "finished": time.strftime("%Y-%m-%d %H:%M:%S"), "env": env,
-            "config": str(config.source), "runs": runs, "seed0": seed0, "workers": workers,
-            "epochs": config.epochs, "peer_options": asdict(options),
-            "description": preset.description}
-    writer.finish(records, summary, meta)
+    with ResultWriter(out) as writer:
+        records: list[RunRecord] = run_seeded(env, seeded, seed0=seed0, writer=writer,
+                                              report=report)
+        summary = summarise(records, preset)
+        meta = {"started": started, "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
+                "env": env, "config": str(config.source), "runs": runs, "seed0": seed0,
+                "workers": workers, "epochs": config.epochs, "peer_options": asdict(options),
+                "description": preset.description}
+        writer.finish(records, summary, meta)
     return summary
 
 
@@ -216,8 +220,8 @@ def add_parser(sub: argparse._SubParsersAction, positive: Any) -> None:
     )
     p.add_argument("--env", required=True, help="Gymnasium id, e.g. CartPole-v1")
     p.add_argument("--config", type=Path, help="SENMP file (default: the env's example)")
-    p.add_argument("--runs", type=positive, default=3, help="runs per method (default 3)")
-    p.add_argument("--seed0", type=int, default=1, help="first seed (default 1)")
+    p.add_argument("--runs", type=runs_count, default=3, help="runs per method (default 3)")
+    p.add_argument("--seed0", type=at_least(0), default=1, help="first seed (default 1)")
     p.add_argument("--workers", type=positive, default=1,
                    help="evaluation processes per SENMP run (default 1)")
     p.add_argument("--epochs", type=positive, help="SENMP generations (default: the file's)")
