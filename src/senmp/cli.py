@@ -204,8 +204,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from senmp.config import config_to_xml, load_config, loads_config
     from senmp.run.evaluators import usable_workers
-    from senmp.run.lock import DirectoryLock
-    from senmp.run.sweep import grid, make_directory, parse_seeds, sweep
+    from senmp.run.sweep import grid, owned_directory, parse_seeds, sweep
 
     config = load_config(args.file)
     for mod in _extensions():
@@ -234,10 +233,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return progress
 
     base = Path(args.out) if args.out else None
-    if base is not None:
-        make_directory(base)
     try:
-        with DirectoryLock(base) if base is not None else _nothing():
+        with owned_directory(base) if base is not None else _nothing():
             if base is not None and args.vary:
                 _check_grid_directory(base)
             for label, case in cases:

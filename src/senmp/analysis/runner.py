@@ -29,6 +29,7 @@ from senmp.run.sweep import (
     _plan,
     _stop,
     _write_table,
+    check_writable,
     make_directory,
     pool_size,
     summarise,
@@ -83,6 +84,7 @@ def plan(cases: Sequence[Case], seeds: Seeds, base: Path,
     for case in cases:
         d = case_directory(base, case)
         make_directory(d)
+        check_writable(d)
         xml = config_to_xml(case.config)
         _adopt(d, xml)
         own = seeds[case.label] if isinstance(seeds, Mapping) else seeds

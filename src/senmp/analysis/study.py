@@ -18,8 +18,8 @@ from senmp.analysis.chapter8 import Design
 from senmp.analysis.runner import RUNS, AnalysisProgress, run_cases
 from senmp.analysis.tables import Table, build_table, symmetry_table
 from senmp.errors import RunError
-from senmp.run.lock import LOCK_FILE, DirectoryLock
-from senmp.run.sweep import make_directory
+from senmp.run.lock import LOCK_FILE
+from senmp.run.sweep import owned_directory
 
 MANIFEST = "analysis.json"
 
@@ -68,8 +68,7 @@ def run_analysis(design: Design, out: str | Path, *, workers: int = 1, backend: 
     from senmp.run.records import atomic_write_text
 
     base = Path(out)
-    make_directory(base)
-    with DirectoryLock(base):
+    with owned_directory(base):
         _adopt(base, design)
         atomic_write_text(base / MANIFEST, _manifest(design, [], False))
         progress = None if quiet else AnalysisProgress(
@@ -158,8 +157,7 @@ def run_plasticity_analysis(design: PlasticityDesign, out: str | Path, *, worker
     from senmp.viz import chapter8 as f
 
     base = Path(out)
-    make_directory(base)
-    with DirectoryLock(base):
+    with owned_directory(base):
         _adopt(base, design)
         ad.check_manifest(base, design)
         atomic_write_text(base / MANIFEST, ad.manifest(design, [], False))

@@ -26,7 +26,7 @@ from senmp.arguments import between
 from senmp.config import Config, load_config
 from senmp.errors import SenmpError
 from senmp.run.lock import DirectoryLock
-from senmp.run.sweep import MAX_SEEDS, make_directory
+from senmp.run.sweep import MAX_SEEDS, check_writable, make_directory
 
 PEER_UNITS = {"neat-python": "sigmoid", "cma-es": "tanh", "cosyne": "tanh"}
 
@@ -412,7 +412,13 @@ def results_lock(out: Path | None) -> DirectoryLock | None:
     if out is None:
         return None
     make_directory(out)
-    return DirectoryLock(out).acquire()
+    lock = DirectoryLock(out).acquire()
+    try:
+        check_writable(out)
+    except BaseException:
+        lock.release()
+        raise
+    return lock
 
 
 SeededMethod = tuple[Callable[[int], dict[str, Any]], int, Callable[[], None] | None]

@@ -16,6 +16,7 @@ the kernels; those runs are summarised apart as ``first_run_wall_seconds`` (the 
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import itertools
 import json
@@ -24,7 +25,7 @@ import multiprocessing
 import os
 import re
 import sys
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
@@ -252,8 +253,7 @@ def sweep(config: Config, seeds: list[int], out: str | Path | None = None, *,
     base = Path(out) if out is not None else None
     if base is None:
         return _sweep(xml, seeds, None, workers, progress)
-    make_directory(base)
-    with DirectoryLock(base):
+    with owned_directory(base):
         _adopt(base, xml)
         result = _sweep(xml, seeds, base, workers, progress)
         _write_table(base / "runs.csv", result["runs"])
@@ -262,15 +262,24 @@ def sweep(config: Config, seeds: list[int], out: str | Path | None = None, *,
 
 
 def make_directory(path: Path) -> None:
-    """Create ``path`` (and its parents) and check that it can be written, or say in one line
-    why not: before anything is computed, not after the first run."""
+    """Create ``path`` (and its parents) or say in one line why not."""
     if path.exists() and not path.is_dir():
         raise RunError(f"{path}: exists and is not a directory (--out names a directory)")
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise RunError(f"{path}: cannot create the directory ({exc.strerror})") from None
-    check_writable(path)
+
+
+@contextlib.contextmanager
+def owned_directory(path: Path) -> Iterator[None]:
+    """``path`` created, owned by this process (:class:`DirectoryLock`) and checked writable
+    (:func:`check_writable`): one line before anything is computed, not after the first run.
+    The check runs under the lock, so that no other process sees its file."""
+    make_directory(path)
+    with DirectoryLock(path):
+        check_writable(path)
+        yield
 
 
 PROBE_BYTES = 64 * 1024
@@ -278,8 +287,9 @@ PROBE_BYTES = 64 * 1024
 
 
 def check_writable(path: Path) -> None:
-    """Write (and remove) a small file in the directory ``path``: a read-only directory, a full
-    disk or a file-size limit is one :class:`RunError` line naming it."""
+    """Write (and remove) a small file in the directory ``path`` (which this process owns): a
+    read-only directory, a full disk or a file-size limit is one :class:`RunError` line naming
+    it."""
     from senmp.run.loop import _file_size_limit_as_error
 
     probe = path / f".senmp-write-test-{os.getpid()}"
