@@ -321,7 +321,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sweep", help="many seeded runs of one file, with statistics")
     p.add_argument("file")
-    p.add_argument("--seeds", default="1-10", help="e.g. 1-100 or 1,5,9 (default 1-10)")
+    p.add_argument("--seeds", default="1-10",
+                   help="e.g. 1-100 or 1,5,9 (default 1-10; each seed once, at most 100,000)")
     p.add_argument("--vary", metavar="ATTR=V1,V2", action="append",
                    help="one sweep per value of a <senmp> or system attribute, e.g. "
                         "configs=12,24,48 (the thesis's Tables 5-8); runs in OUT/ATTR=V/. "

@@ -24,13 +24,16 @@ EXAMPLES = ROOT / "examples" / "thesis"
 CLI = [sys.executable, "-m", "senmp.cli"]
 ABLATION = ["bench", "ablation", "--preset", "literature-dpv", "--runs", "1", "--epochs", "1"]
 DOUBLE_POLE = ["bench", "double-pole", "--preset", "dpv", "--runs", "1", "--epochs", "1"]
+GYMNASIUM = ["bench", "gymnasium", "--env", "CartPole-v1", "--runs", "1", "--epochs", "1",
+             "--peers", ""]
 
 
 def _env() -> dict[str, str]:
     return dict(os.environ, PYTHONPATH=str(Path(senmp.__file__).parents[1]))
 
 
-@pytest.mark.parametrize("command, name", [(ABLATION, "literature-dpv"), (DOUBLE_POLE, "dpv")])
+@pytest.mark.parametrize("command, name", [(ABLATION, "literature-dpv"), (DOUBLE_POLE, "dpv"),
+                                           (GYMNASIUM, "CartPole-v1")])
 def test_a_second_benchmark_into_one_out_is_refused_naming_the_first(tmp_path, capsys,
                                                                      command, name):
     held = tmp_path / name

@@ -7,7 +7,8 @@ of the generation and evaluations of first solution and of every milestone.
 A sweep directory holds the swept ``config.xml`` (with ``--epochs`` applied: what ran) and one
 run directory ``seed-S`` per seed. Sweeping into it again continues the sweep: finished runs
 (``seed-S/summary.json``) are reused, interrupted ones resumed, missing ones started; a directory
-that is not a sweep of the same configuration is refused.
+that is not a sweep of the same configuration is refused, and so is a ``seed-S`` whose records
+are not the run the sweep makes for that seed (:func:`check_run`).
 
 ``wall_seconds`` statistics leave out each worker process's first run, which includes compiling
 the kernels; those runs are summarised apart as ``first_run_wall_seconds`` (the row key
