@@ -158,11 +158,10 @@ def write_results(out: Path, preset: Preset, variants: Sequence[Variant],
 
 def cmd_ablation(args: Any) -> int:
     from senmp.bench.double_pole import PRESETS
+    from senmp.run.evaluators import usable_workers
 
     if args.preset not in PRESETS:
         raise SenmpError(f"unknown preset {args.preset!r} (known: {', '.join(PRESETS)})")
-    from senmp.run.evaluators import usable_workers
-
     preset = PRESETS[args.preset]
     levers = args.lever or []
     total = args.runs * len(ablation_variants(preset, levers, epochs=args.epochs,

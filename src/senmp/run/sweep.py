@@ -43,8 +43,8 @@ TABLE = "sweep.json"
 
 
 MAX_SEEDS = 100_000
-"""The most seeds one sweep (or analysis, or benchmark) runs: far beyond any study of the
-thesis, and a bound checked before a list of seeds is made."""
+"""The most seeds a sweep takes (and an analysis per value, a benchmark per method): far beyond
+any study of the thesis, and checked before a list of seeds is made."""
 _SEED_ITEM = re.compile(r"\s*([0-9]+)\s*(?:-\s*([0-9]+)\s*)?", re.ASCII)
 
 
