@@ -203,9 +203,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from senmp.config import config_to_xml, load_config, loads_config
-    from senmp.run.evaluators import default_workers
-    from senmp.run.lock import DirectoryLock
-    from senmp.run.sweep import grid, make_directory, parse_seeds, sweep
+    from senmp.run.evaluators import usable_workers
+    from senmp.run.sweep import grid, owned_directory, parse_seeds, sweep
 
     config = load_config(args.file)
     for mod in _extensions():
@@ -221,6 +220,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         except ConfigError as exc:
             raise SenmpError(f"--vary {label}: {exc.message}") from None
     total = len(seeds) * len(cases)
+    workers = usable_workers(args.workers, len(seeds), f"{len(seeds)} seed"
+                             f"{'s' if len(seeds) != 1 else ''}, one run each")
     done = {"n": 0}
 
     def counter(label: str) -> Any:
@@ -232,16 +233,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         return progress
 
     base = Path(args.out) if args.out else None
-    if base is not None:
-        make_directory(base)
     try:
-        with DirectoryLock(base) if base is not None else _nothing():
+        with owned_directory(base) if base is not None else _nothing():
             if base is not None and args.vary:
                 _check_grid_directory(base)
             for label, case in cases:
                 out = base / label if (base is not None and label) else base
-                result = sweep(case, seeds, out, workers=args.workers or default_workers(),
-                               progress=counter(label))
+                result = sweep(case, seeds, out, workers=workers, progress=counter(label))
                 _print_sweep(f"{args.file}{' with ' + label if label else ''}",
                              result["statistics"])
     except KeyboardInterrupt as exc:
@@ -323,7 +321,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("sweep", help="many seeded runs of one file, with statistics")
     p.add_argument("file")
-    p.add_argument("--seeds", default="1-10", help="e.g. 1-100 or 1,5,9 (default 1-10)")
+    p.add_argument("--seeds", default="1-10",
+                   help="e.g. 1-100 or 1,5,9 (default 1-10; each seed once, at most 100,000)")
     p.add_argument("--vary", metavar="ATTR=V1,V2", action="append",
                    help="one sweep per value of a <senmp> or system attribute, e.g. "
                         "configs=12,24,48 (the thesis's Tables 5-8); runs in OUT/ATTR=V/. "
