@@ -2,7 +2,8 @@
 
 import sys
 
-from senmp.cli import main
+from senmp.cli import drop_working_directory, main
 
 if __name__ == "__main__":
+    drop_working_directory()
     sys.exit(main())

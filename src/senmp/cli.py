@@ -189,6 +189,7 @@ def cmd_resume(args: argparse.Namespace) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     from senmp.config import config_to_xml, load_config
+    from senmp.config.systems import spec_of
     from senmp.model.network import NetworkSpec
 
     config = load_config(args.file)
@@ -198,6 +199,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
     print(f"<!-- {args.file}: valid; {spec.n} neurons ({spec.n_sensory} sensory, {spec.n_bias} "
           f"bias, {spec.n_outputs} output), {edges[0]} forward and {edges[1]} recurrent edges "
           f"-->")
+    unchecked = spec_of(config).unchecked
+    note = unchecked(config.system) if unchecked is not None else None
+    if note:
+        print(f"<!-- {args.file}: {note} -->")
     return 0
 
 
@@ -413,5 +418,14 @@ def _internal_error(exc: BaseException) -> None:
     print(f"senmp: this is a bug in senmp; please report it with {where}", file=sys.stderr)
 
 
+def drop_working_directory() -> None:
+    """Take the working directory off ``sys.path``, where ``python -m senmp`` puts it first
+    (the ``senmp`` script does not): a file there, e.g. a ``Box2D.py`` beside an experiment
+    file, must not stand in for a module that senmp or an env imports later."""
+    if not sys.flags.safe_path and sys.path and sys.path[0] == os.getcwd():
+        del sys.path[0]
+
+
 if __name__ == "__main__":
+    drop_working_directory()
     sys.exit(main())

@@ -16,11 +16,12 @@ first time a file uses that tag. :func:`register_system` adds one from Python.
 from __future__ import annotations
 
 import importlib
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, fields, is_dataclass
 from typing import TYPE_CHECKING, Any, NamedTuple
 
-from senmp.config.schema import Attr
+from senmp.config.schema import Attr, quoted
 from senmp.config.types import (
     DOUBLE_POLE_ATTRS,
     FUNCTION_ATTRS,
@@ -46,6 +47,9 @@ ENTRY_POINT_GROUP = "senmp.tasks"
 REQUIRED_PROPERTIES = ("enabletau", "enablefeedback", "stopifoptimal")
 """What every system configuration declares (a field or a class attribute): whether the
 mutation moves τ and the feedback genes (thesis §6.2.1) and whether a solution ends the run."""
+
+MESSAGE_CHARS = 200
+"""Characters of a third-party exception's message quoted in an error (one short line)."""
 
 Ref = str | Callable[..., Any]
 """A callable, or the ``module:object`` string naming one (imported when first used)."""
@@ -97,7 +101,9 @@ class SystemSpec:
     - ``figures``: behaviour figures for ``senmp plot``/``report``;
     - ``name``, ``fitness_label``, ``fitness_log``, ``generations`` (the generations the thesis
       draws), ``show_sigma``, ``fitness_figure`` (``(series, runs) -> Figure`` replacing the
-      default curve), ``log_steps`` (steps per network of the node logs): how figures read.
+      default curve), ``log_steps`` (steps per network of the node logs): how figures read;
+    - ``unchecked``: ``(system config) -> str | None``, what validation left for the run to
+      check and why (e.g. a module the run would import), which ``senmp validate`` prints.
     """
 
     tag: str
@@ -113,6 +119,7 @@ class SystemSpec:
     show_sigma: bool = True
     fitness_figure: Ref | None = None
     log_steps: Callable[[Any], int] | None = None
+    unchecked: Callable[[Any], str | None] | None = None
 
     def __post_init__(self) -> None:
         problem = spec_problem(self)
@@ -156,8 +163,20 @@ def resolve(ref: Ref, what: str) -> Callable[..., Any]:
     module, _, name = ref.partition(":")
     try:
         return getattr(importlib.import_module(module), name)  # type: ignore[no-any-return]
-    except (ImportError, AttributeError) as exc:
-        raise SenmpError(f"{what}: cannot load {ref!r} ({type(exc).__name__}: {exc})") from None
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # a third-party module that fails (or exits) on import
+        raise SenmpError(f"{what}: cannot load {ref!r} ({failure(exc)})") from None
+
+
+def failure(exc: BaseException) -> str:
+    """``Type: first line of the message`` of what third-party code raised, for one line
+    (``SystemExit: 7`` for a ``sys.exit(7)``)."""
+    text = str(exc).strip()
+    first = text.splitlines()[0] if text else ""
+    if len(first) > MESSAGE_CHARS:
+        first = first[:MESSAGE_CHARS] + "…"
+    return f"{type(exc).__name__}: {first}" if first else type(exc).__name__
 
 
 # -- the built-in systems (thesis ch. 7) ------------------------------------------------------
@@ -199,16 +218,67 @@ def _robot_io(system: RobotServerConfig, network: NetworkConfig) -> Sizes:
     return Sizes(system.sonarcount + system.infrared + system.bumpers, (2, 4), feeds)
 
 
+MODULE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*\Z")
+"""A dotted Python module name (no relative import, nothing else)."""
+
+
+def gymnasium_env(system: GymnasiumSystemConfig) -> tuple[str | None, str]:
+    """The module to import before making the env (``import``), and the env's registry id.
+
+    Gymnasium reads ``env='M:Id'`` as "import module M, then make Id": code that the file
+    names. senmp imports M only when the file also says ``import='M'`` (an explicit opt-in,
+    shown by ``senmp validate``), and nothing is imported while a file is read. Raises
+    :class:`SystemProblem` for a malformed id or module, or a module without its opt-in.
+    """
+    env, imports = system.env, system.imports
+    module, colon, env_id = env.partition(":")
+    if not colon:
+        module, env_id = "", env
+    elif not MODULE_NAME.match(module) or not env_id or ":" in env_id:
+        raise SystemProblem("env", f"{quoted(env)} is neither an id nor module:id",
+                            "allowed: a registered id such as CartPole-v1, or module:Id with "
+                            "import='module'")
+    if imports is not None and not MODULE_NAME.match(imports):
+        raise SystemProblem("import", f"{quoted(imports)} is not a module name",
+                            "allowed: a dotted Python module name, e.g. mypackage.envs")
+    if module and imports is None:
+        raise SystemProblem("import", f"env {quoted(env)} would make Gymnasium import module "
+                            f"'{module}', which senmp does only when the file says so",
+                            f"allowed: import='{module}', which imports module {module} when "
+                            "the run makes the env")
+    if module and imports != module:
+        raise SystemProblem("import", f"env {quoted(env)} names module '{module}', not "
+                            f"{quoted(str(imports))}", f"allowed: import='{module}'")
+    return imports, env_id
+
+
 def _gymnasium_io(system: GymnasiumSystemConfig, network: NetworkConfig) -> Sizes:
-    """The sizes of the environment's spaces (the env is made once, gymnasium imported here)."""
+    """The sizes of the environment's spaces (the env is made once, gymnasium imported here).
+
+    An env that needs a module imported (``import``) is not made: reading a file imports
+    nothing it names, so its spaces are checked when the run makes it (the task's own size
+    check), and the layers are taken as they are.
+    """
     from senmp.tasks.gymnasium.spaces import EnvError, network_sizes
 
     output = next(la for la in network.layers if la.type == "output")
+    if gymnasium_env(system)[0] is not None:
+        inputs = next(la for la in network.layers if la.type == "input")
+        return Sizes(inputs.size, (output.size,))
     try:
         n_in, n_out, feeds, reads = network_sizes(system, output.function)
     except EnvError as exc:
         raise SystemProblem(exc.attribute, str(exc), exc.allowed) from None
     return Sizes(n_in, (n_out,), feeds, reads)
+
+
+def _gymnasium_unchecked(system: GymnasiumSystemConfig) -> str | None:
+    module = gymnasium_env(system)[0]
+    if module is None:
+        return None
+    return (f"running it imports module {module} (import='{module}'), which validation did not "
+            f"do: the spaces of {system.env}, its episode limit and return bound are checked "
+            "when the run makes it")
 
 
 def _function_io(system: FunctionSystemConfig, network: NetworkConfig) -> Sizes:
@@ -240,7 +310,8 @@ BUILTIN_SYSTEMS: dict[str, SystemSpec] = {s.tag: s for s in (
     SystemSpec(
         "gymnasiumsystem", GymnasiumSystemConfig, GYMNASIUM_ATTRS,
         "senmp.tasks.gymnasium.task:GymnasiumTask", _gymnasium_io,
-        name="gymnasium", fitness_label="fitness: mean return above minreturn"),
+        name="gymnasium", fitness_label="fitness: mean return above minreturn",
+        unchecked=_gymnasium_unchecked),
     SystemSpec(
         "functionsystem", FunctionSystemConfig, FUNCTION_ATTRS,
         "senmp.tasks.function:function_task_from_config", _function_io,
@@ -280,8 +351,10 @@ def _load_entry_point(ep: Any) -> SystemSpec:
         spec = obj if isinstance(obj, SystemSpec) else obj() if callable(obj) else obj
     except SenmpError as exc:
         raise SenmpError(f"{where}: {exc}") from None
-    except Exception as exc:  # a broken third-party package: one clear line
-        raise SenmpError(f"{where} failed to load ({type(exc).__name__}: {exc})") from None
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # a broken third-party package (sys.exit too): one clear line
+        raise SenmpError(f"{where} failed to load ({failure(exc)})") from None
     if not isinstance(spec, SystemSpec):
         raise SenmpError(f"{where} gives {type(spec).__name__}, not a senmp SystemSpec")
     if spec.tag != ep.name:
@@ -328,8 +401,8 @@ def checked_io(spec: SystemSpec, system: Any, network: NetworkConfig, path: str,
     try:
         inputs, outputs, *notes = spec.io(system, network)
         return Sizes(int(inputs), tuple(int(o) for o in outputs), *notes)
-    except SystemProblem:
+    except (SystemProblem, KeyboardInterrupt):
         raise
-    except Exception as exc:
+    except BaseException as exc:
         raise ConfigError(path, line, f"the input/output sizes of <{spec.tag}> cannot be "
-                          f"computed ({type(exc).__name__}: {exc})", element=spec.tag) from None
+                          f"computed ({failure(exc)})", element=spec.tag) from None

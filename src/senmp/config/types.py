@@ -139,6 +139,8 @@ FUNCTION_ATTRS = (
 GYMNASIUM_ATTRS = (
     Attr("env", "str", doc="Gymnasium environment id, e.g. CartPole-v1"),
     Attr("envargs", "str", None, doc="keyword arguments of gymnasium.make: key=value,..."),
+    Attr("import", "str", None, field="imports",
+         doc="module imported to make env (required for env='module:Id'); none by default"),
     Attr("episodes", "int", 5, low=1, high=10_000, doc="episodes per network and generation"),
     Attr("maxsteps", "int", None, low=1, high=10_000_000,
          doc="steps per episode (default: the env's limit)"),
@@ -315,6 +317,7 @@ class GymnasiumSystemConfig:
 
     env: str
     envargs: str | None
+    imports: str | None
     episodes: int
     maxsteps: int | None
     minreturn: float | None

@@ -27,10 +27,17 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from senmp.config.systems import failure
 from senmp.errors import RunError
 from senmp.model.codegen import Step, kernel_module
 from senmp.tasks.base import Evaluation
-from senmp.tasks.gymnasium.spaces import ActionMap, ObservationMap
+from senmp.tasks.gymnasium.spaces import (
+    ActionMap,
+    BadObservation,
+    EnvError,
+    ObservationMap,
+    close_env,
+)
 
 CLIP = 5.0
 """Running-normalised inputs are clipped to ±5 standard deviations."""
@@ -90,6 +97,13 @@ def act_lanes(wf, wr, tau, lanes, nets, v, y, raw, centre, gain, unbounded, coun
                 u = min(max(y[lane, out0 + k], y_low), y_high)
                 a = a_low[k] + (u - y_low) * (a_high[k] - a_low[k]) / (y_high - y_low)
                 actions[lane, k] = min(max(a, a_low[k]), a_high[k])
+
+
+def _what(value: Any) -> str:
+    """What an env returned, in a few words: ``a tuple of 4 values``, ``None``."""
+    if isinstance(value, tuple):
+        return f"a tuple of {len(value)} values"
+    return "None" if value is None else f"a {type(value).__name__}"
 
 
 def merge_stats(a: tuple[float, np.ndarray, np.ndarray], b: tuple[float, np.ndarray,
@@ -193,8 +207,64 @@ class EpisodeRunner:
 
     def _envs(self, count: int) -> list[Any]:
         while len(self.envs) < count:
-            self.envs.append(self.env_factory())
+            try:
+                self.envs.append(self.env_factory())
+            except EnvError as exc:
+                raise RunError(f"Gymnasium env {self.env_id}: {exc}") from None
         return self.envs[:count]
+
+    def _misbehaved(self, what: str) -> RunError:
+        return RunError(f"Gymnasium env {self.env_id}: {what}")
+
+    def _reset(self, env: Any, seed: int, row: np.ndarray) -> None:
+        """``env.reset(seed=seed)``, its observation into ``row``; anything that is not
+        ``(observation, info)`` with an observation of the space is a :class:`RunError`."""
+        call = f"reset(seed={seed})"
+        try:
+            result = env.reset(seed=seed)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:  # the env's own code failed (or called sys.exit)
+            raise self._misbehaved(f"{call} raised {failure(exc)}") from None
+        if not (isinstance(result, tuple) and len(result) == 2):
+            raise self._misbehaved(f"{call} returned {_what(result)}, not (observation, info)")
+        try:
+            self.obs.write(result[0], row)
+        except BadObservation as exc:
+            raise self._misbehaved(f"{call} returned {exc}") from None
+
+    def _step(self, env: Any, action: Any, row: np.ndarray) -> tuple[float, bool]:
+        """``env.step(action)``: its reward and whether the episode goes on (its observation
+        then in ``row``); a failure or a malformed result is a :class:`RunError`."""
+        try:
+            result = env.step(action)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as exc:
+            raise self._misbehaved(f"step() raised {failure(exc)}") from None
+        if not (isinstance(result, tuple) and len(result) == 5):
+            raise self._misbehaved(f"step() returned {_what(result)}, not (observation, "
+                                   "reward, terminated, truncated, info)")
+        o, r, terminated, truncated, _ = result
+        if not (isinstance(r, (int, float, np.integer, np.floating)) or (
+                isinstance(r, np.ndarray) and r.shape == () and r.dtype.kind in "biuf")):
+            raise self._misbehaved(f"step() returned a reward of type {type(r).__name__}, "
+                                   "not a number")
+        reward = float(r)
+        if not math.isfinite(reward):
+            raise self._misbehaved(f"step() returned the reward {reward}, not finite")
+        try:
+            done = bool(terminated) or bool(truncated)
+        except Exception:
+            raise self._misbehaved("step() returned terminated/truncated flags that are not "
+                                   "booleans") from None
+        if done:
+            return reward, False
+        try:
+            self.obs.write(o, row)
+        except BadObservation as exc:
+            raise self._misbehaved(f"step() returned {exc}") from None
+        return reward, True
 
     def run(self, step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray,
             nets: np.ndarray, seeds: np.ndarray, v: np.ndarray, y: np.ndarray, out0: int,
@@ -206,8 +276,7 @@ class EpisodeRunner:
         d, obs, act = self.obs.size, self.obs, self.act
         raw = np.zeros((size, d))
         for lane in range(size):
-            first, _ = envs[lane].reset(seed=int(seeds[lane]))
-            obs.write(first, raw[lane])
+            self._reset(envs[lane], int(seeds[lane]), raw[lane])
         out = Lanes(np.zeros(size), np.zeros(size, np.int64), np.zeros(size, np.int64),
                     np.zeros(size), np.zeros((size, d)), np.zeros((size, d)))
         actions = np.zeros((size, max(act.size, 1)))
@@ -215,8 +284,6 @@ class EpisodeRunner:
         live = np.arange(size)
         kernels = lane_kernels(step)
         for _ in range(self.max_steps):
-            if not np.all(np.isfinite(raw[live])):
-                raise RunError(f"{self.env_id} gave a non-finite observation")
             kernels.act_lanes(wf, wr, tau, live, nets, v, y, raw, centre, gain, obs.unbounded,
                               out.count, out.mean, out.m2, track, out0, act.size, act.discrete,
                               act.y_low, act.y_high, act.low, act.high, inputs, actions,
@@ -225,23 +292,25 @@ class EpisodeRunner:
             for lane in live.tolist():
                 if out.bad[lane]:  # the network failed: its episode ends here
                     continue
-                o, r, terminated, truncated, _ = envs[lane].step(act.to_env(actions[lane]))
-                out.returns[lane] += float(r)
+                reward, going = self._step(envs[lane], act.to_env(actions[lane]), raw[lane])
+                out.returns[lane] += reward
                 out.steps[lane] += 1
-                if not (terminated or truncated):
-                    obs.write(o, raw[lane])
+                if going:
                     still.append(lane)
             if not still:
                 break
             live = np.array(still, np.int64)
-        if not np.all(np.isfinite(out.returns)):
-            raise RunError(f"{self.env_id} gave a non-finite reward")
+        if not np.all(np.isfinite(out.returns)):  # finite rewards summing beyond 1.8e308
+            raise self._misbehaved("step() returned rewards whose sum is not finite")
         return out
 
     def close(self) -> None:
-        for env in self.envs:
-            env.close()
-        self.envs = []
+        envs, self.envs = self.envs, []
+        for env in envs:
+            try:
+                close_env(env, self.env_id)
+            except EnvError as exc:
+                raise RunError(f"Gymnasium env {exc}") from None
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ lowest on ties), a ``Box`` by mapping each output neuron's range (tanh and linea
 
 from __future__ import annotations
 
+import importlib
 import math
 import re
 from dataclasses import dataclass
@@ -18,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from senmp.config.systems import SystemProblem, failure, gymnasium_env
 from senmp.config.types import GymnasiumSystemConfig
 
 UNBOUNDED = 1e9
@@ -37,6 +39,10 @@ STEP_REWARD_FLOOR = {
 THRESHOLDS = {"Pendulum-v1": -200.0}
 """Solving marks where the registry has no ``reward_threshold`` (Pendulum-v1: common practice)."""
 _KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+class BadObservation(ValueError):
+    """An observation that does not fit the env's observation space (says what it was)."""
 
 
 class EnvError(ValueError):
@@ -86,16 +92,49 @@ def _value(text: str) -> Any:
     return text
 
 
+def registry_id(system: GymnasiumSystemConfig) -> str:
+    """The env's id in Gymnasium's registry, after importing the module the file allows
+    (``import``, see :func:`senmp.config.systems.gymnasium_env`); :class:`EnvError` if the
+    id names a module without that opt-in or the module cannot be imported."""
+    try:
+        module, env_id = gymnasium_env(system)
+    except SystemProblem as exc:
+        raise EnvError(exc.attribute, str(exc), exc.allowed) from None
+    if module is not None:
+        try:
+            importlib.import_module(module)
+        except KeyboardInterrupt:
+            raise
+        except ModuleNotFoundError as exc:
+            if exc.name is not None and (module + ".").startswith(exc.name + "."):
+                raise EnvError("import", f"no module '{module}' can be imported",
+                               "allowed: a module on Python's path (PYTHONPATH, an installed "
+                               "package)") from None
+            raise EnvError("import", f"importing module '{module}' failed "
+                           f"({failure(exc)})") from None
+        except BaseException as exc:  # its code failed, or called sys.exit
+            raise EnvError("import", f"importing module '{module}' failed "
+                           f"({failure(exc)})") from None
+    return env_id
+
+
 def make_env(system: GymnasiumSystemConfig, max_steps: int | None = None) -> Any:
-    """``gymnasium.make(env, max_episode_steps=…, **envargs)``, or :class:`EnvError`."""
+    """``gymnasium.make(env, max_episode_steps=…, **envargs)``, or :class:`EnvError`.
+
+    Gymnasium's passive env checker is left out (``disable_env_checker``): it warns once, in
+    colour, and lets the run go on, where senmp checks every reset and step itself
+    (:mod:`senmp.tasks.gymnasium.episodes`) and stops with one line naming the env.
+    """
     import gymnasium
 
+    env_id = registry_id(system)
     kwargs = parse_envargs(system.envargs)
     steps = max_steps or system.maxsteps
     if steps is not None:
         kwargs["max_episode_steps"] = steps
+    kwargs["disable_env_checker"] = True
     try:
-        return gymnasium.make(system.env, **kwargs)
+        return gymnasium.make(env_id, **kwargs)
     except gymnasium.error.DependencyNotInstalled as exc:
         raise EnvError("env", f"{system.env} needs a package that is not installed: "
                        f"{_first_line(exc)}") from None
@@ -105,22 +144,32 @@ def make_env(system: GymnasiumSystemConfig, max_steps: int | None = None) -> Any
     except TypeError as exc:
         raise EnvError("envargs", f"{system.env} does not accept these arguments: "
                        f"{_first_line(exc)}") from None
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # the env's own constructor failed
+        raise EnvError("env", f"making {system.env} failed ({failure(exc)})") from None
 
 
 def _first_line(exc: BaseException) -> str:
     return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
 
 
-def spec_steps(system: GymnasiumSystemConfig) -> int:
-    """Steps per episode: ``maxsteps``, else the registered ``max_episode_steps``."""
+def _registered(system: GymnasiumSystemConfig) -> Any:
+    """The env's registry entry (an ``EnvSpec``), or ``None``."""
     import gymnasium
 
+    try:
+        return gymnasium.spec(registry_id(system))
+    except gymnasium.error.Error:
+        return None
+
+
+def spec_steps(system: GymnasiumSystemConfig) -> int:
+    """Steps per episode: ``maxsteps``, else the registered ``max_episode_steps``."""
     if system.maxsteps is not None:
         return system.maxsteps
-    try:
-        steps = gymnasium.spec(system.env).max_episode_steps
-    except gymnasium.error.Error:
-        steps = None
+    entry = _registered(system)
+    steps = None if entry is None else entry.max_episode_steps
     if steps is None:
         raise EnvError("maxsteps", f"{system.env} has no registered episode limit",
                        "allowed: give maxsteps, an integer >= 1")
@@ -131,7 +180,7 @@ def min_return(system: GymnasiumSystemConfig, steps: int) -> float:
     """The return that counts as fitness 0: ``minreturn``, else the known floor."""
     if system.minreturn is not None:
         return system.minreturn
-    if system.env in STEP_REWARD_FLOOR:
+    if system.imports is None and system.env in STEP_REWARD_FLOOR:
         return STEP_REWARD_FLOOR[system.env] * steps
     raise EnvError("minreturn", f"no lower bound of {system.env}'s return is known "
                    "(fitness = mean return − minreturn, at least 0)",
@@ -141,15 +190,13 @@ def min_return(system: GymnasiumSystemConfig, steps: int) -> float:
 def threshold(system: GymnasiumSystemConfig) -> float | None:
     """The solving mean return: ``threshold``, else the registry's ``reward_threshold``, else
     :data:`THRESHOLDS`; ``None`` where none is known (the run then never counts solved)."""
-    import gymnasium
-
     if system.threshold is not None:
         return system.threshold
-    try:
-        mark = gymnasium.spec(system.env).reward_threshold
-    except gymnasium.error.Error:
-        mark = None
-    return float(mark) if mark is not None else THRESHOLDS.get(system.env)
+    entry = _registered(system)
+    mark = None if entry is None else entry.reward_threshold
+    if mark is not None:
+        return float(mark)
+    return THRESHOLDS.get(system.env) if system.imports is None else None
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,6 +213,7 @@ class ObservationMap:
     gain: np.ndarray
     unbounded: np.ndarray
     description: str
+    shape: tuple[int, ...] = ()
 
     @classmethod
     def from_space(cls, space: Any) -> ObservationMap:
@@ -184,17 +232,38 @@ class ObservationMap:
             centre, gain = 0.5 * (lo + hi), 2.0 / (hi - lo)
             centre[~finite], gain[~finite] = 0.0, 1.0
             return cls(low.size, None, centre, gain, ~finite,
-                       f"Box of shape {tuple(space.shape)}")
+                       f"Box of shape {tuple(space.shape)}", tuple(space.shape))
         raise EnvError("env", f"observation space {space} is not supported",
                        "allowed: Box or Discrete observations")
 
     def write(self, obs: Any, row: np.ndarray) -> None:
-        """The raw inputs of ``obs`` into ``row`` (flattened Box, or one-hot)."""
+        """The raw inputs of ``obs`` into ``row`` (flattened Box, or one-hot); what does not
+        fit the observation space is a :class:`BadObservation` saying how."""
         if self.discrete_start is None:
-            row[:] = np.asarray(obs, np.float64).reshape(-1)
-        else:
-            row[:] = 0.0
-            row[int(obs) - self.discrete_start] = 1.0
+            try:
+                a = np.asarray(obs)
+            except Exception:  # ragged or exotic: not an array at all
+                raise BadObservation(f"an observation of type {type(obs).__name__}, not an "
+                                     "array") from None
+            if a.dtype.kind not in "biuf":
+                raise BadObservation(f"an observation of dtype {a.dtype}, not numbers")
+            if a.shape != self.shape:
+                raise BadObservation(f"an observation of shape {a.shape}, where its "
+                                     f"observation space is {self.description}")
+            row[:] = a.reshape(-1)
+            if not np.all(np.isfinite(row)):
+                raise BadObservation("a non-finite observation")
+            return
+        if not (isinstance(obs, (int, np.integer)) or (
+                isinstance(obs, np.ndarray) and obs.shape == () and obs.dtype.kind in "iu")):
+            raise BadObservation(f"an observation of type {type(obs).__name__}, where its "
+                                 f"observation space is {self.description}")
+        k = int(obs) - self.discrete_start
+        if not 0 <= k < self.size:
+            raise BadObservation(f"the observation {int(obs)}, outside its observation space "
+                                 f"{self.description} (from {self.discrete_start})")
+        row[:] = 0.0
+        row[k] = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -245,10 +314,24 @@ def spaces_of(system: GymnasiumSystemConfig, output_function: str
     """The observation and action maps of ``system``'s environment."""
     env = make_env(system)
     try:
-        return (ObservationMap.from_space(env.observation_space),
-                ActionMap.from_space(env.action_space, output_function))
+        observation, action = env.observation_space, env.action_space
+    except Exception as exc:
+        raise EnvError("env", f"{system.env} has no readable spaces ({failure(exc)})") from None
+    try:
+        return (ObservationMap.from_space(observation),
+                ActionMap.from_space(action, output_function))
     finally:
+        close_env(env, system.env)
+
+
+def close_env(env: Any, env_id: str) -> None:
+    """``env.close()``; what it raises is :class:`EnvError`."""
+    try:
         env.close()
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:
+        raise EnvError("env", f"{env_id}: close() failed ({failure(exc)})") from None
 
 
 def network_sizes(system: GymnasiumSystemConfig, output_function: str

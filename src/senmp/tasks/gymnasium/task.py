@@ -39,12 +39,12 @@ def build(system: GymnasiumSystemConfig, output_function: str, reset: bool,
         steps = spaces.spec_steps(system)
         obs, act = spaces.spaces_of(system, output_function)
         floor = spaces.min_return(system, steps)
+        mark = spaces.threshold(system)
     except spaces.EnvError as exc:
         raise ConfigError(source or "<config>", None, str(exc), element=system.tag,
                           attribute=exc.attribute, allowed=exc.allowed or None) from None
     runner = EpisodeRunner(lambda: spaces.make_env(system, steps), obs, act, steps, system.env)
-    protocol = Protocol(system.episodes, floor, spaces.threshold(system), system.testepisodes,
-                        reset)
+    protocol = Protocol(system.episodes, floor, mark, system.testepisodes, reset)
     return runner, protocol
 
 
