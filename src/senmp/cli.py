@@ -15,12 +15,16 @@ from senmp import interrupts
 interrupts.hold_if_command()  # a Ctrl-C from here on is answered by main(): rc 130, one line
 
 import argparse  # noqa: E402
+import contextlib  # noqa: E402
 import importlib  # noqa: E402
 import json  # noqa: E402
 import os  # noqa: E402
+import re  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import traceback  # noqa: E402
+import warnings  # noqa: E402
+from collections.abc import Iterator  # noqa: E402
 from pathlib import Path  # noqa: E402
 from types import ModuleType  # noqa: E402
 from typing import Any  # noqa: E402
@@ -374,9 +378,45 @@ def _subcommand_parser(parser: argparse.ArgumentParser,
         parser = subs[0].choices[name]
 
 
+_ANSI = re.compile(r"\x1b\[[0-9;?]*[A-Za-z]")
+WARNING_CHARS = 300
+"""Characters of a warning's message shown (one line)."""
+
+
+@contextlib.contextmanager
+def plain_warnings() -> Iterator[None]:
+    """Show each distinct warning once, as ``senmp: warning: Category: message`` on stderr.
+
+    Every warning of the command (NumPy's, pycma's, Gymnasium's, Numba's, senmp's own) passes
+    through here: one line, no source location or source line, no ANSI colour.
+    """
+    seen: set[tuple[str, str]] = set()
+    previous = warnings.showwarning
+
+    def show(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+             file: Any = None, line: str | None = None) -> None:
+        text = " ".join(_ANSI.sub("", str(message)).split()).removeprefix("WARN: ")
+        if len(text) > WARNING_CHARS:
+            text = text[:WARNING_CHARS] + "…"
+        key = (category.__name__, text)
+        if key in seen:
+            return
+        seen.add(key)
+        try:
+            print(f"senmp: warning: {category.__name__}: {text}", file=file or sys.stderr)
+        except (OSError, ValueError):  # stderr closed: nothing to show it on
+            pass
+
+    warnings.showwarning = show
+    try:
+        yield
+    finally:
+        warnings.showwarning = previous
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command; the exit status follows ``EXIT_CODES``."""
-    with interrupts.handling():
+    with interrupts.handling(), plain_warnings():
         try:
             interrupts.release()
             interrupts.check()  # a Ctrl-C while the command was starting

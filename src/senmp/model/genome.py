@@ -52,12 +52,15 @@ def initial_population(
 def diameters(population: np.ndarray) -> np.ndarray:
     """Diameter of each network: the diagonal of the bounding box of its neurons (Appendix A,
     ``getnetworkdiameter``). ``population`` is ``(..., n, 6)``; the result drops the last two axes.
+    Positions beyond ±1e154 give an infinite diameter without NumPy's overflow warning: such a
+    network's weights are not finite either, and the task counts it as failed (``nonfinite``).
     """
     x = population[..., X]
     y = population[..., Y]
-    dx = x.max(axis=-1) - x.min(axis=-1)
-    dy = y.max(axis=-1) - y.min(axis=-1)
-    return np.sqrt(dx * dx + dy * dy)
+    with np.errstate(over="ignore", invalid="ignore"):
+        dx = x.max(axis=-1) - x.min(axis=-1)
+        dy = y.max(axis=-1) - y.min(axis=-1)
+        return np.sqrt(dx * dx + dy * dy)
 
 
 def population_sha256(population: np.ndarray) -> str:

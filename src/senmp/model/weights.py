@@ -19,17 +19,20 @@ from senmp.model.network import NetworkSpec
 def lateral_interaction(population: np.ndarray) -> np.ndarray:
     """``sin(θ_k − θ_j) · exp(−d_kj² / s_j)`` for every ordered pair, ``(N, n, n)``.
 
-    ``population`` is ``(N, n, 6)`` (a single genome ``(n, 6)`` is accepted too).
+    ``population`` is ``(N, n, 6)`` (a single genome ``(n, 6)`` is accepted too). Genes whose
+    weights overflow (or are NaN) give NaN/inf weights without NumPy's warnings: the tasks flag
+    such networks as failed (``extras["nonfinite"]``), the run counts them in ``nonfinite``.
     """
     pop = population[None] if population.ndim == 2 else population
     d = diameters(pop)
-    safe = np.where(d > 0.0, d, 1.0)[:, None, None]
-    dx = pop[:, :, None, X] - pop[:, None, :, X]
-    dy = pop[:, :, None, Y] - pop[:, None, :, Y]
-    dist2 = (dx * dx + dy * dy) / (safe * safe)
-    phase = pop[..., PHASE]
-    gauss = np.exp(-dist2 / pop[:, None, :, SIGMA])
-    out = np.sin(phase[:, :, None] - phase[:, None, :]) * gauss
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        safe = np.where(d > 0.0, d, 1.0)[:, None, None]
+        dx = pop[:, :, None, X] - pop[:, None, :, X]
+        dy = pop[:, :, None, Y] - pop[:, None, :, Y]
+        dist2 = (dx * dx + dy * dy) / (safe * safe)
+        phase = pop[..., PHASE]
+        gauss = np.exp(-dist2 / pop[:, None, :, SIGMA])
+        out = np.sin(phase[:, :, None] - phase[:, None, :]) * gauss
     return out[0] if population.ndim == 2 else out
 
 
@@ -42,5 +45,6 @@ def lateral_weights(spec: NetworkSpec, population: np.ndarray) -> tuple[np.ndarr
     base = lateral_interaction(population)
     wf = np.where(spec.forward_mask, base, 0.0)
     feedback = np.tanh(population[..., FEEDBACK])[..., :, None]
-    wr = np.where(spec.recurrent_mask, base * feedback, 0.0)
+    with np.errstate(invalid="ignore"):  # inf · 0: a NaN weight, flagged as above
+        wr = np.where(spec.recurrent_mask, base * feedback, 0.0)
     return wf, wr
