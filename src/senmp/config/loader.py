@@ -9,6 +9,7 @@ from senmp.config.systems import (
     SystemProblem,
     SystemSpec,
     checked_io,
+    failure,
     find_system,
     system_spec,
     system_tags,
@@ -96,7 +97,14 @@ def parse_config(root: Node, path: str) -> Config:
         )
     sys_node, spec = systems[0]
     _children(sys_node, path, ())
-    system = spec.config(**read_attrs(sys_node, spec.attrs, path))
+    values = read_attrs(sys_node, spec.attrs, path)
+    try:
+        system = spec.config(**values)
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # a third-party configuration class that refuses its values
+        raise ConfigError(path, sys_node.line, f"its configuration {spec.config.__name__} "
+                          f"refuses these attributes ({failure(exc)})", element=spec.tag) from None
     senmp = _parse_senmp(senmps[0], path)
     config = Config(epochs=top["epochs"], system=system, senmp=senmp, source=path)
     _check_system(config, spec, sys_node, senmps[0], path)

@@ -14,8 +14,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from senmp.config.systems import failure
 from senmp.config.types import Config, FunctionSystemConfig
-from senmp.errors import RunError
+from senmp.errors import RunError, SenmpError
 from senmp.model.network import NetworkSpec
 from senmp.model.networks import Networks
 from senmp.tasks.base import Evaluation, Task, finite_networks
@@ -37,14 +38,24 @@ class FunctionTask(Task):
 
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None = None) -> Evaluation:
         """The function's fitness; a network with non-finite genes or weights, or a non-finite
-        fitness, fails (fitness 0). A wrong shape or a negative fitness is a :class:`RunError`."""
+        fitness, fails (fitness 0). A function that raises, or returns other than one number
+        per network, or a negative one, is a :class:`RunError`."""
         networks = Networks(self.spec, population)
         size = len(networks)
         name = getattr(self.fitness, "__name__", "the fitness function")
         try:
-            fitness = np.array(self.fitness(networks), dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise RunError(f"{name} returned no array of numbers ({exc})") from None
+            returned = self.fitness(networks)
+        except (SenmpError, KeyboardInterrupt):
+            raise
+        except BaseException as exc:  # the function's own failure (sys.exit too): one line
+            raise RunError(f"{name} failed ({failure(exc)})") from exc
+        try:
+            values = np.asarray(returned)
+        except Exception as exc:
+            raise RunError(f"{name} returned no array of numbers ({failure(exc)})") from None
+        if values.dtype.kind not in "iuf":
+            raise RunError(f"{name} returned no array of numbers (dtype {values.dtype})")
+        fitness = values.astype(np.float64)
         if fitness.shape != (size,):
             raise RunError(f"{name} returned shape {fitness.shape}, expected ({size},): one "
                            f"fitness per network")
