@@ -150,3 +150,29 @@ def test_a_module_that_fails_on_import_is_one_line(hostile, capsys, monkeypatch)
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "attribute 'import' of <gymnasiumsystem>" in err
         assert words in err
+
+
+def test_the_run_checks_the_spaces_of_an_env_validation_did_not_make(tmp_path, capsys,
+                                                                      monkeypatch):
+    import gymnasium
+
+    from senmp.cli import main
+
+    (tmp_path / "sizemod.py").write_text(
+        "import gymnasium\ngymnasium.register('SizeX-v0', entry_point='gymnasium.envs."
+        "classic_control:CartPoleEnv', max_episode_steps=20)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    text = _xml("<gymnasiumsystem env='sizemod:SizeX-v0' import='sizemod' minreturn='0'/>")
+    path = tmp_path / "f.xml"
+    path.write_text(text.replace("size='4' type='input'", "size='3' type='input'"))
+    try:
+        assert main(["validate", str(path)]) == 0  # the env is not made: its sizes unknown
+        capsys.readouterr()
+        assert main(["run", str(path), "--out", str(tmp_path / "r"), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith(f"senmp: {path}: <gymnasiumsystem>: ")
+        assert "sizemod:SizeX-v0 needs 4 input neurons for its observation space, the input " \
+               "layer has 3" in err
+    finally:
+        gymnasium.registry.pop("SizeX-v0", None)
+        sys.modules.pop("sizemod", None)
