@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from senmp._atomic import atomic_write_text
 from senmp.config import load_config
 from senmp.model import TAU, lateral_weights
 from senmp.search.senmp import Senmp, evaluation_generator
@@ -123,7 +124,7 @@ def main() -> None:
         "kernel_over_c": ratio, "evaluate_over_c": t_evaluate / t_c, "target": 1.5,
         "python": sys.version.split()[0],
     }
-    (RESULTS / "double_pole_speed.json").write_text(json.dumps(report, indent=2) + "\n")
+    atomic_write_text(RESULTS / "double_pole_speed.json", json.dumps(report, indent=2) + "\n")
     print(f"DPV network {spec.n} neurons, {steps:,} steps balanced (C: {c_steps:,}); final "
           f"states differ by at most {report['final_state_max_abs_difference']:.3g}")
     print(f"compiled kernel   {t_kernel * 1e3:8.2f} ms")

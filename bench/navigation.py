@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from senmp._atomic import atomic_write_text
 from senmp.config import load_config
 from senmp.model.genome import initial_population
 from senmp.run import Run
@@ -109,7 +110,8 @@ def main() -> None:
     if args.driver:
         results = [drive_reference(w, args.turns) for w in (args.world or shipped_worlds())]
         RESULTS.mkdir(parents=True, exist_ok=True)
-        (RESULTS / "navigation-driver.json").write_text(json.dumps(results, indent=2) + "\n")
+        atomic_write_text(RESULTS / "navigation-driver.json",
+                          json.dumps(results, indent=2) + "\n")
         for r in results:
             print(f"{r['world']:20s} {r['mean_fitness_m']:5.2f} m per turn "
                   f"({r['mean_fitness_nomad']} Nomad units), collision-free "
@@ -156,7 +158,7 @@ def main() -> None:
         "python": platform.python_version(),
     }
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "navigation.json").write_text(json.dumps(result, indent=2) + "\n")
+    atomic_write_text(RESULTS / "navigation.json", json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
     verdict = "meets the goal" if wall < 120 else ("meets the target" if wall <= 300 else
                                                   "MISSES the target")

@@ -218,7 +218,7 @@ def record_outputs(run_dir: Path, generation: int, save: Path | None = None) -> 
                        f"{recorded.mean():.6g}); the recording would not be the run's")
     outputs = np.asarray(turns.node_outputs)
     if save is not None:
-        from senmp.run.records import atomic_write_bytes
+        from senmp._atomic import atomic_write_bytes
 
         buf = io.BytesIO()
         np.savez_compressed(buf, node_outputs=outputs, generation=generation)

@@ -127,7 +127,7 @@ def _write_case_tables(d: Path, rows: list[dict[str, Any]]) -> None:
     """The case's ``runs.csv`` and ``sweep.json``, as ``senmp sweep`` writes them."""
     import json
 
-    from senmp.run.records import atomic_write_text
+    from senmp._atomic import atomic_write_text
 
     rows = sorted(rows, key=lambda r: r["seed"])
     _write_table(d / "runs.csv", rows)

@@ -65,7 +65,7 @@ def _manifest(design: Design, figures: list[tuple[str, str]], finished: bool) ->
 def run_analysis(design: Design, out: str | Path, *, workers: int = 1, backend: str = "local",
                  quiet: bool = False, rich: bool | None = None) -> AnalysisResult:
     """Run (or continue) ``design`` in ``out`` and write its table and figures."""
-    from senmp.run.records import atomic_write_text
+    from senmp._atomic import atomic_write_text
 
     base = Path(out)
     make_directory(base)
@@ -86,7 +86,7 @@ def run_analysis(design: Design, out: str | Path, *, workers: int = 1, backend: 
 
 def _write(design: Design, base: Path, rows: dict[str, list[dict[str, Any]]]
            ) -> AnalysisResult:
-    from senmp.run.records import atomic_write_text
+    from senmp._atomic import atomic_write_text
     from senmp.viz import chapter8 as f
 
     drawn: list[tuple[str, str, Any]] = []
@@ -152,9 +152,10 @@ def run_plasticity_analysis(design: PlasticityDesign, out: str | Path, *, worker
                             rich: bool | None = None) -> AnalysisResult:
     """Run (or continue) the plasticity study (:mod:`senmp.analysis.adaptation`) in ``out``:
     the source runs, the experiments, the recordings, Tables 9–11 and the figures."""
+    from senmp._atomic import atomic_write_text
     from senmp.analysis import adaptation as ad
     from senmp.analysis.thesis_tables import PLASTICITY_TABLES
-    from senmp.run.records import atomic_write_text, load_run
+    from senmp.run.records import load_run
     from senmp.viz import chapter8 as f
 
     base = Path(out)

@@ -11,6 +11,7 @@ variant, solved runs, evaluations of the solved runs (mean ± sd, median), gener
 from __future__ import annotations
 
 import csv
+import io
 import json
 import multiprocessing
 import sys
@@ -21,6 +22,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from senmp._atomic import atomic_write_text
 from senmp.bench.double_pole import (
     FIELDS,
     Preset,
@@ -120,14 +122,17 @@ def ablation_table(preset: Preset, variants: Sequence[Variant], records: Sequenc
 
 def write_results(out: Path, preset: Preset, variants: Sequence[Variant],
                   records: Sequence[RunRecord], meta: dict[str, Any]) -> None:
+    """``runs.csv``, ``table.md`` and ``summary.json``, each replaced whole (an old file
+    survives a failed write)."""
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "runs.csv", "w", newline="") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow(FIELDS)
-        for r in records:
-            w.writerow([getattr(r, f) for f in FIELDS])
-    (out / "table.md").write_text(ablation_table(preset, variants, records) + "\n")
-    (out / "summary.json").write_text(json.dumps(
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(FIELDS)
+    for r in records:
+        w.writerow([getattr(r, f) for f in FIELDS])
+    atomic_write_text(out / "runs.csv", buf.getvalue())
+    atomic_write_text(out / "table.md", ablation_table(preset, variants, records) + "\n")
+    atomic_write_text(out / "summary.json", json.dumps(
         {"meta": meta, "variants": [v.label for v in variants],
          "runs": [asdict(r) for r in records]}, indent=2) + "\n")
 

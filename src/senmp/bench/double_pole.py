@@ -11,6 +11,7 @@ rate, next to the thesis's figures.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import time
@@ -22,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from senmp._atomic import atomic_write_text
 from senmp.config import Config, load_config
 from senmp.errors import SenmpError
 
@@ -345,26 +347,29 @@ def format_table(summary: dict[str, Any]) -> str:
 
 
 class ResultWriter:
-    """``runs.csv`` (a row per finished run, written as it finishes) and ``summary.json``."""
+    """``runs.csv`` (a row per finished run, written as it finishes), ``summary.json`` and
+    ``table.md``; each file is replaced whole (``senmp._atomic``), so a failed write leaves
+    the file it would have replaced."""
 
     def __init__(self, out: Path | None) -> None:
         self.out = out
+        self.table = io.StringIO()
+        csv.writer(self.table).writerow(FIELDS)
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
-            with open(out / "runs.csv", "w", newline="") as fh:
-                csv.writer(fh).writerow(FIELDS)
+            atomic_write_text(out / "runs.csv", self.table.getvalue())
 
     def add(self, record: RunRecord) -> None:
+        csv.writer(self.table).writerow([getattr(record, f) for f in FIELDS])
         if self.out is not None:
-            with open(self.out / "runs.csv", "a", newline="") as fh:
-                csv.writer(fh).writerow([getattr(record, f) for f in FIELDS])
+            atomic_write_text(self.out / "runs.csv", self.table.getvalue())
 
     def finish(self, records: list[RunRecord], summary: dict[str, Any], meta: dict[str, Any]
                ) -> None:
         if self.out is not None:
             doc = {"meta": meta, "summary": summary, "runs": [asdict(r) for r in records]}
-            (self.out / "summary.json").write_text(json.dumps(doc, indent=2) + "\n")
-            (self.out / "table.md").write_text(format_table(summary) + "\n")
+            atomic_write_text(self.out / "summary.json", json.dumps(doc, indent=2) + "\n")
+            atomic_write_text(self.out / "table.md", format_table(summary) + "\n")
 
 
 SeededMethod = tuple[Callable[[int], dict[str, Any]], int, Callable[[], None] | None]

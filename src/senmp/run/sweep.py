@@ -17,6 +17,7 @@ the kernels; those runs are summarised apart as ``first_run_wall_seconds`` (the 
 from __future__ import annotations
 
 import csv
+import io
 import itertools
 import json
 import math
@@ -29,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from senmp._atomic import atomic_write_text
 from senmp.config import Config, config_to_xml, loads_config
 from senmp.errors import ConfigError, RunError, SenmpError
 from senmp.run.lock import LOCK_FILE, DirectoryLock
@@ -221,7 +223,7 @@ def sweep(config: Config, seeds: list[int], out: str | Path | None = None, *,
         _adopt(base, xml)
         result = _sweep(xml, seeds, base, workers, progress)
         _write_table(base / "runs.csv", result["runs"])
-        (base / TABLE).write_text(json.dumps(result, indent=2) + "\n")
+        atomic_write_text(base / TABLE, json.dumps(result, indent=2) + "\n")
     return result
 
 
@@ -246,8 +248,6 @@ def _adopt(base: Path, xml: str) -> None:
         raise RunError(f"{base}: a sweep of another configuration ({base / CONFIG} differs); "
                        f"choose another --out")
     if not recorded.exists():
-        from senmp.run.records import atomic_write_text
-
         atomic_write_text(recorded, xml)
 
 
@@ -338,9 +338,10 @@ def _write_table(path: Path, rows: list[dict[str, Any]]) -> None:
     milestones = sorted({k for r in rows for k in (r.get("milestones") or {})})
     cols = ["seed", "solved", "solved_generation", "solved_evaluations", "generations",
             "evaluations", "best_fitness", "wall_seconds", "first_run"]
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols + [f"first_{m}" for m in milestones])
-        for r in rows:
-            w.writerow([r.get(c) for c in cols] + [(r.get("milestones") or {}).get(m)
-                                               for m in milestones])
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(cols + [f"first_{m}" for m in milestones])
+    for r in rows:
+        w.writerow([r.get(c) for c in cols] + [(r.get("milestones") or {}).get(m)
+                                           for m in milestones])
+    atomic_write_text(path, buf.getvalue())

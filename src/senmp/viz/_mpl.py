@@ -33,15 +33,16 @@ def new_figure(width: float, height: float, *, constrained: bool = True) -> Figu
 def save_figure(
     fig: Figure, out_dir: str | Path, stem: str, formats: Iterable[str] = ("png", "svg")
 ) -> list[Path]:
-    """Write ``fig`` as ``out_dir/stem.<format>`` for each format; returns the paths."""
-    from senmp.viz.output import output_dir, output_file, writing
+    """Write ``fig`` as ``out_dir/stem.<format>`` for each format, each file whole or not at
+    all (an old one survives a failed write); returns the paths."""
+    from senmp.viz.output import output_dir, output_file, written
 
     out = output_dir(out_dir)
     paths = []
     for fmt in formats:
         path = output_file(out / f"{stem}.{fmt}")
-        with writing(path):
-            fig.savefig(path, format=fmt, dpi=DPI)
+        with written(path) as tmp:
+            fig.savefig(tmp, format=fmt, dpi=DPI)
         paths.append(path)
     return paths
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Iterator, Sequence
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ from senmp.errors import SenmpError
 from senmp.model.genome import diameters
 from senmp.viz._mpl import new_figure, rgb_array
 from senmp.viz.distribution import draw_neuron_distribution, legend_handles, plane_limits
-from senmp.viz.output import output_dir, writing
+from senmp.viz.output import output_dir, writing, written
 
 FRAMINGS = ("follow", "fixed")
 
@@ -96,7 +97,8 @@ class _GifWriter:
         durations = [duration] * len(self.images)
         durations[-1] = max(duration, 1500)  # rest on the final ensemble before looping
         self.images[0].save(path, save_all=True, append_images=self.images[1:],
-                            duration=durations, loop=0, optimize=False, disposal=1)
+                            duration=durations, loop=0, optimize=False, disposal=1,
+                            format="GIF")
         return path
 
 
@@ -122,7 +124,8 @@ def write_animation(
     show_sigma: bool = True,
 ) -> dict[str, Path]:
     """Write ``out_stem.gif`` and, when asked and an encoder exists, ``out_stem.mp4``; frames are
-    rendered once and streamed to both. Returns the written paths keyed by format."""
+    rendered once and streamed to both, each into a temporary file renamed into place when
+    both are complete (old files survive a failed write). Returns the paths keyed by format."""
     if fps <= 0:
         raise SenmpError(f"frames per second must be positive, got {fps}")
     stem = Path(out_stem)
@@ -130,20 +133,24 @@ def write_animation(
     frames = render_frames(ensembles, generations, layer_kind, framing=framing,
                            size_px=size_px, title=title, show_sigma=show_sigma)
     gif = _GifWriter()
-    written: dict[str, Path] = {}
-    with warnings.catch_warnings(), writing(stem.with_suffix(".mp4")):
-        warnings.simplefilter("ignore")
-        video = _mp4_writer(stem.with_suffix(".mp4"), fps) if mp4 and mp4_encoder() else None
-        try:
-            for frame in frames:
-                gif.append(frame)
+    gif_path, mp4_path = stem.with_suffix(".gif"), stem.with_suffix(".mp4")
+    written_paths: dict[str, Path] = {}
+    with ExitStack() as stack:  # each file renamed into place only once both are complete
+        mp4_tmp = (stack.enter_context(written(mp4_path)) if mp4 and mp4_encoder() else None)
+        gif_tmp = stack.enter_context(written(gif_path))
+        with warnings.catch_warnings(), writing(mp4_path):
+            warnings.simplefilter("ignore")
+            video = _mp4_writer(mp4_tmp, fps) if mp4_tmp is not None else None
+            try:
+                for frame in frames:
+                    gif.append(frame)
+                    if video is not None:
+                        video.append_data(frame)
+            finally:
                 if video is not None:
-                    video.append_data(frame)
-        finally:
-            if video is not None:
-                video.close()
-    with writing(stem.with_suffix(".gif")):
-        written["gif"] = gif.save(stem.with_suffix(".gif"), fps)
-    if video is not None:
-        written["mp4"] = stem.with_suffix(".mp4")
-    return written
+                    video.close()
+        gif.save(gif_tmp, fps)
+    written_paths["gif"] = gif_path
+    if mp4_tmp is not None:
+        written_paths["mp4"] = mp4_path
+    return written_paths

@@ -1,5 +1,6 @@
-"""Where the figures, animations and reports go: checked before anything is drawn, and every
-failure to write said in one line naming the path (never a traceback).
+"""Where the figures, animations and reports go: checked before anything is drawn, written
+whole or not at all (``senmp._atomic``), and every failure to write said in one line naming
+the path (never a traceback).
 
 A missing parent directory is created, as ``senmp run --out`` creates its run directory.
 """
@@ -11,6 +12,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from senmp._atomic import atomic_path
 from senmp.errors import RunError
 
 
@@ -50,3 +52,11 @@ def writing(path: str | Path) -> Iterator[None]:
         yield
     except OSError as exc:
         raise RunError(f"{exc.filename or path}: cannot write ({_reason(exc)})") from None
+
+
+@contextmanager
+def written(path: str | Path) -> Iterator[Path]:
+    """A temporary path to write ``path``'s new content to, renamed onto ``path`` when the
+    block ends; a failed write is one line naming ``path`` and leaves the old file as it was."""
+    with writing(path), atomic_path(path) as tmp:
+        yield tmp

@@ -186,12 +186,13 @@ def render_html(
 
 
 def write_html(path: str | Path, text: str) -> Path:
-    """Write the page as UTF-8, creating the parent directory."""
-    from senmp.viz.output import output_file, writing
+    """Write the page as UTF-8, creating the parent directory; an old page survives a failed
+    write."""
+    from senmp.viz.output import output_file, written
 
     out = output_file(path)
-    with writing(out):
-        out.write_text(text, encoding="utf-8")
+    with written(out) as tmp:
+        tmp.write_bytes(text.encode("utf-8"))
     return out
 
 
