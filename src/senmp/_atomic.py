@@ -15,6 +15,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from senmp.errors import RunError
+
 __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "temp_name"]
 
 
@@ -73,10 +75,14 @@ def atomic_path(path: str | Path, *, fsync: bool = True) -> Iterator[Path]:
     """A temporary path beside ``path`` for a writer that opens a file by name (Matplotlib,
     Pillow, imageio): renamed onto ``path`` when the block ends, removed if it raises.
 
-    An ``OSError`` that names the temporary file is re-raised naming ``path``.
+    A failed write (an ``OSError`` in the block or in the rename) is a one-line
+    :class:`~senmp.errors.RunError` naming ``path``: ``PATH: cannot write (reason)``.
     """
     target = _target(path)
-    tmp = _create_temp(target)
+    try:
+        tmp = _create_temp(target)
+    except OSError as exc:
+        raise _failed(path, exc) from None
     try:
         yield tmp
         _commit(tmp, target, fsync)
@@ -85,13 +91,18 @@ def atomic_path(path: str | Path, *, fsync: bool = True) -> Iterator[Path]:
             tmp.unlink(missing_ok=True)
         except OSError:  # pragma: no cover - the directory itself went away
             pass
-        if isinstance(exc, OSError) and exc.filename in (str(tmp), tmp):
-            exc.filename = str(path)
+        if isinstance(exc, OSError):
+            raise _failed(path, exc) from None
         raise
 
 
+def _failed(path: str | Path, exc: OSError) -> RunError:
+    return RunError(f"{path}: cannot write ({exc.strerror or exc})")
+
+
 def atomic_write_bytes(path: str | Path, data: bytes, *, fsync: bool = True) -> None:
-    """Write ``data`` to ``path``: readers see the old file or the new one, never a part."""
+    """Write ``data`` to ``path``: readers see the old file or the new one, never a part
+    (a failed write as in :func:`atomic_path`)."""
     with atomic_path(path, fsync=fsync) as tmp, open(tmp, "wb") as fh:
         fh.write(data)
 

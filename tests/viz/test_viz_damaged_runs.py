@@ -210,7 +210,9 @@ def test_a_full_disk_is_one_line(command, run_dir, tmp_path, capsys, monkeypatch
     from matplotlib.figure import Figure
     from PIL import Image
 
-    writer = {"plot": (Figure, "savefig"), "report": (Path, "write_text"),
+    from senmp import _atomic
+
+    writer = {"plot": (Figure, "savefig"), "report": (_atomic, "_fsync"),
               "animate": (Image.Image, "save")}[command]
     monkeypatch.setattr(*writer, full)
     rc, _, err = senmp(capsys, command, str(run_dir), "--out", str(tmp_path / "o"),

@@ -35,13 +35,14 @@ def save_figure(
 ) -> list[Path]:
     """Write ``fig`` as ``out_dir/stem.<format>`` for each format, each file whole or not at
     all (an old one survives a failed write); returns the paths."""
-    from senmp.viz.output import output_dir, output_file, written
+    from senmp._atomic import atomic_path
+    from senmp.viz.output import output_dir, output_file
 
     out = output_dir(out_dir)
     paths = []
     for fmt in formats:
         path = output_file(out / f"{stem}.{fmt}")
-        with written(path) as tmp:
+        with atomic_path(path) as tmp:
             fig.savefig(tmp, format=fmt, dpi=DPI)
         paths.append(path)
     return paths

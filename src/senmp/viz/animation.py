@@ -12,11 +12,12 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
+from senmp._atomic import atomic_path
 from senmp.errors import SenmpError
 from senmp.model.genome import diameters
 from senmp.viz._mpl import new_figure, rgb_array
 from senmp.viz.distribution import draw_neuron_distribution, legend_handles, plane_limits
-from senmp.viz.output import output_dir, writing, written
+from senmp.viz.output import output_dir
 
 FRAMINGS = ("follow", "fixed")
 
@@ -136,9 +137,9 @@ def write_animation(
     gif_path, mp4_path = stem.with_suffix(".gif"), stem.with_suffix(".mp4")
     written_paths: dict[str, Path] = {}
     with ExitStack() as stack:  # each file renamed into place only once both are complete
-        mp4_tmp = (stack.enter_context(written(mp4_path)) if mp4 and mp4_encoder() else None)
-        gif_tmp = stack.enter_context(written(gif_path))
-        with warnings.catch_warnings(), writing(mp4_path):
+        mp4_tmp = stack.enter_context(atomic_path(mp4_path)) if mp4 and mp4_encoder() else None
+        gif_tmp = stack.enter_context(atomic_path(gif_path))
+        with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             video = _mp4_writer(mp4_tmp, fps) if mp4_tmp is not None else None
             try:

@@ -8,11 +8,8 @@ A missing parent directory is created, as ``senmp run --out`` creates its run di
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
-from senmp._atomic import atomic_path
 from senmp.errors import RunError
 
 
@@ -44,19 +41,3 @@ def output_file(path: str | Path) -> Path:
     output_dir(out.parent)
     return out
 
-
-@contextmanager
-def writing(path: str | Path) -> Iterator[None]:
-    """Say a failed write (disk full, file too large, permission) in one line."""
-    try:
-        yield
-    except OSError as exc:
-        raise RunError(f"{exc.filename or path}: cannot write ({_reason(exc)})") from None
-
-
-@contextmanager
-def written(path: str | Path) -> Iterator[Path]:
-    """A temporary path to write ``path``'s new content to, renamed onto ``path`` when the
-    block ends; a failed write is one line naming ``path`` and leaves the old file as it was."""
-    with writing(path), atomic_path(path) as tmp:
-        yield tmp

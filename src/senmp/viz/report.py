@@ -188,11 +188,11 @@ def render_html(
 def write_html(path: str | Path, text: str) -> Path:
     """Write the page as UTF-8, creating the parent directory; an old page survives a failed
     write."""
-    from senmp.viz.output import output_file, written
+    from senmp._atomic import atomic_write_text
+    from senmp.viz.output import output_file
 
     out = output_file(path)
-    with written(out) as tmp:
-        tmp.write_bytes(text.encode("utf-8"))
+    atomic_write_text(out, text)
     return out
 
 
