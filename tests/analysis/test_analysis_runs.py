@@ -31,6 +31,14 @@ def _figure(directory: Path, stem: str) -> None:
     assert b"<svg" in (directory / f"{stem}.svg").read_bytes()[:2000]
 
 
+def _reported(directory: Path) -> None:
+    """``senmp report`` takes the directory as the analysis wrote it, every figure shown."""
+    from senmp.viz.analysis_report import render_analysis
+
+    figures = json.loads((directory / "analysis.json").read_text())["figures"]
+    assert render_analysis(directory).count("<img") == len(figures) > 0
+
+
 def _summaries(directory: Path, label: str) -> list[dict]:
     runs = sorted((directory / "runs" / label).glob("seed-*/summary.json"))
     return [json.loads(p.read_text()) for p in runs]
@@ -59,6 +67,7 @@ def test_population_table_is_ours_beside_table5(population) -> None:
     md = (out / "table.md").read_text()
     assert "| N | Solved (ours, of 2) | Solved (thesis, of 10) |" in md
     _figure(out, "table5")
+    _reported(out)
 
 
 def test_the_same_seeds_give_the_same_runs_as_senmp_run(population, tmp_path) -> None:
@@ -83,6 +92,7 @@ def test_radius_writes_table6_and_figs_45_47(tmp_path) -> None:
                                                             tt.FIG47_SOLVED["F2"]]
     for stem in ("table6", "fig45", "fig47"):
         _figure(tmp_path, stem)
+    _reported(tmp_path)
     # Fig. 45 is drawn from generation-1 ensembles: ro = 0.3 spreads them to ±(0.3 + λ)
     first = load_run(tmp_path / "runs" / "dpnv-offsetradius=0.3" / "seed-1").ensembles[0]
     assert 0.2 < np.abs(first[..., :2]).max() <= 0.31
@@ -107,6 +117,7 @@ def test_normalisation_table7_has_both_readings_of_generations(tmp_path) -> None
     assert "mean over the solved runs" in md
     for stem in ("table7", "fig48", "fig49"):
         _figure(tmp_path, stem)
+    _reported(tmp_path)
 
 
 def test_sigma_table8_sets_offsetsigma_to_twice_sigma2(tmp_path) -> None:
@@ -120,6 +131,7 @@ def test_sigma_table8_sets_offsetsigma_to_twice_sigma2(tmp_path) -> None:
     assert not any(k.startswith("dpnv") for k in rows[0])
     assert "count unsolved runs as 1,000" in (tmp_path / "table.md").read_text()
     _figure(tmp_path, "table8")
+    _reported(tmp_path)
 
 
 def test_symmetry_draws_fig46_with_the_axis_of_generations_1_and_last(tmp_path) -> None:
@@ -136,6 +148,7 @@ def test_symmetry_draws_fig46_with_the_axis_of_generations_1_and_last(tmp_path) 
         assert float(r["mean_residual"]) == pytest.approx(axis.mean_residual, rel=1e-12)
         assert int(r["pairs"]) == len(pairs)
     _figure(tmp_path, "fig46")
+    _reported(tmp_path)
 
 
 class _Stop:

@@ -7,7 +7,7 @@ import html
 import json
 from pathlib import Path
 
-from senmp.errors import RunError
+from senmp.errors import RunError, SenmpError
 
 
 def markdown_sections(text: str) -> list[tuple[str, list[list[str]], list[str]]]:
@@ -52,24 +52,209 @@ def table_html(cells: list[list[str]]) -> str:
     return f"<table><tr>{head}</tr>{body}</table>"
 
 
-def render_analysis(directory: Path) -> str:
-    """The page of analysis ``directory`` as one string (every image embedded)."""
-    from senmp.viz.report import CSP, STYLE, ReportImage, _figures
+TABLES = {"population": "Table 5", "radius": "Table 6", "normalisation": "Table 7",
+          "sigma": "Table 8", "symmetry": "Fig. 46", "plasticity": "Tables 9-11"}
+"""The table each analysis writes, as its ``analysis.json`` names it."""
 
-    manifest = json.loads((directory / "analysis.json").read_text())
-    table_md = directory / "table.md"
-    if not table_md.is_file():
+_LISTS = {"seeds": int, "systems": str, "rows": str}
+_ENTRIES = {"cases": ("row", "system", "directory"), "figures": ("stem", "caption")}
+
+
+def _kind(value: object) -> str:
+    """What a JSON value is, for a message."""
+    if isinstance(value, bool):
+        return "true/false"
+    return {dict: "an object", list: "a list", str: "text", int: "a whole number",
+            float: "a number", type(None): "null"}.get(type(value), type(value).__name__)
+
+
+def _whole(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def read_manifest(directory: Path) -> dict:
+    """``DIR/analysis.json`` checked as ``senmp analysis`` writes it: a one-line
+    :class:`RunError` naming the file and the first field that is wrong, and every path in it
+    (``cases[].directory``, ``figures[].stem``) inside ``DIR``."""
+    from senmp._paths import inside
+
+    path = directory / "analysis.json"
+    try:
+        text = path.read_bytes().decode("utf-8")
+        manifest = json.loads(text)
+    except UnicodeDecodeError as exc:
+        raise RunError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+    except json.JSONDecodeError as exc:
+        raise RunError(f"{path}: not JSON (line {exc.lineno} column {exc.colno}: "
+                       f"{exc.msg})") from None
+    except RecursionError:
+        raise RunError(f"{path}: not an analysis manifest (nested too deeply)") from None
+    except OSError as exc:
+        raise RunError(f"{path}: cannot read ({exc.strerror or exc})") from None
+
+    def bad(field: str, expected: str, value: object) -> RunError:
+        return RunError(f"{path}: '{field}' must be {expected}, found {_kind(value)}")
+
+    if not isinstance(manifest, dict):
+        raise RunError(f"{path}: not an analysis manifest (a JSON object), found "
+                       f"{_kind(manifest)}")
+    name = manifest.get("analysis")
+    if name not in TABLES:
+        shown = repr(name[:40]) if isinstance(name, str) else _kind(name)
+        raise RunError(f"{path}: 'analysis' is {shown}, not one of {', '.join(TABLES)}")
+    if manifest.get("table") != TABLES[name]:
+        raise RunError(f"{path}: 'table' is {json.dumps(manifest.get('table'))[:40]}, but "
+                       f"the {name} analysis writes {TABLES[name]}")
+    numbers = ["epochs"] + (["source_generations", "adapt_generations"]
+                            if name == "plasticity" else [])
+    for key in numbers:
+        if not _whole(manifest.get(key)) or manifest[key] < 1:
+            raise bad(key, "a whole number >= 1", manifest.get(key))
+    lists = {**_LISTS, **({"experiments": int} if name == "plasticity" else {})}
+    for key, item in lists.items():
+        value = manifest.get(key)
+        ok = _whole if item is int else (lambda v: isinstance(v, str))
+        if not isinstance(value, list) or not all(ok(v) for v in value):
+            raise bad(key, f"a list of {'whole numbers' if item is int else 'texts'}", value)
+    if not isinstance(manifest.get("finished"), bool):
+        raise bad("finished", "true or false", manifest.get("finished"))
+    for key, fields in _ENTRIES.items():
+        entries = manifest.get(key)
+        if not isinstance(entries, list):
+            raise bad(key, "a list", entries)
+        for i, entry in enumerate(entries):
+            if not isinstance(entry, dict):
+                raise bad(f"{key}[{i}]", "an object", entry)
+            for f in fields:
+                if not isinstance(entry.get(f), str):
+                    raise bad(f"{key}[{i}].{f}", "text", entry.get(f))
+        for i, entry in enumerate(entries):
+            if key == "cases":
+                inside(directory, entry["directory"], f"{path}: cases[{i}].directory")
+            else:
+                inside(directory, entry["stem"] + ".png", f"{path}: figures[{i}].stem")
+    return manifest
+
+
+def read_table(directory: Path, manifest: dict
+               ) -> list[tuple[str, list[list[str]], list[str]]]:
+    """The sections of ``DIR/table.md``, checked to be whole (every row complete, the file's
+    last line ended, as many rows as the manifest has values) and the table the manifest
+    names; else a one-line :class:`RunError` naming the file (and line)."""
+    path = directory / "table.md"
+    if not path.is_file():
         raise RunError(f"{directory}: no table.md yet (the analysis has not finished once); "
                        f"run it again to write the table")
-    sections = markdown_sections(table_md.read_text(encoding="utf-8"))
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise RunError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+    except OSError as exc:
+        raise RunError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    lines = text.split("\n")
+    if not text.strip():
+        raise RunError(f"{path}: empty")
+    if lines[-1]:
+        raise RunError(f"{path}:{len(lines)}: cut short (the last line has no line end)")
+    width = 0
+    for number, line in enumerate(lines, 1):
+        line = line.strip()
+        if not line.startswith("|"):
+            width = 0
+            continue
+        cells = len(line.strip("|").split("|"))
+        if not line.endswith("|") or len(line) < 2:
+            raise RunError(f"{path}:{number}: cut short (a table row without its closing '|')")
+        if width and cells != width:
+            raise RunError(f"{path}:{number}: {cells} cells, where the table's header has "
+                           f"{width}")
+        width = width or cells
+    sections = markdown_sections(text)
+    _check_kind(path, manifest, sections)
+    return sections
+
+
+def _rows(cells: list[list[str]]) -> list[list[str]]:
+    return cells[1:]  # below the header
+
+
+def _check_kind(path: Path, manifest: dict,
+                sections: list[tuple[str, list[list[str]], list[str]]]) -> None:
+    """The table is the one the manifest names, with a row for each of its values."""
+    from senmp.analysis.plasticity import WINDOWS
+
+    name, table = manifest["analysis"], manifest["table"]
+    titles = [title for title, _, _ in sections]
+    if name == "plasticity":
+        wanted = [f"Table {w.table}" for w in WINDOWS.values()
+                  if w.generation <= manifest["adapt_generations"]]
+    else:
+        wanted = [table]
+    found = [t for t in titles if any(t.startswith(f"{w}:") or t.startswith(f"{w} (")
+                                      for w in wanted)]
+    first = titles[0][:60] if titles and titles[0] else "no title"
+    if not found:
+        raise RunError(f"{path}: holds '{first}', not the {table} that analysis.json names "
+                       f"(the table of another analysis?)")
+    for title, cells, _ in sections:
+        if title not in found:
+            continue
+        rows = _rows(cells)
+        if name == "plasticity":
+            numbered = [r for r in rows if r and r[0].isdigit()]
+            want, have = len(manifest["experiments"]), len(numbered)
+            complete = have == want and any(r and r[0] == "Mean" for r in rows)
+        elif name == "symmetry":  # generation 1 and the last of each run
+            want, have = len(manifest["seeds"]), len(rows)
+            complete = want <= have <= 2 * want
+        else:
+            want, have = len(manifest["rows"]), len(rows)
+            complete = have == want
+        if not complete:
+            what = "experiments" if name == "plasticity" else "values"
+            raise RunError(f"{path}: '{title[:40]}' has {have} row{'s' * (have != 1)}, "
+                           f"analysis.json lists {want} {what} (cut short or of another run?)")
+    missing = [w for w in wanted if not any(t.startswith(f"{w}:") or t.startswith(f"{w} (")
+                                            for t in found)]
+    if missing:
+        raise RunError(f"{path}: no {missing[0]} (cut short?)")
+    if name == "plasticity" and "The runs" not in titles:
+        raise RunError(f"{path}: cut short (no 'The runs' section after the tables)")
+
+
+def _images(directory: Path, manifest: dict) -> list:
+    """The figures the manifest lists, each a PNG inside ``directory`` that decodes."""
+    from senmp.viz.report import ReportImage
+
     images = []
-    for fig in manifest.get("figures", []):
+    for i, fig in enumerate(manifest["figures"]):
         png = directory / f"{fig['stem']}.png"
-        if png.is_file():
-            images.append(ReportImage(fig["caption"], png.read_bytes(), alt=fig["stem"]))
+        if not png.is_file():
+            raise RunError(f"{png}: listed in {directory / 'analysis.json'} (figures[{i}]) "
+                           f"but missing; run the analysis again to draw it")
+        try:
+            image = ReportImage(fig["caption"], png.read_bytes(), alt=fig["stem"])
+        except OSError as exc:
+            raise RunError(f"{png}: cannot read ({exc.strerror or exc})") from None
+        try:
+            image.size()
+        except SenmpError:
+            raise RunError(f"{png}: not a PNG image that can be decoded") from None
+        images.append(image)
+    return images
+
+
+def render_analysis(directory: Path) -> str:
+    """The page of analysis ``directory`` as one string (every image embedded); a damaged
+    directory is a one-line :class:`RunError` naming the file."""
+    from senmp.viz.report import CSP, STYLE, _figures
+
+    manifest = read_manifest(directory)
+    sections = read_table(directory, manifest)
+    images = _images(directory, manifest)
     name = f"senmp analysis {manifest['analysis']}"
     runs = "".join(f"<li><code>{html.escape(c['directory'])}</code> ({html.escape(c['system'])}"
-                   f" {html.escape(c['row'])})</li>" for c in manifest.get("cases", []))
+                   f" {html.escape(c['row'])})</li>" for c in manifest["cases"])
     parts = [
         "<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
         f'<meta http-equiv="Content-Security-Policy" content="{CSP}">',
