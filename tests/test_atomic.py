@@ -50,18 +50,29 @@ def test_the_temporary_file_is_hidden_beside_the_target_with_its_suffix(tmp_path
     assert _leftovers(tmp_path) == []
 
 
-def test_a_replaced_file_keeps_its_permissions_and_a_symlink_stays_one(tmp_path) -> None:
+def test_a_replaced_file_keeps_its_permissions(tmp_path) -> None:
     target = tmp_path / "report.html"
     target.write_text("old")
     target.chmod(0o640)
-    link = tmp_path / "latest.html"
-    link.symlink_to(target.name)
-    atomic_write_text(link, "new page")
-    assert link.is_symlink() and target.read_text() == "new page"
-    assert stat.S_IMODE(target.stat().st_mode) == 0o640
+    atomic_write_text(target, "new page")
+    assert target.read_text() == "new page" and stat.S_IMODE(target.stat().st_mode) == 0o640
     old = os.umask(0o022)
     try:
         atomic_write_bytes(tmp_path / "new.csv", b"a,b\n")
     finally:
         os.umask(old)
     assert stat.S_IMODE((tmp_path / "new.csv").stat().st_mode) == 0o644
+
+
+def test_a_symlink_at_the_target_is_replaced_not_written_through(tmp_path) -> None:
+    """An output path in a directory someone else made (``DIR/report.html`` -> a file of
+    yours) must not lead the write out of that directory."""
+    victim = tmp_path / "elsewhere" / ".bashrc"
+    victim.parent.mkdir()
+    victim.write_text("mine\n")
+    link = tmp_path / "d" / "report.html"
+    link.parent.mkdir()
+    link.symlink_to(victim)
+    atomic_write_text(link, "<html>")
+    assert victim.read_text() == "mine\n"
+    assert not link.is_symlink() and link.read_text() == "<html>"

@@ -26,13 +26,6 @@ def temp_name(path: Path) -> Path:
     return path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp{path.suffix}"
 
 
-def _target(path: str | Path) -> Path:
-    """Where the bytes go: a symlink is written through (as ``open(path, 'w')`` would), not
-    replaced by a file."""
-    p = Path(path)
-    return Path(os.path.realpath(p)) if p.is_symlink() else p
-
-
 def _create_temp(target: Path) -> Path:
     """A new, empty, exclusive file beside ``target``, mode 0o666 less the umask."""
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC
@@ -55,11 +48,16 @@ def _fsync(path: Path, flags: int) -> None:
 
 def _commit(tmp: Path, target: Path, fsync: bool) -> None:
     """Give ``tmp`` the permissions of the file it replaces, flush it and rename it over
-    ``target`` (then flush the directory entry)."""
+    ``target`` (then flush the directory entry). A symbolic link at ``target`` is replaced,
+    never written through: an output path inside a directory someone else made cannot lead
+    the write out of it."""
     try:
-        os.chmod(tmp, stat.S_IMODE(os.stat(target).st_mode))
+        old = os.lstat(target)
     except FileNotFoundError:
         pass
+    else:
+        if stat.S_ISREG(old.st_mode):
+            os.chmod(tmp, stat.S_IMODE(old.st_mode))
     if fsync:
         _fsync(tmp, os.O_RDONLY)
     os.replace(tmp, target)
@@ -78,7 +76,7 @@ def atomic_path(path: str | Path, *, fsync: bool = True) -> Iterator[Path]:
     A failed write (an ``OSError`` in the block or in the rename) is a one-line
     :class:`~senmp.errors.RunError` naming ``path``: ``PATH: cannot write (reason)``.
     """
-    target = _target(path)
+    target = Path(path)
     try:
         tmp = _create_temp(target)
     except OSError as exc:

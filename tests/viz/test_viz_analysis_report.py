@@ -256,3 +256,14 @@ def test_the_report_knows_the_table_of_every_analysis() -> None:
         if name != "plasticity":
             assert design(name, Options(runs=1, epochs=1)).table == TABLES[name]
     assert PlasticityDesign.table == TABLES["plasticity"]
+
+
+def test_a_report_html_link_out_of_the_directory_is_replaced_not_followed(
+        analysis_dir, tmp_path_factory, capsys) -> None:
+    victim = tmp_path_factory.mktemp("home") / ".profile"
+    victim.write_text("export PATH=/usr/bin\n")
+    (analysis_dir / "report.html").symlink_to(victim)
+    assert main(["report", str(analysis_dir)]) == 0, capsys.readouterr().err
+    assert victim.read_text() == "export PATH=/usr/bin\n"
+    page = analysis_dir / "report.html"
+    assert not page.is_symlink() and page.read_text().startswith("<!DOCTYPE html>")
