@@ -267,3 +267,13 @@ def test_a_report_html_link_out_of_the_directory_is_replaced_not_followed(
     assert victim.read_text() == "export PATH=/usr/bin\n"
     page = analysis_dir / "report.html"
     assert not page.is_symlink() and page.read_text().startswith("<!DOCTYPE html>")
+
+
+def test_a_rerun_with_more_values_still_running_is_not_damage(analysis_dir, capsys) -> None:
+    """A rerun writes its new manifest first and the table when it ends: until then the
+    table has fewer rows than the manifest's values."""
+    _set_manifest(analysis_dir, rows=["0.0", "F2", "0.6"], finished=False)
+    assert main(["report", str(analysis_dir)]) == 0, capsys.readouterr().err
+    (analysis_dir / "report.html").unlink()
+    _set_manifest(analysis_dir, finished=True)
+    _refused(analysis_dir, capsys, "has 2 rows, analysis.json lists 3 values")

@@ -174,13 +174,10 @@ def read_table(directory: Path, manifest: dict
     return sections
 
 
-def _rows(cells: list[list[str]]) -> list[list[str]]:
-    return cells[1:]  # below the header
-
-
 def _check_kind(path: Path, manifest: dict,
                 sections: list[tuple[str, list[list[str]], list[str]]]) -> None:
-    """The table is the one the manifest names, with a row for each of its values."""
+    """The table is the one the manifest names, with a row for each of its values once the
+    analysis has finished (a rerun with more values rewrites the table when it ends)."""
     from senmp.analysis.plasticity import WINDOWS
 
     name, table = manifest["analysis"], manifest["table"]
@@ -197,9 +194,9 @@ def _check_kind(path: Path, manifest: dict,
         raise RunError(f"{path}: holds '{first}', not the {table} that analysis.json names "
                        f"(the table of another analysis?)")
     for title, cells, _ in sections:
-        if title not in found:
+        if title not in found or not manifest["finished"]:
             continue
-        rows = _rows(cells)
+        rows = cells[1:]  # below the header
         if name == "plasticity":
             numbered = [r for r in rows if r and r[0].isdigit()]
             want, have = len(manifest["experiments"]), len(numbered)
