@@ -11,6 +11,7 @@ rate, next to the thesis's figures.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 import time
@@ -22,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from senmp._atomic import atomic_write_text
 from senmp.arguments import between
 from senmp.config import Config, load_config
 from senmp.errors import SenmpError
@@ -363,7 +365,9 @@ def format_table(summary: dict[str, Any]) -> str:
 
 
 class ResultWriter:
-    """``runs.csv`` (a row per finished run, written as it finishes) and ``summary.json``.
+    """``runs.csv`` (a row per finished run, written as it finishes), ``summary.json`` and
+    ``table.md``; each file is replaced whole (``senmp._atomic``), so a failed write leaves
+    the file it would have replaced.
 
     The results directory is this process's while the writer is open (:func:`results_lock`):
     a second benchmark into it stops at once, naming the first one's pid.
@@ -371,11 +375,12 @@ class ResultWriter:
 
     def __init__(self, out: Path | None) -> None:
         self.out = out
+        self.table = io.StringIO()
+        csv.writer(self.table).writerow(FIELDS)
         self.lock = results_lock(out)
         if out is not None:
             try:
-                with open(out / "runs.csv", "w", newline="") as fh:
-                    csv.writer(fh).writerow(FIELDS)
+                atomic_write_text(out / "runs.csv", self.table.getvalue())
             except BaseException:
                 self.close()
                 raise
@@ -393,16 +398,16 @@ class ResultWriter:
         self.close()
 
     def add(self, record: RunRecord) -> None:
+        csv.writer(self.table).writerow([getattr(record, f) for f in FIELDS])
         if self.out is not None:
-            with open(self.out / "runs.csv", "a", newline="") as fh:
-                csv.writer(fh).writerow([getattr(record, f) for f in FIELDS])
+            atomic_write_text(self.out / "runs.csv", self.table.getvalue())
 
     def finish(self, records: list[RunRecord], summary: dict[str, Any], meta: dict[str, Any]
                ) -> None:
         if self.out is not None:
             doc = {"meta": meta, "summary": summary, "runs": [asdict(r) for r in records]}
-            (self.out / "summary.json").write_text(json.dumps(doc, indent=2) + "\n")
-            (self.out / "table.md").write_text(format_table(summary) + "\n")
+            atomic_write_text(self.out / "summary.json", json.dumps(doc, indent=2) + "\n")
+            atomic_write_text(self.out / "table.md", format_table(summary) + "\n")
 
 
 def results_lock(out: Path | None) -> DirectoryLock | None:

@@ -1,5 +1,6 @@
-"""Where the figures, animations and reports go: checked before anything is drawn, and every
-failure to write said in one line naming the path (never a traceback).
+"""Where the figures, animations and reports go: checked before anything is drawn, written
+whole or not at all (``senmp._atomic``), and every failure to write said in one line naming
+the path (never a traceback).
 
 A missing parent directory is created, as ``senmp run --out`` creates its run directory.
 """
@@ -7,8 +8,6 @@ A missing parent directory is created, as ``senmp run --out`` creates its run di
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 from senmp.errors import RunError
@@ -42,11 +41,3 @@ def output_file(path: str | Path) -> Path:
     output_dir(out.parent)
     return out
 
-
-@contextmanager
-def writing(path: str | Path) -> Iterator[None]:
-    """Say a failed write (disk full, file too large, permission) in one line."""
-    try:
-        yield
-    except OSError as exc:
-        raise RunError(f"{exc.filename or path}: cannot write ({_reason(exc)})") from None

@@ -186,12 +186,13 @@ def render_html(
 
 
 def write_html(path: str | Path, text: str) -> Path:
-    """Write the page as UTF-8, creating the parent directory."""
-    from senmp.viz.output import output_file, writing
+    """Write the page as UTF-8, creating the parent directory; an old page survives a failed
+    write."""
+    from senmp._atomic import atomic_write_text
+    from senmp.viz.output import output_file
 
     out = output_file(path)
-    with writing(out):
-        out.write_text(text, encoding="utf-8")
+    atomic_write_text(out, text)
     return out
 
 
