@@ -11,15 +11,15 @@ one set of Ray tasks) and one progress display.
 
 from __future__ import annotations
 
-import multiprocessing
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import Future, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from senmp._procs import process_pool
 from senmp.config import Config, config_to_xml
 from senmp.errors import SenmpError
 from senmp.run.sweep import (
@@ -144,8 +144,7 @@ def _run_local(jobs: list[Job], workers: int, finished: Callable[[Job, dict[str,
     """The runs in a local process pool (forked on Linux), one run per process at a time."""
     if not jobs:
         return
-    ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx)
+    pool = process_pool(min(workers, len(jobs)))
     try:
         futures: dict[Future[dict[str, Any]], Job] = {
             pool.submit(_one, _xml(j), j.seed, str(j.out), j.resume, j.source): j

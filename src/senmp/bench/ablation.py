@@ -12,15 +12,14 @@ from __future__ import annotations
 
 import csv
 import json
-import multiprocessing
-import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from senmp._procs import process_pool
 from senmp.bench.double_pole import (
     FIELDS,
     Preset,
@@ -79,8 +78,7 @@ def run_ablation(preset: Preset, levers: Sequence[str], *, runs: int, seed0: int
     found = [Variant("preset", base), *(parse_lever(base, t) for t in levers)]
     jobs = [(v, s) for v in found for s in range(seed0, seed0 + runs)]
     records: list[RunRecord] = []
-    ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    with ProcessPoolExecutor(max_workers=max(1, min(workers, len(jobs))), mp_context=ctx) as pool:
+    with process_pool(min(workers, len(jobs))) as pool:
         futures = {pool.submit(_one, config_to_xml(v.config), s): (v, s) for v, s in jobs}
         try:
             for fut in as_completed(futures):

@@ -6,14 +6,12 @@ and its draws, so one process and many give identical results.
 
 from __future__ import annotations
 
-import multiprocessing
 import os
-import sys
-from concurrent.futures import ProcessPoolExecutor
 from typing import Protocol
 
 import numpy as np
 
+from senmp._procs import process_pool
 from senmp.config import Config, config_to_xml, loads_config
 from senmp.tasks.base import Evaluation, Task, make_task
 
@@ -63,16 +61,13 @@ class ProcessPoolEvaluator:
     """Evaluate contiguous chunks of the ensemble in ``workers`` local processes.
 
     Each worker builds its own task from the configuration once; works from a script or a
-    notebook (processes are forked on Linux, spawned elsewhere).
+    notebook (processes are forked on Linux, spawned elsewhere) and dies with this process
+    (:func:`senmp._procs.process_pool`).
     """
 
     def __init__(self, config: Config, workers: int) -> None:
-        method = "fork" if sys.platform.startswith("linux") else "spawn"
         self.workers = workers
-        self.pool = ProcessPoolExecutor(
-            max_workers=workers, mp_context=multiprocessing.get_context(method),
-            initializer=_init_worker, initargs=(config_to_xml(config),),
-        )
+        self.pool = process_pool(workers, _init_worker, (config_to_xml(config),))
 
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
         bounds = chunk_bounds(population.shape[0], self.workers)

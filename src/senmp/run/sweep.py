@@ -20,8 +20,6 @@ import csv
 import itertools
 import json
 import math
-import multiprocessing
-import sys
 from collections.abc import Callable, Iterable
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -29,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from senmp._procs import process_pool
 from senmp.config import Config, config_to_xml, loads_config
 from senmp.errors import ConfigError, RunError, SenmpError
 from senmp.run.lock import LOCK_FILE, DirectoryLock
@@ -304,8 +303,7 @@ def _sweep(xml: str, seeds: list[int], base: Path | None, workers: int,
     if progress is not None:
         for row in rows:
             progress(row)
-    ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    pool = ProcessPoolExecutor(max_workers=max(1, workers), mp_context=ctx)
+    pool = process_pool(workers)
     try:
         futures: dict[Future[dict[str, Any]], int] = {}
         for s in [*resume, *start]:
