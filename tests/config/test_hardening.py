@@ -49,7 +49,12 @@ OUT_OF_BOUNDS = [
     (DPV, "time='100000'", "time='1000000000'", "time", "<= 10000000"),
     (XOR, "offsetradius='0'", "offsetradius='1e200'", "offsetradius", "<= 1000"),
     (XOR, "offsetsigma='0.050'", "offsetsigma='1e300'", "offsetsigma", "<= 1000"),
-    (XOR, "configs='24'", "configs='24' lambda='1e200'", "lambda", "> 0 and <= 1"),
+    (XOR, "configs='24'", "configs='24' lambda='1e200'", "lambda", ">= 1e-12 and <= 1"),
+    (XOR, "configs='24'", "configs='24' lambda='5e-324'", "lambda", ">= 1e-12 and <= 1"),
+    (XOR, "configs='24'", "configs='24' method='cmaes' cmasigma='1e308'", "cmasigma",
+     ">= 1e-06 and <= 1000000"),
+    (XOR, "configs='24'", "configs='24' method='cmaes' cmasigma='5e-324'", "cmasigma",
+     ">= 1e-06 and <= 1000000"),
     (XOR, "configs='24'", "configs='24' normalizationradius='1e300'", "normalizationradius",
      "<= 1000"),
     (XOR, "configs='24'", "configs='1000000000'", "configs", "<= 10000000"),
@@ -75,6 +80,14 @@ def test_values_beyond_finite_arithmetic_are_refused(text, old, new, attribute, 
 def test_the_thesis_files_stay_valid():
     for stem in ("xor", "dpv", "dpnv", "navigation"):
         load_config(THESIS / f"{stem}.xml")
+
+
+def test_the_cmaes_and_benchmark_examples_stay_valid():
+    files = [*sorted((ROOT / "examples/cmaes").glob("*.xml")),
+             *sorted((ROOT / "examples/benchmark").glob("*.xml"))]
+    assert len(files) >= 3
+    for path in files:
+        load_config(path)
 
 
 @pytest.mark.parametrize("change,expect", [

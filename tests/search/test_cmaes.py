@@ -96,3 +96,20 @@ def test_a_replay_that_diverges_is_refused(xor):
     state["told"] = state["told"][:, ::-1].copy()
     with pytest.raises(RunError, match="ckpt: replaying the CMA-ES state did not reproduce"):
         restore_search(state, "ckpt")
+
+
+@pytest.mark.parametrize("changes", [
+    {"cmasigma": 1e6}, {"cmasigma": 1e-6}, {"cmasigma": 1e-6, "lambda_": 1e-12},
+    {"cmasigma": 1e6, "lambda_": 1.0}, {"cmasigma": 1e-6, "lambda_": 1e-12, "offsetradius": 1000},
+])
+def test_the_ends_of_the_allowed_ranges_give_a_working_strategy(xor, thesis_file, changes):
+    """cmasigma and lambda at the bounds of docs/decisions.md: pycma starts, samples finite
+    candidates and adapts (beyond them it fails an assertion of its own)."""
+    for config in (xor, senmp.load_config(thesis_file("dpnv")).with_senmp(method="cmaes",
+                                                                          configs=8)):
+        s = _cmaes(config.with_senmp(**changes))
+        for _ in range(20):
+            assert np.isfinite(s.ask()).all()
+            s.tell(np.random.default_rng(s.generation).random(8))
+        assert np.isfinite(s.es.mean).all() and 0 < s.es.sigma < np.inf
+

@@ -53,11 +53,11 @@ SENMP_ATTRS = (
     Attr("locksigma", "bool", False),
     Attr("enablenodeoutputlog", "bool", False),
     Attr("enablenodeactionpotentiallog", "bool", False),
-    Attr("lambda", "float", 0.01, low=0, low_open=True, high=1, field="lambda_"),
+    Attr("lambda", "float", 0.01, low=1e-12, high=1, field="lambda_"),
     Attr("method", "choice", "factoredsampling", choices=METHODS),
     Attr("seed", "int", None, low=0),
     Attr("normalizationradius", "float", None, low=0, high=1000),
-    Attr("cmasigma", "float", 1.0, low=0, low_open=True,
+    Attr("cmasigma", "float", 1.0, low=1e-6, high=1e6,
          doc="method='cmaes': initial step size in units of the SENMP mutation's steps"),
     Attr("selection", "choice", "proportional", choices=SELECTIONS,
          doc="factored sampling's pi: f/sum f (thesis), linear rank, exp(beta*z-score) or "
