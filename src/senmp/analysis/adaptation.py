@@ -39,6 +39,7 @@ from senmp.analysis import plasticity as pl
 from senmp.analysis.runner import RUNS, Case, case_directory, run_cases
 from senmp.analysis.thesis_tables import PLASTICITY_TABLES, TABLE9_T, PlasticityRow
 from senmp.config import Config, load_config
+from senmp.config.schema import comma_items, quoted
 from senmp.errors import RunError, SenmpError
 
 EXPERIMENTS = tuple(range(1, 24))
@@ -64,20 +65,16 @@ def new_world_of(experiment: int) -> str:
 def parse_experiments(text: str) -> list[int]:
     """``1-23``, ``1,5,18-20``: experiment numbers in 1…23, in order, each once."""
     chosen: list[int] = []
-    for part in (p.strip() for p in text.split(",")):
-        if not part:
-            continue
+    for part in comma_items(text, "--experiments"):
         lo, sep, hi = part.partition("-")
         try:
             a, b = int(lo), int(hi) if sep else int(lo)
         except ValueError:
-            raise SenmpError(f"--experiments: '{part}' is not an experiment number or a range "
-                             f"such as 1-23") from None
+            raise SenmpError(f"--experiments: {quoted(part)} is not an experiment number or a "
+                             f"range such as 1-23") from None
         if not (1 <= a <= b <= 23):
-            raise SenmpError(f"--experiments: '{part}' is outside the experiments 1-23")
+            raise SenmpError(f"--experiments: {quoted(part)} is outside the experiments 1-23")
         chosen += range(a, b + 1)
-    if not chosen:
-        raise SenmpError("--experiments: no experiment given (e.g. 1-23)")
     return sorted(set(chosen))
 
 

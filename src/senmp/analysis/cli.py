@@ -18,10 +18,13 @@ HELP = {"population": "Table 5", "radius": "Table 6, Figs. 45 and 47",
 
 
 def _list(text: str) -> list[str]:
-    items = [t.strip() for t in text.split(",") if t.strip()]
-    if not items:
-        raise argparse.ArgumentTypeError("expected a comma-separated list")
-    return items
+    from senmp.config.schema import comma_items
+    from senmp.errors import SenmpError
+
+    try:
+        return comma_items(text)
+    except SenmpError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _systems(text: str) -> list[str]:
@@ -59,7 +62,7 @@ def cmd_analysis(args: argparse.Namespace) -> int:
                                  f"run per ensemble and one run per experiment: use "
                                  f"--experiments, --source-generations, --adapt-generations)")
         pd = plasticity_design(
-            parse_experiments(args.experiments) if args.experiments else None,
+            parse_experiments(args.experiments) if args.experiments is not None else None,
             source_generations=args.source_generations,
             adapt_generations=args.adapt_generations, seed0=args.seed0,
             configs=args.configs, examples=args.examples)

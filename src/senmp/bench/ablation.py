@@ -30,6 +30,7 @@ from senmp.bench.double_pole import (
     default_examples,
 )
 from senmp.config import Config, config_to_xml, loads_config
+from senmp.config.schema import comma_items
 from senmp.errors import ConfigError, SenmpError
 
 
@@ -46,9 +47,9 @@ def parse_lever(base: Config, text: str) -> Variant:
     from senmp.run.sweep import variants
 
     config = base
-    parts = [p.strip() for p in text.split("/") if p.strip()]
-    if not parts:
+    if not text.strip():
         raise SenmpError(f"--lever '{text}': expected ATTR=VALUE (e.g. selection=proportional)")
+    parts = comma_items(text, "--lever", sep="/")
     for part in parts:
         name, sep, value = part.partition("=")
         if not sep or "," in value:

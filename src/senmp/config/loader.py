@@ -4,7 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from senmp.config.schema import Attr, attr_error, quoted, read_attrs, shown
+from senmp.config.schema import (
+    SYSTEMS_LISTED,
+    Attr,
+    attr_error,
+    listing,
+    quoted,
+    read_attrs,
+    shown,
+)
 from senmp.config.systems import (
     SystemProblem,
     SystemSpec,
@@ -67,7 +75,7 @@ def _system_nodes(root: Node, path: str) -> list[tuple[Node, SystemSpec]]:
         except SenmpError as exc:  # a third-party entry point that fails to load
             raise ConfigError(path, child.line, str(exc), element=shown(child.tag)) from None
         if spec is None:
-            names = ", ".join(f"<{a}>" for a in (*system_tags(), "senmp"))
+            names = listing([f"<{a}>" for a in (*system_tags(), "senmp")], SYSTEMS_LISTED)
             raise ConfigError(path, child.line, "unknown element inside <controller>",
                               element=shown(child.tag), allowed=f"allowed: {names}")
         found.append((child, spec))
@@ -87,7 +95,8 @@ def parse_config(root: Node, path: str) -> Config:
         line = systems[1][0].line if len(systems) > 1 else root.line
         raise ConfigError(
             path, line, f"expected exactly one system element, found {len(systems)}",
-            element="controller", allowed="one of " + ", ".join(f"<{s}>" for s in system_tags()),
+            element="controller",
+            allowed="one of " + listing([f"<{s}>" for s in system_tags()], SYSTEMS_LISTED),
         )
     if len(senmps) != 1:
         line = senmps[1].line if len(senmps) > 1 else root.line
@@ -205,7 +214,7 @@ def _parse_network(node: Node, path: str) -> NetworkConfig:
             for name in names:
                 if name not in lnode:
                     raise attr_error(n, path, attr, f"no layer with id {quoted(name)}",
-                                     "allowed: " + ", ".join(quoted(i) for i in lnode))
+                                     "allowed: " + listing([quoted(i) for i in lnode]))
         if len(v["functions"]) != len(v["times"]):
             raise attr_error(n, path, "time", f"{len(v['times'])} slot(s) for "
                              f"{len(v['functions'])} function(s)",

@@ -5,11 +5,12 @@ from __future__ import annotations
 import math
 import re
 import unicodedata
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from senmp.config.xmltree import Node
-from senmp.errors import ConfigError
+from senmp.errors import ConfigError, SenmpError
 
 REQUIRED = object()
 SHOWN_CHARS = 40
@@ -32,6 +33,37 @@ def shown(text: str) -> str:
 def quoted(text: str) -> str:
     """``'text'`` as :func:`shown` cuts it."""
     return f"'{shown(text)}'"
+
+
+LISTED = 6
+"""Items an error message lists at most (the first ones, ``…``, the last and the count)."""
+SYSTEMS_LISTED = 12
+"""System elements an error message lists at most (the built-in ones and a few plugins')."""
+
+
+def listing(items: Sequence[str], most: int = LISTED) -> str:
+    """``items`` joined by commas for a message, at most ``most`` of them: a list of 20,000
+    layer ids is ``'0', '1', '2', '3', '4', …, '19999' (20000 in all)``, still one short line."""
+    if len(items) <= most:
+        return ", ".join(items)
+    return f"{', '.join(items[:most - 1])}, …, {items[-1]} ({len(items)} in all)"
+
+
+def comma_items(text: str, what: str = "", sep: str = ",") -> list[str]:
+    """The items of a list given on the command line, e.g. ``--generations 100,300``, each
+    stripped; an empty item (``,5,``, ``1,,2``, a blank list) is refused, never skipped.
+    ``what`` names the list at the start of the message."""
+    items = [p.strip() for p in text.split(sep)]
+    empty = next((i for i, p in enumerate(items) if not p), None)
+    if empty is None:
+        return items
+    head = f"{what} {quoted(text)}" if what else quoted(text)
+    if len(items) == 1:
+        raise SenmpError(f"{head}: the list is empty")
+    between = {",": "commas", "/": "slashes"}.get(sep, repr(sep))
+    raise SenmpError(f"{head}: item {empty + 1} of {len(items)} is empty (items are separated "
+                     f"by single {between})")
+    return items
 
 
 def text_problem(text: str) -> str | None:

@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, fields, is_dataclass
 from typing import TYPE_CHECKING, Any, NamedTuple
 
-from senmp.config.schema import Attr
+from senmp.config.schema import SYSTEMS_LISTED, Attr, listing
 from senmp.config.types import (
     DOUBLE_POLE_ATTRS,
     FUNCTION_ATTRS,
@@ -311,7 +311,7 @@ def system_spec(tag: str) -> SystemSpec:
     """The spec of a known ``tag`` (:class:`SenmpError` listing the known ones otherwise)."""
     spec = find_system(tag)
     if spec is None:
-        known = ", ".join(f"<{t}>" for t in system_tags())
+        known = listing([f"<{t}>" for t in system_tags()], SYSTEMS_LISTED)
         raise SenmpError(f"no system <{tag}> is registered (known: {known})")
     return spec
 

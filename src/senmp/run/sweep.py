@@ -29,6 +29,7 @@ import numpy as np
 
 from senmp._procs import process_pool
 from senmp.config import Config, config_to_xml, loads_config
+from senmp.config.schema import comma_items, listing, quoted
 from senmp.errors import ConfigError, RunError, SenmpError
 from senmp.run.lock import LOCK_FILE, DirectoryLock
 
@@ -78,7 +79,7 @@ def variants(config: Config, spec: str) -> list[tuple[str, Config]]:
                          f"<{config.system.tag}> (known: {known})")
     element, attr = where[name]
     out = []
-    for text in values.split(","):
+    for text in comma_items(values, f"--vary {name}"):
         try:
             value = attr.parse(text)
         except ValueError as exc:
@@ -97,10 +98,10 @@ def _layer_sizes(config: Config, name: str, values: str) -> list[tuple[str, Conf
     layer_id = name[len("layer"):-len(".size")]
     ids = [layer.id for layer in config.network.layers]
     if layer_id not in ids:
-        raise SenmpError(f"--vary {name}: the network has no layer id '{layer_id}' "
-                         f"(layers: {', '.join(ids)})")
+        raise SenmpError(f"--vary {name}: the network has no layer id {quoted(layer_id)} "
+                         f"(layers: {listing([quoted(i) for i in ids])})")
     out = []
-    for text in values.split(","):
+    for text in comma_items(values, f"--vary {name}"):
         try:
             size = int(text)
             if size < 1:

@@ -14,6 +14,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from senmp.arguments import positive, positive_float
+from senmp.config.schema import comma_items, quoted
 from senmp.errors import RunError, SenmpError
 from senmp.viz.generations import parse_generations
 
@@ -37,10 +38,12 @@ def _frame_size(text: str) -> int:
 
 
 def _formats(text: str) -> list[str]:
-    formats = [f.strip().lower() for f in text.split(",") if f.strip()]
-    bad = [f for f in formats if f not in ("png", "svg", "pdf")]
-    if not formats or bad:
-        raise argparse.ArgumentTypeError(f"formats are png, svg, pdf, got '{text}'")
+    try:
+        formats = [f.lower() for f in comma_items(text)]
+    except SenmpError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    if any(f not in ("png", "svg", "pdf") for f in formats):
+        raise argparse.ArgumentTypeError(f"formats are png, svg, pdf, got {quoted(text)}")
     return formats
 
 

@@ -4,17 +4,19 @@ from __future__ import annotations
 
 import numpy as np
 
+from senmp.config.schema import comma_items, quoted
 from senmp.errors import SenmpError
 
 
 def parse_generations(text: str) -> list[int]:
     """``'100,300,600,1000'`` → ``[100, 300, 600, 1000]`` (1-based, increasing, unique)."""
     try:
-        gens = [int(part) for part in text.split(",") if part.strip()]
+        gens = [int(part) for part in comma_items(text, "generations")]
     except ValueError:
-        raise SenmpError(f"generations must be a comma list of integers, got '{text}'") from None
-    if not gens or min(gens) < 1:
-        raise SenmpError(f"generations are numbered from 1, got '{text}'")
+        raise SenmpError(f"generations must be a comma list of integers, got {quoted(text)}"
+                         ) from None
+    if min(gens) < 1:
+        raise SenmpError(f"generations are numbered from 1, got {quoted(text)}")
     return sorted(set(gens))
 
 
