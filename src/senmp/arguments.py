@@ -30,3 +30,10 @@ def positive_float(text: str) -> float:
 
 
 positive = at_least(1)
+
+
+def between(low: float, high: float) -> Callable[[str], float]:
+    """A finite number from ``low`` to ``high`` (e.g. a step size a library asserts on
+    beyond that)."""
+    parse = _typed(Attr("value", "float", low=low, high=high))
+    return lambda text: float(parse(text))

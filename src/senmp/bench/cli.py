@@ -6,12 +6,13 @@ import argparse
 import sys
 from pathlib import Path
 
-from senmp.arguments import positive
+from senmp.arguments import between, positive
+from senmp.config.schema import comma_items
 from senmp.errors import SenmpError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from senmp.bench.double_pole import PRESETS, add_output_arguments
+    from senmp.bench.double_pole import CMA_SIGMA0_RANGE, PRESETS, add_output_arguments
 
     bench = subparsers.add_parser("bench", help="benchmarks (seeded repeated runs)")
     sub = bench.add_subparsers(dest="benchmark", required=True, metavar="BENCHMARK")
@@ -39,7 +40,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--cma-feedforward", type=positive, metavar="H",
                    help="CMA-ES network: H hidden tanh units and one tanh output, feed-forward, "
                         "no biases (Igel 2003's 6-6-1 with H = 6)")
-    p.add_argument("--cma-sigma0", type=float, default=1.0, help="CMA-ES initial step size")
+    p.add_argument("--cma-sigma0", type=between(*CMA_SIGMA0_RANGE), default=1.0,
+                   help="CMA-ES initial step size, 1e-06 to 1e+06 (default 1)")
     p.add_argument("--cma-popsize", type=positive, help="CMA-ES population (default: cma's)")
     p.add_argument("--neat-pop-size", type=positive,
                    help="neat-python population (default: the NEAT paper's, 150 or 1000)")
@@ -59,11 +61,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def cmd_double_pole(args: argparse.Namespace) -> int:
     from senmp.bench.double_pole import PRESETS, PeerOptions, format_table, run_benchmark
 
-    names = list(PRESETS) if args.preset == "all" else args.preset.split(",")
+    names = list(PRESETS) if args.preset == "all" else comma_items(args.preset, "--preset")
     unknown = [n for n in names if n not in PRESETS]
     if unknown:
         raise SenmpError(f"unknown preset {unknown[0]!r} (known: {', '.join(PRESETS)}, all)")
-    peers = [p for p in args.peers.split(",") if p]
+    peers = comma_items(args.peers, "--peers") if args.peers else []
     for peer in peers:
         if peer not in ("neat", "cma", "cosyne"):
             raise SenmpError(f"unknown peer {peer!r} (known: neat, cma, cosyne)")
@@ -72,8 +74,8 @@ def cmd_double_pole(args: argparse.Namespace) -> int:
                           cma_popsize=args.cma_popsize, neat_pop_size=args.neat_pop_size,
                           cosyne_variant=args.cosyne_variant,
                           cma_feedforward=args.cma_feedforward)
-    if (options.cma_hidden is not None and options.cma_hidden < 0) or not options.cma_sigma0 > 0:
-        raise SenmpError("--cma-hidden must be >= 0 and --cma-sigma0 > 0")
+    if options.cma_hidden is not None and options.cma_hidden < 0:
+        raise SenmpError("--cma-hidden must be >= 0")
 
     def report(r):  # type: ignore[no-untyped-def]
         if not args.quiet:

@@ -121,6 +121,11 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
 )}
 
 
+CMA_SIGMA0_RANGE = (1e-6, 1e6)
+"""``--cma-sigma0`` of the CMA-ES peer (in weight units): pycma fails an assertion of its own
+far beyond it (at 1e308 or 5e-324)."""
+
+
 def add_output_arguments(parser: Any, default: Path, per: str) -> None:
     """``--out`` (results directory, one subdirectory per ``per``), ``--no-save``, ``--quiet``:
     the output options every ``senmp bench`` command shares."""

@@ -25,7 +25,9 @@ from typing import Any
 
 import numpy as np
 
+from senmp.arguments import between
 from senmp.bench.double_pole import (
+    CMA_SIGMA0_RANGE,
     PeerOptions,
     Preset,
     ResultWriter,
@@ -39,6 +41,7 @@ from senmp.bench.double_pole import (
     warm_up,
 )
 from senmp.config import Config, load_config
+from senmp.config.schema import comma_items
 from senmp.config.types import GymnasiumSystemConfig
 from senmp.errors import SenmpError
 
@@ -226,7 +229,8 @@ def add_parser(sub: argparse._SubParsersAction, positive: Any) -> None:
     p.add_argument("--peer-max-evaluations", type=positive,
                    help="evaluation budget of a peer run (default: SENMP's epochs × configs)")
     p.add_argument("--cma-hidden", type=int, help="CMA-ES hidden units (default: SENMP's)")
-    p.add_argument("--cma-sigma0", type=float, default=1.0, help="CMA-ES initial step size")
+    p.add_argument("--cma-sigma0", type=between(*CMA_SIGMA0_RANGE), default=1.0,
+                   help="CMA-ES initial step size, 1e-06 to 1e+06 (default 1)")
     p.add_argument("--cma-popsize", type=positive, help="CMA-ES population (default: cma's)")
     p.add_argument("--neat-pop-size", type=positive, help="neat-python population (default 150)")
     add_output_arguments(p, Path("bench/results/gymnasium"), "env")
@@ -234,12 +238,12 @@ def add_parser(sub: argparse._SubParsersAction, positive: Any) -> None:
 
 
 def cmd_gymnasium(args: argparse.Namespace) -> int:
-    peers = [p for p in args.peers.split(",") if p]
+    peers = comma_items(args.peers, "--peers") if args.peers else []
     for peer in peers:
         if peer not in ("neat", "cma"):
             raise BenchArgumentError(f"unknown peer {peer!r} (known: neat, cma)")
-    if (args.cma_hidden is not None and args.cma_hidden < 0) or not args.cma_sigma0 > 0:
-        raise BenchArgumentError("--cma-hidden must be >= 0 and --cma-sigma0 > 0")
+    if args.cma_hidden is not None and args.cma_hidden < 0:
+        raise BenchArgumentError("--cma-hidden must be >= 0")
     config = benchmark_config(args.env, args.config, args.epochs)
     budget = args.peer_max_evaluations or config.epochs * config.senmp.configs
     options = PeerOptions(runs=args.runs, max_evaluations=budget, cma_hidden=args.cma_hidden,
