@@ -101,3 +101,9 @@ def test_varying_the_size_of_an_unknown_layer_among_many_is_one_short_line():
         variants(config, "layernope.size=2,3")
     msg = str(info.value)
     assert len(msg) < 300 and "(20003 in all)" in msg
+
+
+def test_twenty_thousand_unrecognized_arguments_are_one_short_line(capsys):
+    assert _exit_code(["validate", str(XOR), *map(str, range(20_000))]) == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert len(last) < 300 and "'19999' (20000 in all)" in last

@@ -26,6 +26,7 @@ from types import ModuleType  # noqa: E402
 from typing import Any  # noqa: E402
 
 from senmp.arguments import at_least, positive  # noqa: E402
+from senmp.config.schema import listing, quoted  # noqa: E402
 from senmp.errors import ConfigError, SenmpError  # noqa: E402
 
 EXTENSIONS = (
@@ -354,7 +355,8 @@ def _parse(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.
     was given it, e.g. ``usage: senmp run ...`` (exit 2)."""
     args, extra = parser.parse_known_args(argv)
     if extra:
-        _subcommand_parser(parser, args).error(f"unrecognized arguments: {' '.join(extra)}")
+        shown = listing([quoted(a) for a in extra])
+        _subcommand_parser(parser, args).error(f"unrecognized arguments: {shown}")
     return args
 
 
