@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from senmp.arguments import between, positive
-from senmp.config.schema import comma_items
+from senmp.config.schema import comma_items, quoted
 from senmp.errors import SenmpError
 
 
@@ -64,11 +64,11 @@ def cmd_double_pole(args: argparse.Namespace) -> int:
     names = list(PRESETS) if args.preset == "all" else comma_items(args.preset, "--preset")
     unknown = [n for n in names if n not in PRESETS]
     if unknown:
-        raise SenmpError(f"unknown preset {unknown[0]!r} (known: {', '.join(PRESETS)}, all)")
+        raise SenmpError(f"unknown preset {quoted(unknown[0])} (known: {', '.join(PRESETS)}, all)")
     peers = comma_items(args.peers, "--peers") if args.peers else []
     for peer in peers:
         if peer not in ("neat", "cma", "cosyne"):
-            raise SenmpError(f"unknown peer {peer!r} (known: neat, cma, cosyne)")
+            raise SenmpError(f"unknown peer {quoted(peer)} (known: neat, cma, cosyne)")
     options = PeerOptions(runs=args.peer_runs, max_evaluations=args.peer_max_evaluations,
                           cma_hidden=args.cma_hidden, cma_sigma0=args.cma_sigma0,
                           cma_popsize=args.cma_popsize, neat_pop_size=args.neat_pop_size,

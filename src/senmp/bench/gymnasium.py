@@ -41,7 +41,7 @@ from senmp.bench.double_pole import (
     warm_up,
 )
 from senmp.config import Config, load_config
-from senmp.config.schema import comma_items
+from senmp.config.schema import comma_items, quoted
 from senmp.config.types import GymnasiumSystemConfig
 from senmp.errors import SenmpError
 
@@ -241,7 +241,7 @@ def cmd_gymnasium(args: argparse.Namespace) -> int:
     peers = comma_items(args.peers, "--peers") if args.peers else []
     for peer in peers:
         if peer not in ("neat", "cma"):
-            raise BenchArgumentError(f"unknown peer {peer!r} (known: neat, cma)")
+            raise BenchArgumentError(f"unknown peer {quoted(peer)} (known: neat, cma)")
     if args.cma_hidden is not None and args.cma_hidden < 0:
         raise BenchArgumentError("--cma-hidden must be >= 0")
     config = benchmark_config(args.env, args.config, args.epochs)
