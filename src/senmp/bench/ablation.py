@@ -13,16 +13,15 @@ from __future__ import annotations
 import csv
 import io
 import json
-import multiprocessing
-import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 from senmp._atomic import atomic_write_text
+from senmp._procs import process_pool
 from senmp.arguments import at_least
 from senmp.bench.double_pole import (
     FIELDS,
@@ -36,6 +35,7 @@ from senmp.bench.double_pole import (
     runs_count,
 )
 from senmp.config import Config, config_to_xml, loads_config
+from senmp.config.schema import comma_items
 from senmp.errors import ConfigError, SenmpError
 
 
@@ -52,9 +52,9 @@ def parse_lever(base: Config, text: str) -> Variant:
     from senmp.run.sweep import variants
 
     config = base
-    parts = [p.strip() for p in text.split("/") if p.strip()]
-    if not parts:
+    if not text.strip():
         raise SenmpError(f"--lever '{text}': expected ATTR=VALUE (e.g. selection=proportional)")
+    parts = comma_items(text, "--lever", sep="/")
     for part in parts:
         name, sep, value = part.partition("=")
         if not sep or "," in value:
@@ -105,8 +105,7 @@ def run_ablation(preset: Preset, levers: Sequence[str], *, runs: int, seed0: int
     found = ablation_variants(preset, levers, epochs=epochs, examples=examples)
     jobs = [(v, s) for v in found for s in range(seed0, seed0 + runs)]
     records: list[RunRecord] = []
-    ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    with ProcessPoolExecutor(max_workers=pool_size(workers, len(jobs)), mp_context=ctx) as pool:
+    with process_pool(pool_size(workers, len(jobs))) as pool:
         futures = {pool.submit(_one, config_to_xml(v.config), s): (v, s) for v, s in jobs}
         try:
             for fut in as_completed(futures):

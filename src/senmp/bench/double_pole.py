@@ -129,6 +129,10 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
 runs_count = between(1, MAX_SEEDS)
 """``--runs`` of a benchmark: at most as many seeds as a sweep takes."""
 
+CMA_SIGMA0_RANGE = (1e-6, 1e6)
+"""``--cma-sigma0`` of the CMA-ES peer (in weight units): pycma fails an assertion of its own
+far beyond it (at 1e308 or 5e-324)."""
+
 
 def add_output_arguments(parser: Any, default: Path, per: str) -> None:
     """``--out`` (results directory, one subdirectory per ``per``), ``--no-save``, ``--quiet``:

@@ -23,10 +23,8 @@ import io
 import itertools
 import json
 import math
-import multiprocessing
 import os
 import re
-import sys
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -35,7 +33,9 @@ from typing import Any
 import numpy as np
 
 from senmp._atomic import atomic_write_text
+from senmp._procs import process_pool
 from senmp.config import Config, config_to_xml, loads_config
+from senmp.config.schema import comma_items, listing, quoted
 from senmp.errors import ConfigError, RunError, SenmpError
 from senmp.run.lock import LOCK_FILE, DirectoryLock
 
@@ -101,7 +101,7 @@ def variants(config: Config, spec: str) -> list[tuple[str, Config]]:
                          f"<{config.system.tag}> (known: {known})")
     element, attr = where[name]
     out = []
-    for text in values.split(","):
+    for text in comma_items(values, f"--vary {name}"):
         try:
             value = attr.parse(text)
         except ValueError as exc:
@@ -134,10 +134,10 @@ def _layer_sizes(config: Config, name: str, values: str) -> list[tuple[str, Conf
     layer_id = name[len("layer"):-len(".size")]
     ids = [layer.id for layer in config.network.layers]
     if layer_id not in ids:
-        raise SenmpError(f"--vary {name}: the network has no layer id '{layer_id}' "
-                         f"(layers: {', '.join(ids)})")
+        raise SenmpError(f"--vary {name}: the network has no layer id {quoted(layer_id)} "
+                         f"(layers: {listing([quoted(i) for i in ids])})")
     out = []
-    for text in values.split(","):
+    for text in comma_items(values, f"--vary {name}"):
         try:
             size = int(text)
             if size < 1:
@@ -444,9 +444,7 @@ def _sweep(xml: str, seeds: list[int], base: Path | None, workers: int | None,
     if progress is not None:
         for row in rows:
             progress(row)
-    ctx = multiprocessing.get_context("fork" if sys.platform.startswith("linux") else "spawn")
-    pool = ProcessPoolExecutor(max_workers=pool_size(workers, len(resume) + len(start)),
-                               mp_context=ctx)
+    pool = process_pool(pool_size(workers, len(resume) + len(start)))
     try:
         futures: dict[Future[dict[str, Any]], int] = {}
         for s in [*resume, *start]:
