@@ -176,7 +176,7 @@ def test_a_failed_bench_write_keeps_its_rows_and_summary(tmp_path) -> None:
     import inspect
 
     out, reference = tmp_path / "bench", tmp_path / "reference"
-    _bench_results(reference)
+    _bench_results(reference)[0].close()  # the writer owns its directory until closed
     size = len((reference / "runs.csv").read_bytes())
     assert min(len(b) for b in _files(reference).values() if b[:1] != b"p") > size + 50
     body = f"""\

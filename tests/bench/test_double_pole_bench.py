@@ -225,11 +225,12 @@ def test_summary_statistics_by_hand():
 
 
 def test_writer_files(tmp_path):
-    writer = bench.ResultWriter(tmp_path / "out")
-    for r in records():
-        writer.add(r)
-    s = bench.summarise(records(), bench.PRESETS["dpv"])
-    writer.finish(records(), s, {"note": 1})
+    with bench.ResultWriter(tmp_path / "out") as writer:
+        for r in records():
+            writer.add(r)
+        s = bench.summarise(records(), bench.PRESETS["dpv"])
+        writer.finish(records(), s, {"note": 1})
+    assert not bench.DirectoryLock._held  # the directory is given up with the writer
     rows = (tmp_path / "out/runs.csv").read_text().splitlines()
     assert rows[0].split(",")[:4] == ["preset", "method", "seed", "solved"]
     assert len(rows) == 6
