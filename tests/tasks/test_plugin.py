@@ -103,12 +103,19 @@ def test_a_task_from_another_package_runs_resumes_plots_and_reports(plugin, tmp_
     assert html.count("data:image/png;base64,") >= 4
 
 
-def test_without_its_package_the_element_is_unknown(plugin):
-    env, xml = plugin
-    env = {**env, "PYTHONPATH": str(SRC)}
-    done = subprocess.run([sys.executable, "-m", "senmp.cli", "validate", str(xml)], env=env,
-                          capture_output=True, text=True, timeout=120)
-    assert done.returncode == 2
-    assert done.stderr.startswith(f"senmp: {xml}:3: <paritysystem>: unknown element inside "
-                                  "<controller>")
-    assert done.stderr.count("\n") == 1
+def test_without_its_package_the_element_is_unknown(plugin, monkeypatch, capsys):
+    """Hermetic: the example package may be installed (the docs say to), so its entry point is
+    filtered out of the discovery rather than assumed absent."""
+    from senmp import cli
+    from senmp.config import systems
+
+    _, xml = plugin
+    installed = systems._entry_points
+    monkeypatch.setattr(systems, "_entry_points",
+                        lambda: {k: v for k, v in installed().items() if k != "paritysystem"})
+    monkeypatch.setattr(systems, "_REGISTERED", {})
+    monkeypatch.setattr(systems, "_FAILED", {})
+    assert cli.main(["validate", str(xml)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"senmp: {xml}:3: <paritysystem>: unknown element inside <controller>")
+    assert err.count("\n") == 1
