@@ -21,7 +21,7 @@ from senmp.tasks.base import finite_networks
 EPSILON = 0.001
 
 PARITY_ATTRS = (
-    Attr("bits", "int", 3, low=1, high=12, doc="inputs, and 2**bits patterns"),
+    Attr("bits", "int", 2, low=1, high=12, doc="inputs, and 2**bits patterns"),
     Attr("stopifoptimal", "bool", True),
     Attr("enabletau", "bool", True),
     Attr("enablefeedback", "bool", True),

@@ -59,7 +59,7 @@ def _summary(path: Path) -> dict:
 
 def test_a_task_from_another_package_runs_resumes_plots_and_reports(plugin, tmp_path):
     env, xml = plugin
-    assert "<paritysystem bits='3'" in _senmp(env, "validate", str(xml)).stdout
+    assert "<paritysystem bits='2'" in _senmp(env, "validate", str(xml)).stdout
     _senmp(env, "run", str(xml), "--seed", "3", "--out", str(tmp_path / "whole"), "--quiet",
            "--workers", "2")  # worker processes build the task through its registration
 
@@ -101,6 +101,23 @@ def test_a_task_from_another_package_runs_resumes_plots_and_reports(plugin, tmp_
     html = report.read_text()
     assert "Outputs of the best network for every pattern" in html
     assert html.count("data:image/png;base64,") >= 4
+
+
+def test_the_example_solves_its_own_task(monkeypatch):
+    """The documented example is a working one: its file, unchanged, solves in a short run."""
+    import importlib.util
+
+    from senmp.config import load_config, systems
+    from senmp.run import Run
+
+    found = importlib.util.spec_from_file_location("senmp_parity", EXAMPLE / "senmp_parity.py")
+    module = importlib.util.module_from_spec(found)
+    monkeypatch.setitem(sys.modules, "senmp_parity", module)
+    found.loader.exec_module(module)
+    monkeypatch.setitem(systems._REGISTERED, "paritysystem", module.SYSTEM)
+    summary = Run(load_config(EXAMPLE / "parity.xml"), seed=2).run()
+    assert summary["solved"] and summary["best_fitness"] == 1000.0
+    assert 1 < summary["solved_generation"] < load_config(EXAMPLE / "parity.xml").epochs
 
 
 def test_without_its_package_the_element_is_unknown(plugin, monkeypatch, capsys):
