@@ -4,6 +4,7 @@ subcommand, loud extension imports, progress display and the summary table."""
 from __future__ import annotations
 
 import io
+import json
 import os
 import re
 import subprocess
@@ -146,6 +147,23 @@ def test_the_summary_says_which_best_and_prints_no_none():
     assert rows["first perfect network"] == "generation 7"
     assert rows["first ensemble mse"] == "not reached" and rows["solved"] == "not reached"
     assert not any("None" in v for v in rows.values())
+
+
+def test_a_seed_is_printed_plain_and_counts_with_separators():
+    rows = dict(progress.summary_rows({"seed": 4922682171146237731, "evaluations": 1234567,
+                                       "generations": 1000}, "xor", None))
+    assert rows["seed"] == "4922682171146237731"
+    assert (rows["evaluations"], rows["generations run"]) == ("1,234,567", "1,000")
+    assert progress.summary_rows({}, "xor", None)[1] == ("seed", "—")
+
+
+def test_the_printed_seed_of_a_run_without_one_can_be_pasted_back(tmp_path, capsys):
+    """A fresh seed is a 63-bit integer; the summary must print it as ``--seed`` reads it."""
+    assert main(["run", str(XOR), "--epochs", "1", "--out", str(tmp_path / "r")]) == 0
+    printed = re.search(r"^seed\s+(\S+)\s*$", capsys.readouterr().out, re.M).group(1)
+    args = cli.build_parser().parse_args(["run", str(XOR), "--seed", printed])
+    assert args.seed == int(printed) > 10**6  # fresh entropy: large enough for separators
+    assert json.loads((tmp_path / "r" / "summary.json").read_text())["seed"] == args.seed
 
 
 def test_a_run_from_config_xml_is_labelled_by_its_system(tmp_path):

@@ -172,7 +172,8 @@ def summary_rows(summary: dict[str, Any], title: str, out: Path | None) -> list[
             return "—"
         return f"{v:.6g}" if isinstance(v, float) else f"{v:,}" if isinstance(v, int) else str(v)
 
-    rows = [("system", title), ("seed", num(summary.get("seed"))),
+    seed = summary.get("seed")  # plain, so that it can be pasted back into --seed
+    rows = [("system", title), ("seed", "—" if seed is None else str(seed)),
             ("generations run", num(summary.get("generations"))),
             ("evaluations", num(summary.get("evaluations")))]
     if summary.get("solved"):

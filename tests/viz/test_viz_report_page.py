@@ -81,6 +81,13 @@ def test_page_escapes_text_and_shows_the_config() -> None:
     assert 'href="#run-2"' in page and 'id="run-2"' in page
 
 
+def test_the_summary_prints_a_seed_plain_and_counts_with_separators() -> None:
+    page = render_html("r", [RunSection("a", "s", "", {"seed": 4922682171146237731,
+                                                        "evaluations": 1234567})])
+    assert "<th>seed</th><td>4922682171146237731</td>" in page
+    assert "<th>evaluations</th><td>1,234,567</td>" in page
+
+
 def test_report_images_must_be_png_or_gif() -> None:
     with pytest.raises(SenmpError, match="neither PNG nor GIF"):
         render_html("r", [RunSection("a", "s", "", {}, images=[ReportImage("x", b"BM....")])])

@@ -98,8 +98,10 @@ def _fmt(value: object) -> str:
 
 
 def _table(rows: Mapping[str, object]) -> str:
+    """Rows as an HTML table; a seed plain (no thousands separators), to be pasted back."""
     cells = "".join(
-        f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(_fmt(v))}</td></tr>"
+        f"<tr><th>{html.escape(str(k))}</th>"
+        f"<td>{html.escape(str(v) if k == 'seed' and isinstance(v, int) else _fmt(v))}</td></tr>"
         for k, v in rows.items()
     )
     return f"<table>{cells}</table>"
