@@ -194,6 +194,42 @@ def test_environment_errors_point_at_the_attribute(replace, attribute, words):
     assert words in str(err) and err.line == _line_of(text, "<gymnasiumsystem")
 
 
+SWIG = ("Box2D is not installed, you can install it by run `pip install swig` followed by "
+        "`pip install \"gymnasium[box2d]\"`")
+
+
+@pytest.mark.parametrize(("env", "advice"), [
+    ("LunarLander-v3", "pip install 'gymnasium[box2d]'"),  # what works, alone
+    ("CarRacing-v3", "pip install 'gymnasium[box2d]'"),
+    ("Ant-v5", "pip install 'gymnasium[mujoco]'"),
+])
+def test_a_missing_dependency_names_the_extra_that_installs_it(monkeypatch, env, advice):
+    """Hermetic: the env's package is made missing whether or not it is installed."""
+    import gymnasium
+
+    def missing(*args, **kwargs):
+        raise gymnasium.error.DependencyNotInstalled(SWIG)
+
+    monkeypatch.setattr(gymnasium, "make", missing)
+    text = (EXAMPLES / "box2d" / "lunar-lander.xml").read_text()
+    err = _config_error(text.replace("env='LunarLander-v3'", f"env='{env}'"))
+    assert err.attribute == "env" and err.line == _line_of(text, "<gymnasiumsystem")
+    assert str(err).endswith(f"{env} needs a package that is not installed: {advice}")
+    assert "swig" not in str(err)
+
+
+def test_a_missing_dependency_of_another_packages_env_keeps_its_message(monkeypatch):
+    import gymnasium
+
+    def missing(*args, **kwargs):
+        raise gymnasium.error.DependencyNotInstalled("pip install other-sim\nmore")
+
+    monkeypatch.setattr(gymnasium, "make", missing)
+    text = _cartpole_text(**{"env='CartPole-v1'": "env='senmp/DoublePole-v0'"})
+    assert str(_config_error(text)).endswith("needs a package that is not installed: "
+                                             "pip install other-sim")
+
+
 def test_a_configuration_changed_in_python_is_checked_too():
     config = load_config(CARTPOLE).with_system(env="Acrobot-v1")
     with pytest.raises(ConfigError, match="Acrobot-v1 needs 6 input neurons .* has 4"):

@@ -97,14 +97,37 @@ def make_env(system: GymnasiumSystemConfig, max_steps: int | None = None) -> Any
     try:
         return gymnasium.make(system.env, **kwargs)
     except gymnasium.error.DependencyNotInstalled as exc:
+        extra = _gymnasium_extra(system.env)
+        missing = f"pip install 'gymnasium[{extra}]'" if extra else _first_line(exc)
         raise EnvError("env", f"{system.env} needs a package that is not installed: "
-                       f"{_first_line(exc)}") from None
+                       f"{missing}") from None
     except gymnasium.error.Error as exc:
         raise EnvError("env", f"no Gymnasium environment '{system.env}': {_first_line(exc)}",
                        "allowed: a registered id, e.g. CartPole-v1") from None
     except TypeError as exc:
         raise EnvError("envargs", f"{system.env} does not accept these arguments: "
                        f"{_first_line(exc)}") from None
+
+
+GYMNASIUM_EXTRAS = {"box2d": "box2d", "mujoco": "mujoco", "toy_text": "toy-text",
+                    "classic_control": "classic-control"}
+"""Gymnasium's own env families (``gymnasium.envs.<family>``) and the extra that installs what
+each needs: ``pip install 'gymnasium[box2d]'`` alone works (the extra brings swig itself where a
+wheel is missing), which Gymnasium's own message ("pip install swig followed by ...") hides."""
+
+
+def _gymnasium_extra(env_id: str) -> str | None:
+    """The Gymnasium extra that makes ``env_id`` importable, if it is one of Gymnasium's own."""
+    import gymnasium
+
+    try:
+        entry = gymnasium.spec(env_id).entry_point
+    except gymnasium.error.Error:
+        return None
+    parts = entry.split(":")[0].split(".") if isinstance(entry, str) else []
+    if parts[:2] != ["gymnasium", "envs"] or len(parts) < 3:
+        return None
+    return GYMNASIUM_EXTRAS.get(parts[2])
 
 
 def _first_line(exc: BaseException) -> str:
