@@ -175,3 +175,25 @@ def test_imports_and_runs_from_a_read_only_install(tmp_path):
     assert COMPILING_NOTICE in errors[1] and COMPILING_NOTICE not in errors[2]
     summaries = [json.loads((work / d / "summary.json").read_text()) for d in ("run", "again")]
     assert summaries[0]["final_population_sha256"] == summaries[1]["final_population_sha256"]
+
+
+def test_the_default_outputs_in_the_working_directory_are_ignored_by_git():
+    """What senmp writes where it is run, when no ``--out`` is given, never shows up in
+    ``git status`` of a clone: runs, figures of several runs, analyses, the report of several
+    runs and the bench results."""
+    from senmp.cli import _default_out, build_parser
+
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.skip("not a git checkout")
+    parser = build_parser()
+    defaults = [_default_out("examples/thesis/xor.xml", 1) / "summary.json",
+                Path("figures") / "fitness.png",  # senmp plot A B
+                Path("analyses") / "population" / "table.md",  # senmp analysis population
+                Path("report.html")]  # senmp report A B
+    defaults += [Path(parser.parse_args(["bench", *argv]).out) / "runs.csv"
+                 for argv in (["double-pole"], ["gymnasium", "--env", "CartPole-v1"],
+                              ["ablation"])]
+    for path in defaults:
+        done = subprocess.run(["git", "-C", str(ROOT), "check-ignore", "--no-index", "-q",
+                               str(path)], capture_output=True, text=True, timeout=60)
+        assert done.returncode == 0, f"{path} is not in .gitignore ({done.stderr.strip()})"
