@@ -29,6 +29,8 @@ from senmp.bench.double_pole import (
     _stats,
     add_output_arguments,
     default_examples,
+    plural,
+    results_line,
 )
 from senmp.config import Config, config_to_xml, loads_config
 from senmp.errors import ConfigError, SenmpError
@@ -118,6 +120,10 @@ def ablation_table(preset: Preset, variants: Sequence[Variant], records: Sequenc
     return "\n".join(lines)
 
 
+RESULT_FILES = ("runs.csv", "table.md", "summary.json")
+"""What :func:`write_results` writes."""
+
+
 def write_results(out: Path, preset: Preset, variants: Sequence[Variant],
                   records: Sequence[RunRecord], meta: dict[str, Any]) -> None:
     out.mkdir(parents=True, exist_ok=True)
@@ -144,7 +150,7 @@ def cmd_ablation(args: Any) -> int:
     def report(r: RunRecord) -> None:
         if not args.quiet:
             state = "solved" if r.solved else "unsolved"
-            print(f"{r.method} seed {r.seed}: {state}, {r.evaluations:,} evaluations",
+            print(f"{r.method} seed {r.seed}: {state}, {plural(r.evaluations, 'evaluation')}",
                   flush=True)
 
     variants, records = run_ablation(preset, args.lever or [], runs=args.runs,
@@ -158,7 +164,7 @@ def cmd_ablation(args: Any) -> int:
         write_results(out, preset, variants, records, {
             "started": started, "wall_seconds": round(elapsed, 1), "runs": args.runs,
             "seed0": args.seed0, "workers": args.workers, "levers": args.lever or []})
-        print(f"results: {out}/table.md, {out}/runs.csv")
+        print(results_line(out, RESULT_FILES))
     return 0
 
 

@@ -57,7 +57,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def cmd_double_pole(args: argparse.Namespace) -> int:
-    from senmp.bench.double_pole import PRESETS, PeerOptions, format_table, run_benchmark
+    from senmp.bench.double_pole import (
+        PRESETS,
+        PeerOptions,
+        ResultWriter,
+        format_table,
+        missing_extra,
+        plural,
+        results_line,
+        run_benchmark,
+    )
 
     names = list(PRESETS) if args.preset == "all" else args.preset.split(",")
     unknown = [n for n in names if n not in PRESETS]
@@ -80,8 +89,9 @@ def cmd_double_pole(args: argparse.Namespace) -> int:
             state = "solved" if r.solved else "unsolved"
             if r.error:
                 state = f"stopped by an error ({r.error})"
-            print(f"{r.preset} {r.method} seed {r.seed}: {state}, {r.evaluations:,} evaluations, "
-                  f"{r.generations} generations, {r.wall_seconds:.2f} s", flush=True)
+            print(f"{r.preset} {r.method} seed {r.seed}: {state}, "
+                  f"{plural(r.evaluations, 'evaluation')}, {plural(r.generations, 'generation')}, "
+                  f"{r.wall_seconds:.2f} s", flush=True)
 
     try:
         for name in names:
@@ -92,11 +102,11 @@ def cmd_double_pole(args: argparse.Namespace) -> int:
                 out=out, report=report)
             print(format_table(summary))
             if out is not None:
-                print(f"results: {out}/runs.csv, {out}/summary.json")
+                print(results_line(out, ResultWriter.FILES))
             print()
     except ModuleNotFoundError as exc:
         if exc.name in ("neat", "cma"):
-            raise SenmpError(f"{exc} (pip install 'senmp[bench]')") from None
+            raise SenmpError(missing_extra(exc)) from None
         raise
     return 0
 

@@ -317,35 +317,57 @@ def _fmt(x: float | None, digits: int = 0) -> str:
 
 
 def format_table(summary: dict[str, Any]) -> str:
-    """A Markdown table of the summary."""
+    """A Markdown table of the summary; the double pole's 625-start generalisation column
+    only where the task has that test (not for a Gymnasium env: ``generalisation_test``)."""
+    gz_column = summary.get("generalisation_test", True)
     head = ("| method | solved | evaluations mean ± sd | median | generations mean | "
-            "generalisation (of 625) mean, min | wall s/run mean | population |")
-    lines = [f"**{summary['preset']}** — {summary['description']}", "", head,
-             "|---|---|---|---|---|---|---|---|"]
+            + ("generalisation (of 625) mean, min | " if gz_column else "")
+            + "wall s/run mean | population |")
+    rule = "|---" * head.count(" | ") + "|---|"
+    lines = [f"**{summary['preset']}** — {summary['description']}", "", head, rule]
     for method, m in summary["methods"].items():
         ev, gen, wall = m["evaluations"], m["generations"], m["wall_seconds"]
         gz = m.get("generalisation") or {"mean": None, "min": None}
         pops = ",".join(str(p) for p in m["population_size"])
         lines.append(f"| {method} | {m['solved']}/{m['runs']} | {_fmt(ev['mean'])} ± "
                      f"{_fmt(ev['sd'])} | {_fmt(ev['median'])} | {_fmt(gen['mean'], 1)} | "
-                     f"{_fmt(gz['mean'])}, {_fmt(gz['min'])} | {_fmt(wall['mean'], 2)} | "
-                     f"{pops} |")
+                     + (f"{_fmt(gz['mean'])}, {_fmt(gz['min'])} | " if gz_column else "")
+                     + f"{_fmt(wall['mean'], 2)} | {pops} |")
+    blank = "– | " * (3 if gz_column else 2)  # generations … wall time
     if summary["thesis"]:
         mean, sd = summary["thesis"]
-        lines.append(f"| thesis (SENMP) | – | {mean:,.0f} ± {sd:,.0f} | – | – | – | – | 48 |")
+        lines.append(f"| thesis (SENMP) | – | {mean:,.0f} ± {sd:,.0f} | – | {blank}48 |")
     if summary["reference"]:
-        lines.append(f"| independent | – | {summary['reference']:,.0f} | – | – | – | – | 48 |")
+        lines.append(f"| independent | – | {summary['reference']:,.0f} | – | {blank}48 |")
     for method, mean, source in summary.get("published", ()):
-        lines.append(f"| published: {method} ({source}) | – | {mean:,.0f} | – | – | – | – | "
-                     f"– |")
+        lines.append(f"| published: {method} ({source}) | – | {mean:,.0f} | – | {blank}– |")
     senmp = summary["methods"].get("senmp", {})
     if "over_thesis" in senmp:
         lines += ["", f"SENMP mean / thesis mean = {senmp['over_thesis']:.2f} (target ≤ 1.25)"]
     return "\n".join(lines)
 
 
+def plural(n: int, noun: str) -> str:
+    """``1 generation``, ``2 generations``, ``1,200 evaluations``."""
+    return f"{n:,} {noun}{'' if n == 1 else 's'}"
+
+
+def results_line(out: Path, names: Iterable[str]) -> str:
+    """The ``results:`` line of a bench command: every file it wrote in ``out``."""
+    return "results: " + ", ".join(f"{out}/{name}" for name in names)
+
+
+def missing_extra(exc: ModuleNotFoundError) -> str:
+    """The one line for a peer whose package is not installed, naming the extra once."""
+    hint = "pip install 'senmp[bench]'"
+    return str(exc) if hint in str(exc) else f"{exc}: {hint}"
+
+
 class ResultWriter:
-    """``runs.csv`` (a row per finished run, written as it finishes) and ``summary.json``."""
+    """``runs.csv`` (a row per finished run, written as it finishes), ``summary.json`` and
+    ``table.md`` (:data:`FILES`)."""
+
+    FILES = ("runs.csv", "summary.json", "table.md")
 
     def __init__(self, out: Path | None) -> None:
         self.out = out

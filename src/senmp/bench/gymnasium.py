@@ -33,6 +33,9 @@ from senmp.bench.double_pole import (
     SeededMethod,
     add_output_arguments,
     format_table,
+    missing_extra,
+    plural,
+    results_line,
     run_seeded,
     run_senmp,
     summarise,
@@ -168,14 +171,14 @@ def methods(config: Config, runs: int, workers: int | None, peers: list[str],
 
 
 def describe(config: Config) -> str:
-    """One line on the env and its protocol, for the table's head."""
+    """One line on the env's protocol, for the table's head (which names the env already)."""
     from senmp.tasks.gymnasium import spaces
 
     system = gym_system(config)
     mark, steps = spaces.threshold(system), spaces.spec_steps(system)
     goal = ("no threshold" if mark is None else
             f"threshold {mark:g} mean return over {system.testepisodes} test episodes")
-    return f"{system.env}, {system.episodes} episodes of ≤ {steps} steps per evaluation, {goal}"
+    return f"{system.episodes} episodes of ≤ {steps} steps per evaluation, {goal}"
 
 
 def run_gymnasium_benchmark(
@@ -195,6 +198,7 @@ def run_gymnasium_benchmark(
         env, methods(config, runs, workers, list(peers or ()), options), seed0=seed0,
         writer=writer, report=report)
     summary = summarise(records, preset)
+    summary["generalisation_test"] = False  # the double pole's 625 starts: not an env's
     meta = {"started": started, "finished": time.strftime("%Y-%m-%d %H:%M:%S"), "env": env,
             "config": str(config.source), "runs": runs, "seed0": seed0, "workers": workers,
             "epochs": config.epochs, "peer_options": asdict(options),
@@ -251,8 +255,9 @@ def cmd_gymnasium(args: argparse.Namespace) -> int:
             state = "solved" if r.solved else "unsolved"
             if r.error:
                 state = f"stopped by an error ({r.error})"
-            print(f"{r.preset} {r.method} seed {r.seed}: {state}, {r.evaluations:,} evaluations, "
-                  f"{r.generations} generations, {r.wall_seconds:.2f} s", flush=True)
+            print(f"{r.preset} {r.method} seed {r.seed}: {state}, "
+                  f"{plural(r.evaluations, 'evaluation')}, {plural(r.generations, 'generation')}, "
+                  f"{r.wall_seconds:.2f} s", flush=True)
 
     out = None if args.no_save else args.out / args.env
     try:
@@ -262,9 +267,9 @@ def cmd_gymnasium(args: argparse.Namespace) -> int:
             report=report)
     except ModuleNotFoundError as exc:
         if exc.name in ("neat", "cma"):
-            raise BenchArgumentError(f"{exc} (pip install 'senmp[bench]')") from None
+            raise BenchArgumentError(missing_extra(exc)) from None
         raise
     print(format_table(summary))
     if out is not None:
-        print(f"results: {out}/runs.csv, {out}/summary.json")
+        print(results_line(out, ResultWriter.FILES))
     return 0
