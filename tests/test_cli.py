@@ -134,7 +134,64 @@ def test_a_non_terminal_gets_plain_lines_every_few_generations():
     assert lines[0].startswith("senmp: xor") and progress.COMPILING in lines[0]
     assert 5 <= len(lines) <= 25
     assert lines[-1].startswith("senmp: xor generation 100/100  best 1.996  mean 1.432")
-    assert "elapsed" in lines[-1] and "eta" in lines[-1]
+    assert "elapsed" in lines[-1] and "eta" in lines[-2]
+    assert "eta" not in lines[-1]  # the run is over: nothing left to estimate
+
+
+def test_an_early_solved_runs_last_plain_line_has_no_eta():
+    stream = io.StringIO()
+    p = progress.PlainProgress(1000, "xor", stream=stream)
+    for g in range(1, 24):
+        p.after_generation(SimpleNamespace(finished=g == 23, state={"solved": g == 23}),
+                           _result(g, solved=g == 23))
+    last = stream.getvalue().splitlines()[-1]
+    assert last.startswith("senmp: xor generation 23/1000") and last.endswith("  solved")
+    assert "eta" not in last and "elapsed" in last
+
+
+def test_the_bar_counts_generations_of_the_total_while_preparing():
+    from rich.console import Console
+
+    for start in (0, 500):
+        console = Console(width=100, file=io.StringIO(), force_terminal=False)
+        p = progress.RichProgress(1000, "xor", start=start, console=console)
+        try:
+            out = Console(width=100, file=io.StringIO(), force_terminal=False)
+            out.print(p.bar.make_tasks_table(p.bar.tasks))
+        finally:
+            p.stop()
+        text = out.file.getvalue()
+        assert progress.COMPILING in text and f" {start}/1000 " in text and "?" not in text
+
+
+def test_the_bar_does_not_flip_between_statistics_from_one_update_to_the_next():
+    """At 80 columns the mean's width varies (917 / 917.3) and a run with
+    stopifoptimal='false' solves in some generations only: the statistics shown must not
+    alternate with them. A statistic that gave way stays away, and "solved" stays once the
+    run is solved."""
+    from rich.console import Console
+
+    console = Console(width=80, file=io.StringIO(), force_terminal=False)
+    p = progress.RichProgress(1000, "xor", console=console)
+    shown = []
+    try:
+        for g in range(1, 41):
+            row = {"best_fitness": 1000.0, "mean_fitness": 917.0 if g % 2 else 917.25,
+                   "mean_diameter": 0.5}
+            solved = g >= 10 and g % 3 == 0
+            run = SimpleNamespace(finished=False, state={"solved": g >= 10 and g >= 12})
+            p.after_generation(run, SimpleNamespace(generation=g, evaluations=24 * g, row=row,
+                                                    solution_index=0 if solved else None))
+            out = Console(width=80, file=io.StringIO(), force_terminal=False)
+            out.print(p.bar.make_tasks_table(p.bar.tasks))
+            words = out.file.getvalue().split()
+            shown.append(tuple(w for w in ("best", "solved", "mean", "diameter", "evaluations")
+                               if w in words))
+    finally:
+        p.stop()
+    changes = [i for i in range(1, len(shown)) if shown[i] != shown[i - 1]]
+    assert len(changes) <= 2, shown
+    assert shown[-1][:2] == ("best", "solved") and all("solved" in s for s in shown[11:])
 
 
 def test_the_summary_says_which_best_and_prints_no_none():

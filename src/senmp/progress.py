@@ -1,8 +1,9 @@
 """What a run shows while it runs, and the summary it prints at the end.
 
 On a terminal: a Rich bar that keeps the generation count, elapsed time and ETA at any width
-(the fitness statistics shrink or go first) and says "preparing kernels…" until the first
-generation of this process is evaluated. Elsewhere (CI logs, ``nohup``, SLURM: stderr is not a
+(the fitness statistics go first, and one that gave way stays away, so the line does not flip
+from one update to the next) and says "preparing kernels…" until the first generation of this
+process is evaluated. Elsewhere (CI logs, ``nohup``, SLURM: stderr is not a
 terminal): one plain ``senmp:`` line every few generations or seconds.
 """
 
@@ -63,17 +64,35 @@ class _Rate:
         return per * max(0, self.total - generation)
 
 
+def stats_parts(row: dict[str, Any], evaluations: int, solved: bool = False) -> list[str]:
+    """The generation's statistics in the order they give way when room is short: the best
+    fitness, then whether the run is solved, then the mean, diameter and evaluations."""
+    return [f"best {row['best_fitness']:.4g}", *(["solved"] if solved else []),
+            f"mean {row['mean_fitness']:.4g}", f"diameter {row['mean_diameter']:.3g}",
+            f"evaluations {evaluations:,}"]
+
+
+def fitting(parts: list[str], width: int) -> int:
+    """How many of ``parts``, joined by two spaces, fit in ``width`` characters."""
+    used = -2
+    for n, part in enumerate(parts):
+        used += 2 + len(part)
+        if used > width:
+            return n
+    return len(parts)
+
+
 def stats_text(row: dict[str, Any], evaluations: int, width: int) -> str:
     """The generation's statistics, as many as fit in ``width`` characters."""
-    parts = [f"best {row['best_fitness']:.4g}", f"mean {row['mean_fitness']:.4g}",
-             f"diameter {row['mean_diameter']:.3g}", f"evaluations {evaluations:,}"]
-    text = ""
-    for part in parts:
-        candidate = f"{text}  {part}" if text else part
-        if len(candidate) > width:
-            break
-        text = candidate
-    return text
+    parts = stats_parts(row, evaluations)
+    return "  ".join(parts[:fitting(parts, width)])
+
+
+def run_solved(run: Any, result: Any) -> bool:
+    """Whether the run has been solved by this generation (it stays so: a run with
+    ``stopifoptimal='false'`` goes on, and its later generations need not solve again)."""
+    state = getattr(run, "state", None)
+    return bool(state and state.get("solved")) or result.solution_index is not None
 
 
 class RichProgress:
@@ -83,33 +102,41 @@ class RichProgress:
 
     def __init__(self, total: int, title: str, start: int = 0, console: Any = None) -> None:
         from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn
+        from rich.progress import BarColumn, TextColumn, TimeElapsedColumn
         from rich.progress import Progress as Bar
 
         self.console = console or Console(stderr=True)
         self.rate = _Rate(total)
         self.total = total
+        self.dropped: tuple[int, set[str]] = (-1, set())  # (room, statistics given way)
         self.bar = Bar(
-            TextColumn("[bold]{task.description}"), BarColumn(bar_width=16), MofNCompleteColumn(),
+            TextColumn("[bold]{task.description}"), BarColumn(bar_width=16),
+            TextColumn("{task.completed:.0f}/{task.fields[of]}"),  # never "0/?" while preparing
             TimeElapsedColumn(), TextColumn("eta {task.fields[eta]}"),
             TextColumn("{task.fields[stats]}"), console=self.console, transient=False,
         )
         self.task_id = self.bar.add_task(title, total=None, completed=start, eta="—",
-                                         stats=COMPILING)
+                                         stats=COMPILING, of=total)
         self.bar.start()
 
     def after_generation(self, run: Any, result: Any) -> None:
         self.rate.seen(result.generation)
         room = max(0, self.console.width - self.FIXED - len(self.bar.tasks[0].description))
-        stats = stats_text(result.row, result.evaluations, room)
-        if result.solution_index is not None and len(stats) + 8 <= room:
-            stats += "  [green]solved"
+        if self.dropped[0] != room:
+            self.dropped = (room, set())
+        gone = self.dropped[1]  # a statistic that once gave way stays away: no flicker
+        parts = [p for p in stats_parts(result.row, result.evaluations, run_solved(run, result))
+                 if p.split()[0] not in gone]
+        n = fitting(parts, room)
+        gone.update(p.split()[0] for p in parts[n:])
+        stats = "  ".join("[green]solved[/green]" if p == "solved" else p for p in parts[:n])
         self.bar.update(self.task_id, total=self.total, completed=result.generation,
                         eta=clock(self.rate.eta(result.generation)), stats=stats)
 
     def end_of_run(self, run: Any, summary: dict[str, Any]) -> None:
         self.bar.update(self.task_id, total=summary["generations"],
-                        completed=summary["generations"], eta=clock(0))
+                        completed=summary["generations"], eta=clock(0),
+                        of=summary["generations"])
         self.bar.stop()
 
     def stop(self) -> None:
@@ -141,11 +168,11 @@ class PlainProgress:
         if not (first or due or run.finished):
             return
         self.last = (g, time.perf_counter())
-        solved = "  solved" if result.solution_index is not None else ""
+        solved = "  solved" if run_solved(run, result) else ""
+        eta = "" if run.finished else f" eta {clock(self.rate.eta(g))}"  # none at the end
         self._line(f"{self.title} generation {g}/{self.total}  "
                    f"{stats_text(result.row, result.evaluations, 200)}  "
-                   f"elapsed {clock(self.rate.elapsed())} "
-                   f"eta {clock(self.rate.eta(g))}{solved}")
+                   f"elapsed {clock(self.rate.elapsed())}{eta}{solved}")
 
     def end_of_run(self, run: Any, summary: dict[str, Any]) -> None:
         pass
