@@ -5,8 +5,9 @@ parser, including the blocks that never run (``no-run``, ``slow``) and inline co
   an inline span may name the subcommand without ``senmp`` (``run --from``);
 - a command of a code block without placeholders (``FILE``, ``RUN_DIR``, ``$s``, ``…``,
   ``[…]``) parses as written, values included;
-- a synopsis — a code-block line ``senmp CMD … [--option …]`` with its indented continuation
-  lines — lists exactly the subcommand's options.
+- a synopsis — a line ``senmp CMD … [--option …]`` (in a code block with its indented
+  continuation lines, or an inline span) — lists every option of the subcommand; an example
+  that shows only some options writes them without brackets.
 
 The parser is built with :func:`senmp.cli.build_parser`; nothing is run.
 """
@@ -88,7 +89,8 @@ def commands(path: Path, text: str | None = None) -> list[Command]:
                     if " -" not in span:
                         continue  # a subcommand's name in prose ("plot writes …")
                     span = "senmp " + span
-                found.append(Command(_where(path, n), span, "inline"))
+                found.append(Command(_where(path, n), span,
+                                     "synopsis" if "[-" in span else "inline"))
     return found
 
 
