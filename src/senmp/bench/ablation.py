@@ -32,6 +32,8 @@ from senmp.bench.double_pole import (
     _stats,
     add_output_arguments,
     default_examples,
+    plural,
+    results_line,
     runs_count,
 )
 from senmp.config import Config, config_to_xml, loads_config
@@ -143,6 +145,10 @@ def ablation_table(preset: Preset, variants: Sequence[Variant], records: Sequenc
     return "\n".join(lines)
 
 
+RESULT_FILES = ("runs.csv", "table.md", "summary.json")
+"""What :func:`write_results` writes."""
+
+
 def write_results(out: Path, preset: Preset, variants: Sequence[Variant],
                   records: Sequence[RunRecord], meta: dict[str, Any]) -> None:
     """``runs.csv``, ``table.md`` and ``summary.json``, each replaced whole (an old file
@@ -181,8 +187,8 @@ def cmd_ablation(args: Any) -> int:
             writer.add(r)
             if not args.quiet:
                 state = "solved" if r.solved else "unsolved"
-                print(f"{r.method} seed {r.seed}: {state}, {r.evaluations:,} evaluations",
-                      flush=True)
+                print(f"{r.method} seed {r.seed}: {state}, "
+                      f"{plural(r.evaluations, 'evaluation')}", flush=True)
 
         variants, records = run_ablation(preset, levers, runs=args.runs, seed0=args.seed0,
                                          workers=workers, epochs=args.epochs,
@@ -194,7 +200,7 @@ def cmd_ablation(args: Any) -> int:
             write_results(out, preset, variants, records, {
                 "started": started, "wall_seconds": round(elapsed, 1), "runs": args.runs,
                 "seed0": args.seed0, "workers": workers, "levers": levers})
-            print(f"results: {out}/table.md, {out}/runs.csv")
+            print(results_line(out, RESULT_FILES))
     return 0
 
 
