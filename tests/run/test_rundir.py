@@ -335,18 +335,18 @@ def test_failed_write_is_one_line_and_the_run_resumes(xor, tmp_path, monkeypatch
     state = {"g": 0}
     append, atomic = records_module._append_bytes, records_module.atomic_write_bytes
 
-    def failing_append(path: Path, data: bytes) -> None:
+    def failing_append(path: Path, data: bytes, seen):
         if path.name == "ensembles.f64":
             state["g"] += 1
         if path.name == target and state["g"] == 6:  # a partial write, then the error
-            append(path, data[: len(data) // 2])
+            append(path, data[: len(data) // 2], seen)
             raise OSError(code, os.strerror(code))
-        append(path, data)
+        return append(path, data, seen)
 
-    def failing_atomic(path: Path, data: bytes) -> None:
+    def failing_atomic(path: Path, data: bytes):
         if path.name == target and state["g"] == 6:
             raise OSError(code, os.strerror(code))
-        atomic(path, data)
+        return atomic(path, data)
 
     monkeypatch.setattr(records_module, "_append_bytes", failing_append)
     monkeypatch.setattr(records_module, "atomic_write_bytes", failing_atomic)
@@ -395,7 +395,7 @@ def test_read_only_records_on_resume_are_one_line(xor, tmp_path, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         Run(xor, seed=2, out=d, hooks=[_StopAt(3)]).run()
 
-    def read_only(path, data):
+    def read_only(path, data, seen):
         raise PermissionError(errno.EACCES, "Permission denied")
 
     monkeypatch.setattr(records_module, "_append_bytes", read_only)

@@ -7,6 +7,12 @@ and blocks written after it are cut off, so the files always agree with the chec
 process at a time owns a directory (:class:`~senmp.run.lock.DirectoryLock`); a write that fails
 (disk full, file-size limit, permissions) is a :class:`RunError` saying that the run can be
 resumed, and leaves the directory as its last checkpoint describes it.
+
+The owner remembers the identity (device, inode), size and modification time of every file it
+wrote and checks them, and its lock, before each write: a record removed, replaced, cut or
+written to by another process, a lost ``.lock`` or a moved directory stops the run with one
+line before it writes anything more. Readers (:func:`load_run`) of a directory whose owner is
+alive take the generations complete in every record and counted by the checkpoint.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import csv
 import io
 import json
 import os
+import re
 import secrets
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -41,6 +48,10 @@ BASE_COLUMNS = ("generation", "evaluations", "best_fitness", "mean_fitness", "mi
                 "mean_diameter")
 LOGS = {"node_outputs": "node_outputs.f64", "action_potentials": "action_potentials.f64"}
 CHECKPOINT_KEYS = ("search_header", "run_header", "task_header")
+ATOMIC_FILES = (CONFIG, GENERATIONS, RECORDS, CHECKPOINT, SUMMARY)
+"""Files of a run directory replaced atomically, through a temporary ``.NAME.<12 hex>``."""
+_TEMPORARY = re.compile(
+    r"\.(" + "|".join(map(re.escape, ATOMIC_FILES)) + r")\.[0-9a-f]{12}")
 
 
 def log_file(name: str) -> str:
@@ -60,8 +71,9 @@ def _temp_file(path: Path) -> tuple[int, Path]:
             continue
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` so that readers see the old file or the new one, never half.
+def atomic_write_bytes(path: Path, data: bytes) -> os.stat_result:
+    """Write ``data`` to ``path`` so that readers see the old file or the new one, never half;
+    the written file's ``stat`` (what its writer may later check it against).
 
     (Atomic against a crash of the process; no fsync, which would cost more than a whole XOR
     generation.)
@@ -70,20 +82,60 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+            fh.flush()
+            written = os.fstat(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+    return written
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_bytes(path, text.encode())
+def atomic_write_text(path: Path, text: str) -> os.stat_result:
+    return atomic_write_bytes(path, text.encode())
 
 
-def _append_bytes(path: Path, data: bytes) -> None:
-    """Append ``data`` to ``path`` (every record append goes through here)."""
-    with open(path, "ab") as fh:
+_Identity = tuple[int, int, int, int]  # st_dev, st_ino, st_size, st_mtime_ns
+
+
+def _identity(st: os.stat_result) -> _Identity:
+    return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns
+
+
+class _Changed(Exception):
+    """A record that is not as its writer left it (how, in words)."""
+
+
+def _append_bytes(path: Path, data: bytes, seen: _Identity | None) -> os.stat_result:
+    """Append ``data`` to ``path``, the very file ``seen`` describes (a new file if ``seen``
+    is None); the file's ``stat`` after (every record append goes through here)."""
+    flags = os.O_WRONLY | os.O_APPEND | os.O_CLOEXEC
+    try:
+        fd = os.open(path, flags if seen else flags | os.O_CREAT | os.O_EXCL, 0o666)
+    except FileNotFoundError:
+        raise _Changed("was removed") from None
+    except FileExistsError:
+        raise _Changed("appeared, written by another process") from None
+    with os.fdopen(fd, "wb") as fh:
+        change = _change(seen, os.fstat(fd)) if seen else None
+        if change:
+            raise _Changed(change)
         fh.write(data)
+        fh.flush()
+        return os.fstat(fd)
+
+
+def _change(seen: _Identity, st: os.stat_result) -> str | None:
+    """How the file now ``st`` differs from the one its writer left (None: not at all)."""
+    now = _identity(st)
+    if now[:2] != seen[:2]:
+        return "was replaced by another file"
+    if now[2] != seen[2]:
+        return (f"changed size ({now[2]:,} bytes where this run left {seen[2]:,}: cut or "
+                f"written to by another process)")
+    if now[3] != seen[3]:
+        return "was written to by another process"
+    return None
 
 
 def _csv_line(values: list[Any]) -> bytes:
@@ -99,6 +151,7 @@ class RunDirectory:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.lock: DirectoryLock | None = None
+        self._seen: dict[str, _Identity] = {}  # file -> as this owner last left it
 
     @classmethod
     def create(cls, path: str | Path, config: Config) -> RunDirectory:
@@ -117,7 +170,8 @@ class RunDirectory:
             if out._entries():  # filled by another process since we looked
                 out._refuse_not_empty()
             with out._failing(f"cannot write {CONFIG}"):
-                atomic_write_text(out.path / CONFIG, config_to_xml(config))
+                out._seen[CONFIG] = _identity(
+                    atomic_write_text(out.path / CONFIG, config_to_xml(config)))
         except BaseException:
             out.close()
             raise
@@ -134,7 +188,22 @@ class RunDirectory:
             if not (out.path / CONFIG).is_file():
                 raise RunError(f"{out.path}: not a run directory (no {CONFIG})")
         out.acquire()
+        try:
+            with out._failing("cannot remove stale temporary files", resumable=True):
+                out._remove_temporaries()
+        except BaseException:
+            out.close()
+            raise
         return out
+
+    def _remove_temporaries(self) -> None:
+        """Remove the temporary files of atomic writes that a killed owner left (only names
+        this module makes, only while owning the directory)."""
+        assert self.lock is not None
+        with os.scandir(self.path) as entries:
+            for entry in entries:
+                if _TEMPORARY.fullmatch(entry.name) and entry.is_file(follow_symlinks=False):
+                    os.unlink(entry.path)
 
     def acquire(self) -> None:
         """Own the directory (:class:`RunError` naming the holder's pid if another process
@@ -179,23 +248,70 @@ class RunDirectory:
     def append(self, row: dict[str, float], population: np.ndarray, fitness: np.ndarray,
                logs: dict[str, np.ndarray] | None = None) -> None:
         """Append one evaluated generation (before the checkpoint that makes it count)."""
+        self.verify()
         blocks = {ENSEMBLES: population, FITNESS: fitness}
         blocks.update({log_file(k): arr for k, arr in (logs or {}).items()})
-        rec = self.path / RECORDS
-        if not rec.exists():  # first, so that a cut-back knows every block file
+        if RECORDS not in self._seen:  # first, so that a cut-back knows every block file
             shapes = {name: list(np.shape(arr)) for name, arr in blocks.items()}
             with self._failing("cannot write", RECORDS, resumable=True):
-                atomic_write_text(rec, json.dumps({"dtype": "float64", "order": "C",
-                                                   "block_shapes": shapes}, indent=2))
+                self._seen[RECORDS] = _identity(atomic_write_text(
+                    self.path / RECORDS,
+                    json.dumps({"dtype": "float64", "order": "C", "block_shapes": shapes},
+                               indent=2)))
         for name, arr in blocks.items():
             with self._failing("cannot append", name, resumable=True):
-                _append_bytes(self.path / name,
-                              np.ascontiguousarray(arr, dtype=np.float64).tobytes())
-        csv_path = self.path / GENERATIONS
+                self._append(name, np.ascontiguousarray(arr, dtype=np.float64).tobytes())
         with self._failing("cannot append", GENERATIONS, resumable=True):
-            new = not csv_path.exists() or csv_path.stat().st_size == 0
-            header = _csv_line(list(row)) if new else b""
-            _append_bytes(csv_path, header + _csv_line([_fmt(v) for v in row.values()]))
+            header = b"" if GENERATIONS in self._seen else _csv_line(list(row))
+            self._append(GENERATIONS, header + _csv_line([_fmt(v) for v in row.values()]))
+
+    def _append(self, name: str, data: bytes) -> None:
+        try:
+            st = _append_bytes(self.path / name, data, self._seen.get(name))
+        except _Changed as exc:
+            raise self._lost(name, str(exc)) from None
+        self._seen[name] = _identity(st)
+
+    # -- the directory is still the one this owner locked --------------------------------------
+    def verify(self) -> None:
+        """Raise :class:`RunError` (one line) if the directory, its lock or a file this owner
+        wrote is no longer as it left them: removed, replaced, moved, cut or written to."""
+        if self.lock is not None:
+            try:
+                self.lock.verify()
+            except RunError as exc:
+                raise RunError(f"{exc}; {self._stopped()}") from None
+        for name, seen in self._seen.items():
+            try:
+                st = os.stat(self.path / name)
+            except FileNotFoundError:
+                raise self._lost(name, "was removed") from None
+            except OSError as exc:
+                raise self._lost(name, f"cannot be checked ({exc.strerror})") from None
+            change = _change(seen, st)
+            if change:
+                raise self._lost(name, change)
+
+    def _lost(self, name: str, what: str) -> RunError:
+        return RunError(f"{self.path / name}: {what} under the running run; "
+                        f"{self._stopped()}")
+
+    def _stopped(self) -> str:
+        return (f"the run stopped without writing more: its records agree with its last "
+                f"checkpoint wherever they now are (resume with: senmp resume {self.path}, "
+                f"once the directory is whole and no other process owns it)")
+
+    def take_stock(self) -> None:
+        """Remember the record files as they are now (after a resume has cut them back): the
+        owner checks them against this before each write."""
+        names = (CONFIG, GENERATIONS, RECORDS, CHECKPOINT, SUMMARY, ENSEMBLES, FITNESS,
+                 *self._block_shapes())
+        with self._failing("cannot read the records", resumable=True):
+            for name in dict.fromkeys(names):
+                try:
+                    self._seen[name] = _identity(os.stat(self.path / name))
+                except FileNotFoundError:
+                    self._seen.pop(name, None)
 
     def _block_shapes(self) -> dict[str, list[int]]:
         rec = self.path / RECORDS
@@ -230,6 +346,7 @@ class RunDirectory:
         """Cut records back to the first ``generations`` generations (resume after a crash)."""
         with self._failing("cannot cut the records back", resumable=True):
             self._truncate(generations)
+        self.take_stock()
 
     def _truncate(self, generations: int) -> None:
         shapes = self._block_shapes()
@@ -275,8 +392,10 @@ class RunDirectory:
         arrays["task_header"] = np.array(json.dumps(scalars))
         buf = io.BytesIO()
         np.savez(buf, **arrays)
+        self.verify()
         with self._failing("cannot write", CHECKPOINT, resumable=True):
-            atomic_write_bytes(self.path / CHECKPOINT, buf.getvalue())
+            self._seen[CHECKPOINT] = _identity(
+                atomic_write_bytes(self.path / CHECKPOINT, buf.getvalue()))
 
     def has_checkpoint(self) -> bool:
         return (self.path / CHECKPOINT).exists()
@@ -320,8 +439,10 @@ class RunDirectory:
         return search, run, task, config
 
     def write_summary(self, summary: dict[str, Any]) -> None:
+        self.verify()
         with self._failing("cannot write", SUMMARY, resumable=True):
-            atomic_write_text(self.path / SUMMARY, json.dumps(summary, indent=2) + "\n")
+            self._seen[SUMMARY] = _identity(
+                atomic_write_text(self.path / SUMMARY, json.dumps(summary, indent=2) + "\n"))
 
     def check_config(self, stored: str) -> Config:
         """The configuration in ``config.xml``, if it resolves to ``stored`` (the one the run
