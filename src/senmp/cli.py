@@ -146,12 +146,19 @@ def cmd_run(args: argparse.Namespace) -> int:
     initial = None
     task_state = None
     if args.from_run:
+        from senmp.model.genome import gene_problem
         from senmp.run.records import RunDirectory, load_run
 
         previous = load_run(args.from_run)
         if len(previous.ensembles) == 0:
             raise SenmpError(f"{args.from_run}: the run has no evaluated generation to start from")
         initial = np.array(previous.ensembles[-1])
+        problem = gene_problem(initial)
+        if problem is not None:
+            raise SenmpError(f"{Path(args.from_run) / 'ensembles.f64'}: generation "
+                             f"{len(previous.ensembles)} (the last recorded), {problem}; "
+                             f"--from starts only from an ensemble that a search could have "
+                             f"made")
         task_state = RunDirectory(args.from_run).read_checkpoint()[2]
     run = _new_run(task_state, config=config, seed=seed, out=out, workers=args.workers,
                    backend=args.backend, initial_population=initial)

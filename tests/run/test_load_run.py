@@ -14,6 +14,7 @@ import pytest
 
 from senmp.config import load_config
 from senmp.errors import ConfigError, RunError
+from senmp.model.genome import population_sha256
 from senmp.run import Run, load_run
 from senmp.run.records import ENSEMBLES, FITNESS, GENERATIONS, RECORDS, SUMMARY
 
@@ -89,6 +90,7 @@ def test_an_unreadable_config_names_the_file(run_dir, damage) -> None:
 # -- generations.csv --------------------------------------------------------------------------
 @pytest.mark.parametrize("cut", [1, 25, "non-number", "short row"])
 def test_a_last_row_cut_mid_write_is_left_out_with_a_note(run_dir, cut) -> None:
+    (run_dir / SUMMARY).unlink()  # a run stopped while writing: it wrote no summary
     lines = csv_lines(run_dir)
     if isinstance(cut, int):  # bytes lost at the end: a row without its line end
         lines[-1] = lines[-1][:-cut]
@@ -152,6 +154,7 @@ def test_a_run_stopped_in_its_first_generation_has_no_generation(run_dir) -> Non
     (FITNESS, 2 * NETWORKS * 8 + 8),  # stopped while writing the last fitness
 ])
 def test_a_last_generation_missing_from_a_raw_file_is_left_out(run_dir, name, size) -> None:
+    (run_dir / SUMMARY).unlink()  # a run stopped while writing: it wrote no summary
     os.truncate(run_dir / name, size)
     record = load_run(run_dir)
     assert len(record.ensembles) == len(record.fitness) == GENERATIONS_RUN - 1
@@ -228,6 +231,44 @@ def test_an_empty_or_garbled_summary_is_refused(run_dir, text, words) -> None:
     assert "remove it" in message
 
 
+@pytest.mark.parametrize(("key", "value", "words"), [
+    ("generations", 99999, "'generations' is 99,999, but the records hold 3"),
+    ("generations", 2, "'generations' is 2, but the records hold 3"),
+    ("solved_generation", 99999, "'solved_generation' is 99,999, but the run has generations 1–3"),
+    ("solved_generation", 0, "'solved_generation' is 0"),
+    ("evaluations", 7, "'evaluations' is 7, but generations.csv ends at 72"),
+    ("solved_evaluations", 5, "'solved_evaluations' is 5 but no 'solved_generation'"),
+    ("epochs", 2, "'epochs' is 2, but the run has 3 generations"),
+    ("seed", 8, "'seed' is 8, but config.xml gives 1"),
+    ("population_size", 12, "'population_size' is 12, but config.xml gives 24"),
+    ("system", "dpvsystem", "'system' is \"dpvsystem\""),
+    ("best_fitness", 1e9, "'best_fitness' is 1000000000.0"),
+    ("solved", "yes", "'solved' must be true or false"),
+    ("milestones", {"perfect_network": 99}, "milestone 'perfect_network' at generation 99"),
+    ("final_population_sha256", "0" * 64, "'final_population_sha256' is not the hash"),
+])
+def test_a_summary_that_does_not_fit_the_records_is_refused(run_dir, key, value, words) -> None:
+    summary = json.loads((run_dir / SUMMARY).read_text())
+    summary.update({key: value, **({"solved": False, "solved_generation": None}
+                                   if key == "solved_evaluations" else {})})
+    (run_dir / SUMMARY).write_text(json.dumps(summary))
+    message = refused(run_dir, "summary.json", words)
+    assert "remove it to read the run as unfinished" in message
+
+
+def test_a_solved_summary_fits_the_generation_it_names(run_dir) -> None:
+    summary = json.loads((run_dir / SUMMARY).read_text())
+    summary.update(solved=True, solved_generation=2, solved_evaluations=30)
+    (run_dir / SUMMARY).write_text(json.dumps(summary))
+    assert load_run(run_dir).summary["solved_generation"] == 2  # evaluations 25–48
+    summary.update(solved_evaluations=49)
+    (run_dir / SUMMARY).write_text(json.dumps(summary))
+    refused(run_dir, "'solved_evaluations' is 49, but generation 2 holds evaluations 25–48")
+    summary.update(solved_evaluations=30, solved=False)
+    (run_dir / SUMMARY).write_text(json.dumps(summary))
+    refused(run_dir, "'solved' is false but 'solved_generation' is 2")
+
+
 # -- non-finite networks ----------------------------------------------------------------------
 def test_non_finite_networks_are_found_and_noted(run_dir) -> None:
     ens = np.memmap(run_dir / ENSEMBLES, dtype=np.float64, mode="r+",
@@ -239,6 +280,9 @@ def test_non_finite_networks_are_found_and_noted(run_dir) -> None:
                     shape=(GENERATIONS_RUN, NETWORKS))
     fit[0, 7] = np.nan
     fit.flush()
+    summary = json.loads((run_dir / SUMMARY).read_text())  # as a run with these genes ends
+    summary["final_population_sha256"] = population_sha256(ens[-1])
+    (run_dir / SUMMARY).write_text(json.dumps(summary))
     del ens, fit
     record = load_run(run_dir)
     finite = record.finite_networks()

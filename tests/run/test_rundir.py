@@ -169,7 +169,7 @@ def test_resume_of_a_held_directory_changes_nothing(xor, tmp_path, monkeypatch):
     finally:
         holder.communicate("")
     after = {p.name: p.read_bytes() for p in d.iterdir() if p.name != ".lock"}
-    assert after == before and len(load_run(d).generations["generation"]) == 5  # not cut
+    assert after == before and RunDirectory(d).recorded_generations() == 5  # not cut
 
 
 def test_a_run_holds_its_directory_until_it_ends(xor, tmp_path):
@@ -435,6 +435,12 @@ def _nan(pop):
     return pop
 
 
+def _negative_sigma(pop):
+    pop = pop.copy()
+    pop[5, 0, 5] = -1.0
+    return pop
+
+
 @pytest.mark.parametrize("change, message", [
     (lambda a: a.pop("run_header"), "checkpoint without run_header"),
     (lambda a: a.pop("search__population"), "search state cannot be restored"),
@@ -446,7 +452,8 @@ def _nan(pop):
     (_run_header(best_fitness=float("nan")), "'best_fitness' is nan"),
     (_population(lambda p: p[:12]), r"ensemble of shape \(12, 5, 6\)"),
     (_population(lambda p: p.astype(np.float32)), "dtype float32"),
-    (_population(_nan), "non-finite genes"),
+    (_population(_nan), "network 4, neuron 2: gene phase is nan .genes must be finite"),
+    (_population(_negative_sigma), "network 6, neuron 1: gene sigma2x2 is -1.0 .2σ² must be > 0"),
     (lambda a: a.update(search_header=np.array("{}")), "search state cannot be restored"),
     (lambda a: a.update(run_header=np.array("[1]")), "headers are not JSON objects"),
     (lambda a: a.update(config=np.array("<controller/>")), "damaged stored configuration"),

@@ -4,6 +4,7 @@ temporary files."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -209,6 +210,37 @@ def test_a_directory_changed_under_its_owner_stops_the_run(tmp_path, xor, case):
         assert (where / "ensembles.f64").read_bytes() == (tmp_path / "w/ensembles.f64").read_bytes()
 
 
+# -- 4. readers of a running run take a consistent snapshot ----------------------------------
+def test_readers_of_a_running_run_see_the_generations_so_far(tmp_path, capsys):
+    from senmp.cli import main
+
+    d = tmp_path / "live"
+    proc = _running(d, rows=10)
+    seen = []
+    capsys.readouterr()
+    try:
+        assert owner_alive(d)
+        deadline = time.time() + 2.5
+        while time.time() < deadline:
+            rec = load_run(d)  # while the owner appends (a few ms a generation)
+            g = len(rec.generations["generation"])
+            assert rec.generations["generation"].tolist() == list(range(1, g + 1))
+            assert rec.ensembles.shape[0] == rec.fitness.shape[0] == g and not rec.notes
+            assert rec.summary == {} and rec.finite_networks().all()
+            seen.append(g)
+        for argv in (["plot", str(d), "--format", "png", "--generations", "1", "--out",
+                      str(tmp_path / "fig")],
+                     ["run", str(XOR), "--from", str(d), "--epochs", "2", "--seed", "1",
+                      "--out", str(tmp_path / "from"), "--quiet"]):
+            assert main(argv) == 0, capsys.readouterr().err
+        assert owner_alive(d)
+    finally:
+        code, err = _stop(proc)
+    assert code == 130, err
+    assert len(seen) > 10 and seen == sorted(seen) and seen[-1] > seen[0]
+    assert not owner_alive(d) and _whole(d) >= seen[-1]
+
+
 # -- 11. a resume removes the temporary files a killed owner left -----------------------------
 OURS = (".checkpoint.npz.0123456789ab", ".generations.csv.abcdef012345",
         ".summary.json.aaaaaaaaaaaa", ".records.json.000000000000", ".config.xml.fedcba987654")
@@ -238,3 +270,35 @@ def test_resume_removes_stale_temporary_files_and_only_those(tmp_path, xor):
     assert not any((d / name).exists() for name in OURS)
     assert all((d / name).exists() for name in NOT_OURS)
     assert (d / ".summary.json.0123456789ab").is_dir()
+
+
+# -- 13. run --from checks its source ensemble like a checkpoint -------------------------------
+@pytest.mark.parametrize(("gene", "value", "words"), [
+    (0, float("nan"), "gene x is nan (genes must be finite)"),
+    (3, float("inf"), "gene feedback is inf (genes must be finite)"),
+    (5, -1.0, "gene sigma2x2 is -1.0 (2σ² must be > 0)"),
+    (5, 0.0, "gene sigma2x2 is 0.0 (2σ² must be > 0)"),
+])
+def test_run_from_an_invalid_last_ensemble_is_one_line(tmp_path, xor, capsys, gene, value, words):
+    import numpy as np
+
+    from senmp.cli import main
+    from senmp.model.genome import population_sha256
+
+    src = tmp_path / "src"
+    Run(xor, seed=5, out=src).run(3)
+    ens = np.memmap(src / "ensembles.f64", dtype=np.float64, mode="r+", shape=(3, 24, 5, 6))
+    ens[2, 7, 1, gene] = value
+    ens.flush()
+    summary = json.loads((src / "summary.json").read_text())  # as if the run had ended so
+    summary["final_population_sha256"] = population_sha256(ens[-1])
+    (src / "summary.json").write_text(json.dumps(summary))
+    out = tmp_path / "new"
+    capsys.readouterr()  # only what the command says
+    assert main(["run", str(XOR), "--from", str(src), "--out", str(out), "--quiet"]) == 2
+    err = _one_line(capsys.readouterr().err)
+    assert f"{src / 'ensembles.f64'}: generation 3" in err and "network 8, neuron 2" in err
+    assert words in err and not out.exists()
+    with pytest.raises(RunError, match="the initial ensemble: network 8, neuron 2") as info:
+        Run(xor, seed=1, initial_population=np.array(ens[-1]))  # the library's way
+    assert words in str(info.value)

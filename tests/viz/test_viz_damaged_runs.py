@@ -5,6 +5,7 @@ unfinished generation and non-finite networks are left out with a note."""
 from __future__ import annotations
 
 import errno
+import json
 import os
 import shutil
 from pathlib import Path
@@ -15,6 +16,7 @@ from viz_checks import assert_sensible_image
 
 from senmp.cli import main
 from senmp.config import load_config
+from senmp.model.genome import population_sha256
 from senmp.run import Run, load_run
 from senmp.viz import runs as vr
 
@@ -57,6 +59,9 @@ def set_genes(run_dir: Path, index: tuple, value: float) -> None:
     ens = np.memmap(run_dir / "ensembles.f64", dtype=np.float64, mode="r+", shape=SHAPE)
     ens[index] = value
     ens.flush()
+    summary = json.loads((run_dir / "summary.json").read_text())  # as a run with them ends
+    summary["final_population_sha256"] = population_sha256(ens[-1])
+    (run_dir / "summary.json").write_text(json.dumps(summary))
 
 
 # -- the run directory ------------------------------------------------------------------------

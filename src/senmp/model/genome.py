@@ -65,3 +65,17 @@ def population_sha256(population: np.ndarray) -> str:
     import hashlib
 
     return hashlib.sha256(np.ascontiguousarray(population, dtype=np.float64).tobytes()).hexdigest()
+
+
+def gene_problem(population: np.ndarray) -> str | None:
+    """What makes ``population`` (``(N, n, 6)``) an ensemble no search makes: its first
+    non-finite gene, or a ``2σ²`` that is not > 0; None for a sound one."""
+    pop = np.asarray(population, dtype=np.float64)
+    for bad, rule in ((~np.isfinite(pop), "genes must be finite"),
+                      (np.isfinite(pop) & (np.arange(N_GENES) == SIGMA) & ~(pop > 0),
+                       "2σ² must be > 0")):
+        if bad.any():
+            k, j, gene = (int(i) for i in np.argwhere(bad)[0])
+            return (f"network {k + 1}, neuron {j + 1}: gene {GENE_NAMES[gene]} is "
+                    f"{float(pop[k, j, gene])!r} ({rule})")
+    return None

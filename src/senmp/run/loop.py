@@ -17,7 +17,7 @@ import numpy as np
 from senmp import __version__, interrupts
 from senmp.config import Config, config_to_xml
 from senmp.errors import RunError
-from senmp.model.genome import diameters, population_sha256
+from senmp.model.genome import diameters, gene_problem, population_sha256
 from senmp.model.network import NetworkSpec
 from senmp.run.evaluators import Evaluator, make_evaluator
 from senmp.run.records import CHECKPOINT, LOGS, SUMMARY, RunDirectory
@@ -110,6 +110,10 @@ class Run:
             if initial_population.shape != expected:
                 raise RunError(f"the initial ensemble has shape {initial_population.shape}, "
                                f"this configuration needs {expected}")
+            problem = gene_problem(initial_population)
+            if problem is not None:
+                raise RunError(f"the initial ensemble: {problem}; a run starts only from an "
+                               f"ensemble that a search could have made")
         self.search: Search = make_search(self.config, self.spec, seed, initial_population)
         self.config_xml = config_to_xml(self.config)
         self.directory = _directory
@@ -386,8 +390,9 @@ def _search_from_state(where: Path, state: dict[str, Any], run: Run) -> Search:
     if pop.dtype != np.float64 or pop.shape != expected:
         raise _bad_checkpoint(where, f"ensemble of shape {pop.shape} and dtype {pop.dtype}, "
                                      f"this configuration needs {expected} float64")
-    if not np.isfinite(pop).all():
-        raise _bad_checkpoint(where, "the ensemble holds non-finite genes")
+    problem = gene_problem(pop)
+    if problem is not None:
+        raise _bad_checkpoint(where, f"the ensemble holds an invalid gene ({problem})")
     params = getattr(search, "params", None)
     if params is not None and params != mutation_params(run.config):
         raise _bad_checkpoint(where, "search parameters differ from the configuration's")

@@ -21,6 +21,7 @@ import contextlib
 import csv
 import io
 import json
+import math
 import os
 import re
 import secrets
@@ -34,8 +35,9 @@ import numpy as np
 from senmp.config import Config, config_to_xml, load_config, loads_config
 from senmp.config.xmltree import Node, parse_xml
 from senmp.errors import ConfigError, RunError
+from senmp.model.genome import population_sha256
 from senmp.model.network import NetworkSpec
-from senmp.run.lock import LOCK_FILE, DirectoryLock
+from senmp.run.lock import LOCK_FILE, DirectoryLock, owner_alive
 
 CONFIG = "config.xml"
 GENERATIONS = "generations.csv"
@@ -585,11 +587,15 @@ def _read_blocks(path: Path, name: str, generations: int,
 
 
 def load_run(path: str | Path) -> RunRecord:
-    """Read a run directory (finished or not) written by :class:`RunDirectory`.
+    """Read a run directory (finished, stopped or running) written by :class:`RunDirectory`.
 
-    A run stopped while writing a generation leaves that generation in some files and not in
-    others: it is left out (and said in ``notes``). Any other damage, or a file that does not
-    fit the configuration, raises :class:`RunError` naming the file (and line) in one line.
+    It holds the generations complete in every record and counted by the checkpoint. While
+    a process owns the directory that is a snapshot of the run so far (records a step ahead
+    of one another are the owner at work). Without an owner, a run stopped while writing a
+    generation leaves that generation in some files and not in others: it is left out (and
+    said in ``notes``). Any other damage, a file that does not fit the configuration, or a
+    summary that does not fit the records, raises :class:`RunError` naming the file (and
+    line) in one line.
     """
     p = Path(path)
     _check_run_directory(p)
@@ -597,17 +603,34 @@ def load_run(path: str | Path) -> RunRecord:
     spec = NetworkSpec.from_config(config.network)
     notes: list[str] = []
     cut: list[str] = []
+    counted = _checkpoint_generation(p)  # first: the records are written before it
     generations = _read_generations(p / GENERATIONS, cut)
     shapes = _read_block_shapes(p, config.senmp.configs, spec.n)
-    count = _count_generations(p, len(generations.get("generation", [])), shapes, cut, notes)
+    count = _count_generations(p, len(generations.get("generation", [])), shapes, cut, notes,
+                               counted)
     generations = {k: v[:count] for k, v in generations.items()}
     ens = _read_blocks(p, ENSEMBLES, count, shapes[ENSEMBLES])
     fit = _read_blocks(p, FITNESS, count, shapes[FITNESS])
-    return RunRecord(path=p, config=config, spec=spec, summary=_read_summary(p / SUMMARY),
+    summary = _read_summary(p / SUMMARY)
+    if summary:
+        _check_summary(p / SUMMARY, summary, config, generations, ens)
+    return RunRecord(path=p, config=config, spec=spec, summary=summary,
                      generations=generations,
                      ensembles=ens if ens is not None else np.zeros((0, *shapes[ENSEMBLES])),
                      fitness=fit if fit is not None else np.zeros((0, *shapes[FITNESS])),
                      notes=notes, block_shapes=shapes)
+
+
+def _checkpoint_generation(p: Path) -> int | None:
+    """The generation the checkpoint counts (None without a readable checkpoint: readers do
+    not need one, resume checks it)."""
+    path = p / CHECKPOINT
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            generation = json.loads(str(z["run_header"])).get("generation")
+    except Exception:  # missing, damaged or foreign: the records alone say
+        return None
+    return generation if type(generation) is int and generation >= 0 else None
 
 
 # -- checks of load_run: one place for every reader (plot, report, animate, analysis) ----------
@@ -656,6 +679,74 @@ def _read_summary(path: Path) -> dict[str, Any]:
             raise RunError(f"{path}: '{key}' must be a whole number >= 0 or null, got "
                            f"{json.dumps(value)[:40]}; {remedy}")
     return summary
+
+
+def _check_summary(path: Path, summary: dict[str, Any], config: Config,
+                   generations: dict[str, np.ndarray], ensembles: np.ndarray | None) -> None:
+    """Refuse a summary that does not describe these records: a finished run writes it after
+    its last generation's records and checkpoint, so each field follows from them."""
+    remedy = "remove it to read the run as unfinished"
+
+    def bad(what: str) -> RunError:
+        return RunError(f"{path}: {what}; {remedy}")
+
+    g = len(generations.get("generation", []))
+    evals = generations.get("evaluations")
+    n = summary.get("generations")
+    if n is not None and n != g:
+        raise bad(f"'generations' is {n:,}, but the records hold {g:,}")
+    e = summary.get("evaluations")
+    if e is not None and evals is not None and e != (int(evals[-1]) if g else 0):
+        raise bad(f"'evaluations' is {e:,}, but generations.csv ends at "
+                  f"{int(evals[-1]) if g else 0:,}")
+    sg, se = summary.get("solved_generation"), summary.get("solved_evaluations")
+    if sg is not None and not 1 <= sg <= g:
+        raise bad(f"'solved_generation' is {sg:,}, but the run has generations 1–{g:,}")
+    if "solved" in summary:
+        solved = summary["solved"]
+        if type(solved) is not bool:
+            raise bad(f"'solved' must be true or false, got {json.dumps(solved)[:40]}")
+        if "solved_generation" in summary and solved != (sg is not None):
+            raise bad(f"'solved' is {json.dumps(solved)} but 'solved_generation' is "
+                      f"{json.dumps(sg)}")
+    if se is not None:
+        if sg is None:
+            raise bad(f"'solved_evaluations' is {se:,} but no 'solved_generation'")
+        if evals is not None:
+            lo, hi = (int(evals[sg - 2]) if sg > 1 else 0), int(evals[sg - 1])
+            if not lo < se <= hi:
+                raise bad(f"'solved_evaluations' is {se:,}, but generation {sg:,} holds "
+                          f"evaluations {lo + 1:,}–{hi:,}")
+    epochs = summary.get("epochs")
+    if epochs is not None and (type(epochs) is not int or epochs < g):
+        raise bad(f"'epochs' is {json.dumps(epochs)[:40]}, but the run has {g:,} generations")
+    expected = {"seed": config.senmp.seed, "population_size": config.senmp.configs,
+                "system": config.system.tag, "method": config.senmp.method}
+    for key, value in expected.items():
+        if value is not None and summary.get(key, value) != value:
+            raise bad(f"'{key}' is {json.dumps(summary[key])[:40]}, but {CONFIG} gives "
+                      f"{json.dumps(value)}")
+    best = summary.get("best_fitness")
+    column = generations.get("best_fitness")
+    if best is not None and column is not None and g:
+        top = float(np.max(column))
+        if (not isinstance(best, (int, float)) or isinstance(best, bool)
+                or not (best == top or math.isclose(best, top, rel_tol=1e-12))):
+            raise bad(f"'best_fitness' is {json.dumps(best)[:40]}, but the best in "
+                      f"generations.csv is {top!r}")
+    milestones = summary.get("milestones")
+    if milestones is not None:
+        if not isinstance(milestones, dict):
+            raise bad("'milestones' must be an object")
+        for name, first in milestones.items():
+            if first is not None and (type(first) is not int or not 1 <= first <= g):
+                raise bad(f"milestone '{str(name)[:40]}' at generation "
+                          f"{json.dumps(first)[:40]}, but the run has generations 1–{g:,}")
+    digest = summary.get("final_population_sha256")
+    if digest is not None and ensembles is not None and g:
+        if digest != population_sha256(ensembles[-1]):
+            raise bad(f"'final_population_sha256' is not the hash of the last ensemble in "
+                      f"{ENSEMBLES}")
 
 
 def _read_block_shapes(p: Path, configs: int, neurons: int) -> dict[str, tuple[int, ...]]:
@@ -740,9 +831,13 @@ def _row_problem(line: str, width: int, generation: int, *, complete: bool) -> s
 
 
 def _count_generations(p: Path, rows: int, shapes: dict[str, tuple[int, ...]],
-                       cut: list[str], notes: list[str]) -> int:
-    """Generations complete in every record file: a stopped run may have written its last
-    generation to some files only; any larger disagreement is damage and raises."""
+                       cut: list[str], notes: list[str], counted: int | None = None) -> int:
+    """Generations complete in every record file and counted by the checkpoint.
+
+    A stopped run may have written its last generation to some files only, or not yet
+    checkpointed it; a running one (a process owns the directory) writes them one after the
+    other. Any larger disagreement in a directory nobody owns is damage and raises.
+    """
     complete = {GENERATIONS: rows}
     started = {GENERATIONS: rows + len(cut)}
     for name, shape in shapes.items():
@@ -758,6 +853,9 @@ def _count_generations(p: Path, rows: int, shapes: dict[str, tuple[int, ...]],
     low = min(complete, key=complete.__getitem__)
     high = max(started, key=started.__getitem__)
     count = complete[low]
+    beyond = counted is not None and count > counted
+    if (started[high] > count or beyond) and owner_alive(p):
+        return min(count, counted) if counted is not None else count  # the run so far
     if started[high] - count > 1:
         raise RunError(f"{p / low}: {count} complete generations recorded, but {high} holds "
                        f"{started[high]}: the records disagree by more than the one generation "
@@ -767,4 +865,10 @@ def _count_generations(p: Path, rows: int, shapes: dict[str, tuple[int, ...]],
         why += [f"not in {n}" for n in started if started[n] == count]
         notes.append(f"generation {count + 1} is incomplete ({', '.join(why)}; the run "
                      f"stopped while writing it): left out")
+    if counted is not None and count > counted:
+        which = (f"generation {count}" if count == counted + 1
+                 else f"generations {counted + 1}–{count}")
+        notes.append(f"{which} recorded but not counted by {CHECKPOINT} (the run stopped "
+                     f"before its checkpoint; a resume cuts it off): left out")
+        count = counted
     return count
