@@ -102,8 +102,12 @@ def test_resume_after_crash_between_records_and_checkpoint(xor, tmp_path, monkey
     with pytest.raises(RuntimeError):
         Run(xor, seed=6, out=tmp_path / "c").run()
     monkeypatch.setattr(RunDirectory, "write_checkpoint", original)
-    # generation 23 was appended to the records but never checkpointed
-    assert len(load_run(tmp_path / "c").generations["generation"]) == 23
+    # generation 23 was appended to the records but never checkpointed: readers leave it out
+    assert RunDirectory(tmp_path / "c").recorded_generations() == 23
+    record = load_run(tmp_path / "c")
+    assert len(record.generations["generation"]) == len(record.ensembles) == 22
+    assert record.notes == ["generation 23 recorded but not counted by checkpoint.npz (the run "
+                            "stopped before its checkpoint; a resume cuts it off): left out"]
     resumed = Run.resume(tmp_path / "c")
     assert resumed.generation == 22
     assert len(load_run(tmp_path / "c").generations["generation"]) == 22
