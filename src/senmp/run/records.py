@@ -7,6 +7,12 @@ and blocks written after it are cut off, so the files always agree with the chec
 process at a time owns a directory (:class:`~senmp.run.lock.DirectoryLock`); a write that fails
 (disk full, file-size limit, permissions) is a :class:`RunError` saying that the run can be
 resumed, and leaves the directory as its last checkpoint describes it.
+
+The owner remembers the identity (device, inode), size and modification time of every file it
+wrote and checks them, and its lock, before each write: a record removed, replaced, cut or
+written to by another process, a lost ``.lock`` or a moved directory stops the run with one
+line before it writes anything more. Readers (:func:`load_run`) of a directory whose owner is
+alive take the generations complete in every record and counted by the checkpoint.
 """
 
 from __future__ import annotations
@@ -15,7 +21,9 @@ import contextlib
 import csv
 import io
 import json
+import math
 import os
+import re
 import secrets
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -27,8 +35,9 @@ import numpy as np
 from senmp.config import Config, config_to_xml, load_config, loads_config
 from senmp.config.xmltree import Node, parse_xml
 from senmp.errors import ConfigError, RunError
+from senmp.model.genome import population_sha256
 from senmp.model.network import NetworkSpec
-from senmp.run.lock import LOCK_FILE, DirectoryLock
+from senmp.run.lock import LOCK_FILE, DirectoryLock, owner_alive
 
 CONFIG = "config.xml"
 GENERATIONS = "generations.csv"
@@ -41,6 +50,10 @@ BASE_COLUMNS = ("generation", "evaluations", "best_fitness", "mean_fitness", "mi
                 "mean_diameter")
 LOGS = {"node_outputs": "node_outputs.f64", "action_potentials": "action_potentials.f64"}
 CHECKPOINT_KEYS = ("search_header", "run_header", "task_header")
+ATOMIC_FILES = (CONFIG, GENERATIONS, RECORDS, CHECKPOINT, SUMMARY)
+"""Files of a run directory replaced atomically, through a temporary ``.NAME.<12 hex>``."""
+_TEMPORARY = re.compile(
+    r"\.(" + "|".join(map(re.escape, ATOMIC_FILES)) + r")\.[0-9a-f]{12}")
 
 
 def log_file(name: str) -> str:
@@ -60,8 +73,9 @@ def _temp_file(path: Path) -> tuple[int, Path]:
             continue
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` so that readers see the old file or the new one, never half.
+def atomic_write_bytes(path: Path, data: bytes) -> os.stat_result:
+    """Write ``data`` to ``path`` so that readers see the old file or the new one, never half;
+    the written file's ``stat`` (what its writer may later check it against).
 
     (Atomic against a crash of the process; no fsync, which would cost more than a whole XOR
     generation.)
@@ -70,20 +84,60 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
+            fh.flush()
+            written = os.fstat(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+    return written
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_bytes(path, text.encode())
+def atomic_write_text(path: Path, text: str) -> os.stat_result:
+    return atomic_write_bytes(path, text.encode())
 
 
-def _append_bytes(path: Path, data: bytes) -> None:
-    """Append ``data`` to ``path`` (every record append goes through here)."""
-    with open(path, "ab") as fh:
+_Identity = tuple[int, int, int, int]  # st_dev, st_ino, st_size, st_mtime_ns
+
+
+def _identity(st: os.stat_result) -> _Identity:
+    return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns
+
+
+class _Changed(Exception):
+    """A record that is not as its writer left it (how, in words)."""
+
+
+def _append_bytes(path: Path, data: bytes, seen: _Identity | None) -> os.stat_result:
+    """Append ``data`` to ``path``, the very file ``seen`` describes (a new file if ``seen``
+    is None); the file's ``stat`` after (every record append goes through here)."""
+    flags = os.O_WRONLY | os.O_APPEND | os.O_CLOEXEC
+    try:
+        fd = os.open(path, flags if seen else flags | os.O_CREAT | os.O_EXCL, 0o666)
+    except FileNotFoundError:
+        raise _Changed("was removed") from None
+    except FileExistsError:
+        raise _Changed("appeared, written by another process") from None
+    with os.fdopen(fd, "wb") as fh:
+        change = _change(seen, os.fstat(fd)) if seen else None
+        if change:
+            raise _Changed(change)
         fh.write(data)
+        fh.flush()
+        return os.fstat(fd)
+
+
+def _change(seen: _Identity, st: os.stat_result) -> str | None:
+    """How the file now ``st`` differs from the one its writer left (None: not at all)."""
+    now = _identity(st)
+    if now[:2] != seen[:2]:
+        return "was replaced by another file"
+    if now[2] != seen[2]:
+        return (f"changed size ({now[2]:,} bytes where this run left {seen[2]:,}: cut or "
+                f"written to by another process)")
+    if now[3] != seen[3]:
+        return "was written to by another process"
+    return None
 
 
 def _csv_line(values: list[Any]) -> bytes:
@@ -99,6 +153,7 @@ class RunDirectory:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self.lock: DirectoryLock | None = None
+        self._seen: dict[str, _Identity] = {}  # file -> as this owner last left it
 
     @classmethod
     def create(cls, path: str | Path, config: Config) -> RunDirectory:
@@ -117,7 +172,8 @@ class RunDirectory:
             if out._entries():  # filled by another process since we looked
                 out._refuse_not_empty()
             with out._failing(f"cannot write {CONFIG}"):
-                atomic_write_text(out.path / CONFIG, config_to_xml(config))
+                out._seen[CONFIG] = _identity(
+                    atomic_write_text(out.path / CONFIG, config_to_xml(config)))
         except BaseException:
             out.close()
             raise
@@ -134,7 +190,22 @@ class RunDirectory:
             if not (out.path / CONFIG).is_file():
                 raise RunError(f"{out.path}: not a run directory (no {CONFIG})")
         out.acquire()
+        try:
+            with out._failing("cannot remove stale temporary files", resumable=True):
+                out._remove_temporaries()
+        except BaseException:
+            out.close()
+            raise
         return out
+
+    def _remove_temporaries(self) -> None:
+        """Remove the temporary files of atomic writes that a killed owner left (only names
+        this module makes, only while owning the directory)."""
+        assert self.lock is not None
+        with os.scandir(self.path) as entries:
+            for entry in entries:
+                if _TEMPORARY.fullmatch(entry.name) and entry.is_file(follow_symlinks=False):
+                    os.unlink(entry.path)
 
     def acquire(self) -> None:
         """Own the directory (:class:`RunError` naming the holder's pid if another process
@@ -179,23 +250,70 @@ class RunDirectory:
     def append(self, row: dict[str, float], population: np.ndarray, fitness: np.ndarray,
                logs: dict[str, np.ndarray] | None = None) -> None:
         """Append one evaluated generation (before the checkpoint that makes it count)."""
+        self.verify()
         blocks = {ENSEMBLES: population, FITNESS: fitness}
         blocks.update({log_file(k): arr for k, arr in (logs or {}).items()})
-        rec = self.path / RECORDS
-        if not rec.exists():  # first, so that a cut-back knows every block file
+        if RECORDS not in self._seen:  # first, so that a cut-back knows every block file
             shapes = {name: list(np.shape(arr)) for name, arr in blocks.items()}
             with self._failing("cannot write", RECORDS, resumable=True):
-                atomic_write_text(rec, json.dumps({"dtype": "float64", "order": "C",
-                                                   "block_shapes": shapes}, indent=2))
+                self._seen[RECORDS] = _identity(atomic_write_text(
+                    self.path / RECORDS,
+                    json.dumps({"dtype": "float64", "order": "C", "block_shapes": shapes},
+                               indent=2)))
         for name, arr in blocks.items():
             with self._failing("cannot append", name, resumable=True):
-                _append_bytes(self.path / name,
-                              np.ascontiguousarray(arr, dtype=np.float64).tobytes())
-        csv_path = self.path / GENERATIONS
+                self._append(name, np.ascontiguousarray(arr, dtype=np.float64).tobytes())
         with self._failing("cannot append", GENERATIONS, resumable=True):
-            new = not csv_path.exists() or csv_path.stat().st_size == 0
-            header = _csv_line(list(row)) if new else b""
-            _append_bytes(csv_path, header + _csv_line([_fmt(v) for v in row.values()]))
+            header = b"" if GENERATIONS in self._seen else _csv_line(list(row))
+            self._append(GENERATIONS, header + _csv_line([_fmt(v) for v in row.values()]))
+
+    def _append(self, name: str, data: bytes) -> None:
+        try:
+            st = _append_bytes(self.path / name, data, self._seen.get(name))
+        except _Changed as exc:
+            raise self._lost(name, str(exc)) from None
+        self._seen[name] = _identity(st)
+
+    # -- the directory is still the one this owner locked --------------------------------------
+    def verify(self) -> None:
+        """Raise :class:`RunError` (one line) if the directory, its lock or a file this owner
+        wrote is no longer as it left them: removed, replaced, moved, cut or written to."""
+        if self.lock is not None:
+            try:
+                self.lock.verify()
+            except RunError as exc:
+                raise RunError(f"{exc}; {self._stopped()}") from None
+        for name, seen in self._seen.items():
+            try:
+                st = os.stat(self.path / name)
+            except FileNotFoundError:
+                raise self._lost(name, "was removed") from None
+            except OSError as exc:
+                raise self._lost(name, f"cannot be checked ({exc.strerror})") from None
+            change = _change(seen, st)
+            if change:
+                raise self._lost(name, change)
+
+    def _lost(self, name: str, what: str) -> RunError:
+        return RunError(f"{self.path / name}: {what} under the running run; "
+                        f"{self._stopped()}")
+
+    def _stopped(self) -> str:
+        return (f"the run stopped without writing more: its records agree with its last "
+                f"checkpoint wherever they now are (resume with: senmp resume {self.path}, "
+                f"once the directory is whole and no other process owns it)")
+
+    def take_stock(self) -> None:
+        """Remember the record files as they are now (after a resume has cut them back): the
+        owner checks them against this before each write."""
+        names = (CONFIG, GENERATIONS, RECORDS, CHECKPOINT, SUMMARY, ENSEMBLES, FITNESS,
+                 *self._block_shapes())
+        with self._failing("cannot read the records", resumable=True):
+            for name in dict.fromkeys(names):
+                try:
+                    self._seen[name] = _identity(os.stat(self.path / name))
+                except FileNotFoundError:
+                    self._seen.pop(name, None)
 
     def _block_shapes(self) -> dict[str, list[int]]:
         rec = self.path / RECORDS
@@ -230,6 +348,7 @@ class RunDirectory:
         """Cut records back to the first ``generations`` generations (resume after a crash)."""
         with self._failing("cannot cut the records back", resumable=True):
             self._truncate(generations)
+        self.take_stock()
 
     def _truncate(self, generations: int) -> None:
         shapes = self._block_shapes()
@@ -275,8 +394,10 @@ class RunDirectory:
         arrays["task_header"] = np.array(json.dumps(scalars))
         buf = io.BytesIO()
         np.savez(buf, **arrays)
+        self.verify()
         with self._failing("cannot write", CHECKPOINT, resumable=True):
-            atomic_write_bytes(self.path / CHECKPOINT, buf.getvalue())
+            self._seen[CHECKPOINT] = _identity(
+                atomic_write_bytes(self.path / CHECKPOINT, buf.getvalue()))
 
     def has_checkpoint(self) -> bool:
         return (self.path / CHECKPOINT).exists()
@@ -320,8 +441,10 @@ class RunDirectory:
         return search, run, task, config
 
     def write_summary(self, summary: dict[str, Any]) -> None:
+        self.verify()
         with self._failing("cannot write", SUMMARY, resumable=True):
-            atomic_write_text(self.path / SUMMARY, json.dumps(summary, indent=2) + "\n")
+            self._seen[SUMMARY] = _identity(
+                atomic_write_text(self.path / SUMMARY, json.dumps(summary, indent=2) + "\n"))
 
     def check_config(self, stored: str) -> Config:
         """The configuration in ``config.xml``, if it resolves to ``stored`` (the one the run
@@ -464,11 +587,15 @@ def _read_blocks(path: Path, name: str, generations: int,
 
 
 def load_run(path: str | Path) -> RunRecord:
-    """Read a run directory (finished or not) written by :class:`RunDirectory`.
+    """Read a run directory (finished, stopped or running) written by :class:`RunDirectory`.
 
-    A run stopped while writing a generation leaves that generation in some files and not in
-    others: it is left out (and said in ``notes``). Any other damage, or a file that does not
-    fit the configuration, raises :class:`RunError` naming the file (and line) in one line.
+    It holds the generations complete in every record and counted by the checkpoint. While
+    a process owns the directory that is a snapshot of the run so far (records a step ahead
+    of one another are the owner at work). Without an owner, a run stopped while writing a
+    generation leaves that generation in some files and not in others: it is left out (and
+    said in ``notes``). Any other damage, a file that does not fit the configuration, or a
+    summary that does not fit the records, raises :class:`RunError` naming the file (and
+    line) in one line.
     """
     p = Path(path)
     _check_run_directory(p)
@@ -476,17 +603,34 @@ def load_run(path: str | Path) -> RunRecord:
     spec = NetworkSpec.from_config(config.network)
     notes: list[str] = []
     cut: list[str] = []
+    counted = _checkpoint_generation(p)  # first: the records are written before it
     generations = _read_generations(p / GENERATIONS, cut)
     shapes = _read_block_shapes(p, config.senmp.configs, spec.n)
-    count = _count_generations(p, len(generations.get("generation", [])), shapes, cut, notes)
+    count = _count_generations(p, len(generations.get("generation", [])), shapes, cut, notes,
+                               counted)
     generations = {k: v[:count] for k, v in generations.items()}
     ens = _read_blocks(p, ENSEMBLES, count, shapes[ENSEMBLES])
     fit = _read_blocks(p, FITNESS, count, shapes[FITNESS])
-    return RunRecord(path=p, config=config, spec=spec, summary=_read_summary(p / SUMMARY),
+    summary = _read_summary(p / SUMMARY)
+    if summary:
+        _check_summary(p / SUMMARY, summary, config, generations, ens)
+    return RunRecord(path=p, config=config, spec=spec, summary=summary,
                      generations=generations,
                      ensembles=ens if ens is not None else np.zeros((0, *shapes[ENSEMBLES])),
                      fitness=fit if fit is not None else np.zeros((0, *shapes[FITNESS])),
                      notes=notes, block_shapes=shapes)
+
+
+def _checkpoint_generation(p: Path) -> int | None:
+    """The generation the checkpoint counts (None without a readable checkpoint: readers do
+    not need one, resume checks it)."""
+    path = p / CHECKPOINT
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            generation = json.loads(str(z["run_header"])).get("generation")
+    except Exception:  # missing, damaged or foreign: the records alone say
+        return None
+    return generation if type(generation) is int and generation >= 0 else None
 
 
 # -- checks of load_run: one place for every reader (plot, report, animate, analysis) ----------
@@ -535,6 +679,74 @@ def _read_summary(path: Path) -> dict[str, Any]:
             raise RunError(f"{path}: '{key}' must be a whole number >= 0 or null, got "
                            f"{json.dumps(value)[:40]}; {remedy}")
     return summary
+
+
+def _check_summary(path: Path, summary: dict[str, Any], config: Config,
+                   generations: dict[str, np.ndarray], ensembles: np.ndarray | None) -> None:
+    """Refuse a summary that does not describe these records: a finished run writes it after
+    its last generation's records and checkpoint, so each field follows from them."""
+    remedy = "remove it to read the run as unfinished"
+
+    def bad(what: str) -> RunError:
+        return RunError(f"{path}: {what}; {remedy}")
+
+    g = len(generations.get("generation", []))
+    evals = generations.get("evaluations")
+    n = summary.get("generations")
+    if n is not None and n != g:
+        raise bad(f"'generations' is {n:,}, but the records hold {g:,}")
+    e = summary.get("evaluations")
+    if e is not None and evals is not None and e != (int(evals[-1]) if g else 0):
+        raise bad(f"'evaluations' is {e:,}, but generations.csv ends at "
+                  f"{int(evals[-1]) if g else 0:,}")
+    sg, se = summary.get("solved_generation"), summary.get("solved_evaluations")
+    if sg is not None and not 1 <= sg <= g:
+        raise bad(f"'solved_generation' is {sg:,}, but the run has generations 1–{g:,}")
+    if "solved" in summary:
+        solved = summary["solved"]
+        if type(solved) is not bool:
+            raise bad(f"'solved' must be true or false, got {json.dumps(solved)[:40]}")
+        if "solved_generation" in summary and solved != (sg is not None):
+            raise bad(f"'solved' is {json.dumps(solved)} but 'solved_generation' is "
+                      f"{json.dumps(sg)}")
+    if se is not None:
+        if sg is None:
+            raise bad(f"'solved_evaluations' is {se:,} but no 'solved_generation'")
+        if evals is not None:
+            lo, hi = (int(evals[sg - 2]) if sg > 1 else 0), int(evals[sg - 1])
+            if not lo < se <= hi:
+                raise bad(f"'solved_evaluations' is {se:,}, but generation {sg:,} holds "
+                          f"evaluations {lo + 1:,}–{hi:,}")
+    epochs = summary.get("epochs")
+    if epochs is not None and (type(epochs) is not int or epochs < g):
+        raise bad(f"'epochs' is {json.dumps(epochs)[:40]}, but the run has {g:,} generations")
+    expected = {"seed": config.senmp.seed, "population_size": config.senmp.configs,
+                "system": config.system.tag, "method": config.senmp.method}
+    for key, value in expected.items():
+        if value is not None and summary.get(key, value) != value:
+            raise bad(f"'{key}' is {json.dumps(summary[key])[:40]}, but {CONFIG} gives "
+                      f"{json.dumps(value)}")
+    best = summary.get("best_fitness")
+    column = generations.get("best_fitness")
+    if best is not None and column is not None and g:
+        top = float(np.max(column))
+        if (not isinstance(best, (int, float)) or isinstance(best, bool)
+                or not (best == top or math.isclose(best, top, rel_tol=1e-12))):
+            raise bad(f"'best_fitness' is {json.dumps(best)[:40]}, but the best in "
+                      f"generations.csv is {top!r}")
+    milestones = summary.get("milestones")
+    if milestones is not None:
+        if not isinstance(milestones, dict):
+            raise bad("'milestones' must be an object")
+        for name, first in milestones.items():
+            if first is not None and (type(first) is not int or not 1 <= first <= g):
+                raise bad(f"milestone '{str(name)[:40]}' at generation "
+                          f"{json.dumps(first)[:40]}, but the run has generations 1–{g:,}")
+    digest = summary.get("final_population_sha256")
+    if digest is not None and ensembles is not None and g:
+        if digest != population_sha256(ensembles[-1]):
+            raise bad(f"'final_population_sha256' is not the hash of the last ensemble in "
+                      f"{ENSEMBLES}")
 
 
 def _read_block_shapes(p: Path, configs: int, neurons: int) -> dict[str, tuple[int, ...]]:
@@ -619,9 +831,13 @@ def _row_problem(line: str, width: int, generation: int, *, complete: bool) -> s
 
 
 def _count_generations(p: Path, rows: int, shapes: dict[str, tuple[int, ...]],
-                       cut: list[str], notes: list[str]) -> int:
-    """Generations complete in every record file: a stopped run may have written its last
-    generation to some files only; any larger disagreement is damage and raises."""
+                       cut: list[str], notes: list[str], counted: int | None = None) -> int:
+    """Generations complete in every record file and counted by the checkpoint.
+
+    A stopped run may have written its last generation to some files only, or not yet
+    checkpointed it; a running one (a process owns the directory) writes them one after the
+    other. Any larger disagreement in a directory nobody owns is damage and raises.
+    """
     complete = {GENERATIONS: rows}
     started = {GENERATIONS: rows + len(cut)}
     for name, shape in shapes.items():
@@ -637,6 +853,9 @@ def _count_generations(p: Path, rows: int, shapes: dict[str, tuple[int, ...]],
     low = min(complete, key=complete.__getitem__)
     high = max(started, key=started.__getitem__)
     count = complete[low]
+    beyond = counted is not None and count > counted
+    if (started[high] > count or beyond) and owner_alive(p):
+        return min(count, counted) if counted is not None else count  # the run so far
     if started[high] - count > 1:
         raise RunError(f"{p / low}: {count} complete generations recorded, but {high} holds "
                        f"{started[high]}: the records disagree by more than the one generation "
@@ -646,4 +865,10 @@ def _count_generations(p: Path, rows: int, shapes: dict[str, tuple[int, ...]],
         why += [f"not in {n}" for n in started if started[n] == count]
         notes.append(f"generation {count + 1} is incomplete ({', '.join(why)}; the run "
                      f"stopped while writing it): left out")
+    if counted is not None and count > counted:
+        which = (f"generation {count}" if count == counted + 1
+                 else f"generations {counted + 1}–{count}")
+        notes.append(f"{which} recorded but not counted by {CHECKPOINT} (the run stopped "
+                     f"before its checkpoint; a resume cuts it off): left out")
+        count = counted
     return count
