@@ -17,7 +17,6 @@ interrupts.hold_if_command()  # a Ctrl-C from here on is answered by main(): rc 
 import argparse  # noqa: E402
 import contextlib  # noqa: E402
 import importlib  # noqa: E402
-import json  # noqa: E402
 import os  # noqa: E402
 import re  # noqa: E402
 import sys  # noqa: E402
@@ -177,7 +176,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_resume(args: argparse.Namespace) -> int:
     from senmp.progress import print_summary, system_name
-    from senmp.run import Run
+    from senmp.run import Run, load_run
 
     run = None
     try:
@@ -190,8 +189,7 @@ def cmd_resume(args: argparse.Namespace) -> int:
     if run.finished:
         print(f"senmp: {args.dir} is finished", file=sys.stderr)
         summary = run.summary()
-        summary.update(json.loads((Path(args.dir) / "summary.json").read_text())
-                       if (Path(args.dir) / "summary.json").exists() else {})
+        summary.update(load_run(args.dir).summary)  # checked against the records
     else:
         summary = _execute(run, args.quiet)
     if not args.quiet:

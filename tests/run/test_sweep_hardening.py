@@ -206,3 +206,34 @@ def test_a_full_disk_at_the_start_is_one_line_before_any_run(tmp_path, command):
     assert proc.stderr.count("\n") == 1 and "File too large" in proc.stderr, proc.stderr
     assert proc.stderr.startswith(f"senmp: {out}: cannot write into the directory")
     assert not list(out.rglob("seed-*")) and not list(out.rglob("config.xml"))
+
+
+@pytest.mark.parametrize("forgery", [{"solved_generation": 99999, "solved": True},
+                                     {"generations": 7}, "garbled"])
+def test_a_summary_that_does_not_fit_its_run_is_never_counted(tmp_path, capsys, forgery):
+    """A reused run's summary is checked against its records as every reader checks it: a
+    forged 'solved' is one line naming the file, and nothing is counted."""
+    out = tmp_path / "sw"
+    assert main([*SWEEP, "--out", str(out)]) == 0
+    table = (out / "sweep.json").read_text()
+    summary = out / "seed-2" / "summary.json"
+    if forgery == "garbled":
+        summary.write_text("{\"seed\": 2,")
+    else:
+        summary.write_text(json.dumps({**json.loads(summary.read_text()), **forgery}))
+    capsys.readouterr()
+    assert main([*SWEEP, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"senmp: {summary}: "), err
+    assert f"remove {out / 'seed-2'}" in err[0]
+    assert (out / "sweep.json").read_text() == table
+
+
+def test_resuming_a_finished_run_checks_its_summary(tmp_path, capsys):
+    d = tmp_path / "r"
+    Run(senmp.load_config(XOR).with_epochs(3), seed=1, out=d).run()
+    (d / "summary.json").write_text("[1, 2")
+    capsys.readouterr()
+    assert main(["resume", str(d), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith(f"senmp: {d / 'summary.json'}: not valid JSON"), err

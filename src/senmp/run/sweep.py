@@ -427,12 +427,16 @@ def check_run(d: Path, expected: Config) -> None:
 
 
 def _summary(d: Path) -> dict[str, Any]:
-    """The ``summary.json`` of the finished run in ``d``."""
+    """The ``summary.json`` of the finished run in ``d``, checked against the run's records as
+    every reader checks it (:func:`~senmp.run.records.load_run`): a summary that does not
+    describe its records is never counted."""
+    from senmp.run.records import load_run
+
     try:
-        row = json.loads((d / SUMMARY).read_bytes().decode("utf-8"))
-    except (OSError, ValueError):
-        row = None
-    if not isinstance(row, dict):
+        row = dict(load_run(d).summary)
+    except RunError as exc:
+        raise RunError(f"{exc} (or remove {d} to rerun that seed)") from None
+    if not row:
         raise RunError(f"{d / SUMMARY}: unreadable summary (remove {d} to rerun that seed)")
     return row
 
