@@ -7,6 +7,7 @@ for bit (the same compiled code, once freshly compiled and once loaded from disk
 
 from __future__ import annotations
 
+import ast
 import json
 import os
 import subprocess
@@ -27,6 +28,7 @@ SRC = ROOT / "src"
 CHILD = """
 import hashlib, json, sys
 import numpy as np
+import numba.core.event
 import senmp
 from senmp.model import NetworkSpec
 from senmp.model.codegen import kernels_ready
@@ -44,6 +46,14 @@ template, name = {
     "dpv": ("senmp.tasks.double_pole.episode", "thesis_population"),
     "navigation": ("senmp.tasks.navigation.turns", "run_turns"),
 }[stem]
+compiled = []
+class Compiled(numba.core.event.Listener):
+    def on_start(self, event):
+        pass
+    def on_end(self, event):
+        func = getattr((event.data or {}).get("dispatcher"), "py_func", None)
+        compiled.append(getattr(func, "__qualname__", "?"))
+numba.core.event.register("numba:compile", Compiled())
 spec = NetworkSpec.from_config(config.network)
 module = spec.kernels(template)
 ready = kernels_ready(module, [name])
@@ -59,6 +69,7 @@ print(json.dumps({
     "misses": sum(stats.cache_misses.values()),
     "fitness": hashlib.sha256(np.ascontiguousarray(ev.fitness).tobytes()).hexdigest(),
     "file": module.__file__,
+    "compiled": compiled,
 }))
 """
 
@@ -90,6 +101,9 @@ def test_second_process_loads_the_kernels_from_the_disk_cache(tmp_path, stem):
     cold, cold_err = _result(_start(stem, tmp_path))
     warm, warm_err = _result(_start(stem, tmp_path))
     assert not cold["ready"] and cold["misses"] >= 1 and COMPILING_NOTICE in cold_err
+    # no slice assignment from an array: its shape-mismatch message alone compiles for seconds
+    assert not [name for name in cold["compiled"] if "shape_context" in name]
+    assert warm["compiled"] == []
     assert warm["ready"] and warm["misses"] == 0 and warm["hits"] >= 1
     assert COMPILING_NOTICE not in warm_err
     assert warm["fitness"] == cold["fitness"]  # loaded code computes what compiled code did
@@ -189,3 +203,42 @@ def test_without_a_cache_directory_the_kernels_compile_in_memory(monkeypatch, th
         network_step(spec.program, wf, wr, tau, *a, x)
         module.step(wf, wr, tau, *b, x)
     assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+
+
+def _jitted(func: ast.FunctionDef) -> bool:
+    for decorator in func.decorator_list:
+        name = decorator.func if isinstance(decorator, ast.Call) else decorator
+        if getattr(name, "id", getattr(name, "attr", None)) in ("njit", "jit"):
+            return True
+    return False
+
+
+def _array_into_slice(target: ast.expr, value: ast.expr) -> bool:
+    """``a[..., i:j, ...] = b`` with ``b`` not a number (``a[:] = 0.0`` is a fill)."""
+    if not isinstance(target, ast.Subscript):
+        return False
+    parts = target.slice.elts if isinstance(target.slice, ast.Tuple) else [target.slice]
+    number = isinstance(value, ast.Constant) or (
+        isinstance(value, ast.UnaryOp) and isinstance(value.operand, ast.Constant)
+    ) or (isinstance(value, ast.Attribute) and value.attr in ("nan", "inf"))
+    return any(isinstance(p, ast.Slice) for p in parts) and not number
+
+
+def test_no_kernel_assigns_an_array_into_a_slice():
+    """Each such assignment makes Numba compile its shape-mismatch message (string formatting,
+    about 3 s of a first-ever run, the most of a small kernel's); a loop copies the same values."""
+    found = []
+    for path in sorted((SRC / "senmp").rglob("*.py")):
+        for func in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not (isinstance(func, ast.FunctionDef) and _jitted(func)):
+                continue
+            for node in ast.walk(func):
+                if not isinstance(node, ast.Assign):
+                    continue
+                for target in node.targets:
+                    pairs = (zip(target.elts, node.value.elts, strict=False)
+                             if isinstance(target, ast.Tuple) and isinstance(node.value, ast.Tuple)
+                             else [(target, node.value)])
+                    if any(_array_into_slice(t, v) for t, v in pairs):
+                        found.append(f"{path.relative_to(SRC)}:{node.lineno}: {ast.unparse(node)}")
+    assert found == []

@@ -43,7 +43,8 @@ def _net_input(w, k, previous, inputs):
 @njit(cache=True)
 def sigmoid_step(w, bias_gain, active, previous, y, inputs):
     """neat-python's ``sigmoid`` units: y = 1/(1 + exp(−clip(5 (b + g·Σ w z), ±60)))."""
-    previous[:] = y
+    for k in range(y.shape[0]):  # previous[:] = y (senmp.model.codegen)
+        previous[k] = y[k]
     for k in range(y.shape[0]):
         if active[k] != 0.0:
             z = 5.0 * (bias_gain[0, k] + bias_gain[1, k] * _net_input(w, k, previous, inputs))
@@ -54,7 +55,8 @@ def sigmoid_step(w, bias_gain, active, previous, y, inputs):
 @njit(cache=True)
 def tanh_step(w, bias_gain, active, previous, y, inputs):
     """Fully recurrent tanh units: y = tanh(b + g·Σ w z)."""
-    previous[:] = y
+    for k in range(y.shape[0]):  # previous[:] = y (senmp.model.codegen)
+        previous[k] = y[k]
     for k in range(y.shape[0]):
         if active[k] != 0.0:
             y[k] = math.tanh(bias_gain[0, k] + bias_gain[1, k] * _net_input(w, k, previous,
@@ -67,7 +69,8 @@ def tanh_layered_step(w, bias_gain, active, previous, y, inputs):
     values of this step: a unit reads the units after it as they are now. With the outputs first
     and only output ← hidden weights, a network with one hidden layer and no delay (a
     feed-forward net)."""
-    previous[:] = y
+    for k in range(y.shape[0]):  # previous[:] = y (senmp.model.codegen)
+        previous[k] = y[k]
     for k in range(y.shape[0] - 1, -1, -1):
         if active[k] != 0.0:
             y[k] = math.tanh(bias_gain[0, k] + bias_gain[1, k] * _net_input(w, k, y, inputs))

@@ -16,6 +16,11 @@ in (the template's and the senmp modules it imports) and of the Numba and senmp 
 Numba's disk cache (``cache=True``) applies: the second process on a machine loads the compiled
 kernels instead of compiling them (a Numba dispatcher passed as an argument would be typed by
 its identity, and never hit the cache). A changed source is a new file, never a stale kernel.
+
+Compile time: an array assigned into a slice inside a kernel (``out[i, :] = y``) makes Numba
+compile the message of its shape check, string formatting that takes about 3 s of a first-ever
+run (more than a small kernel itself); the kernels copy element by element instead
+(``tests/model/test_kernel_cache.py`` checks every ``@njit`` function of senmp).
 """
 
 from __future__ import annotations

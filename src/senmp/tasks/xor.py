@@ -47,7 +47,8 @@ def _respond(wf, wr, tau, patterns, out_start, out_stop, nonfinite):
             v[:] = 0.0
             y[:] = 0.0
             step(wf[i], wr[i], tau[i], v, y, patterns[p])
-            out[i, p, :] = y[out_start:out_stop]
+            for k in range(out_start, out_stop):  # element by element (senmp.model.codegen)
+                out[i, p, k - out_start] = y[k]
             if not (_finite(v) and _finite(y)):
                 nonfinite[i] = True
     return out

@@ -57,6 +57,13 @@ def _finished_finite(state, v, y, reset_on_nonfinite):
     return ok
 
 
+@njit(cache=True, inline="always")
+def _copy(dst, src):
+    """``dst[:len(src)] = src``, element by element (compile time: :mod:`senmp.model.codegen`)."""
+    for k in range(src.shape[0]):
+        dst[k] = src[k]
+
+
 def step(wf, wr, tau, v, y, inputs):
     """The network's step, bound in the kernels compiled by :meth:`NetworkSpec.kernels`."""
     raise NotImplementedError("compile this module's kernels with NetworkSpec.kernels")
@@ -83,18 +90,18 @@ def episode(wf, wr, tau, v, y, state, markov, max_steps, track_limit, half_lengt
         step(wf, wr, tau, v, y, inputs)
         force = _force(y, out0, n_out, midpoint, continuous, min_force, gain)
         if t < n_record:
-            record[t, :6] = state
+            _copy(record[t], state)
             record[t, 6] = force
         act(state, force, half_length_1)
         if failed(state, track_limit):
             if t + 1 < n_record:
-                record[t + 1, :6] = state
+                _copy(record[t + 1], state)
                 record[t + 1, 6] = np.nan
             return t
         if t < n_jiggle:
             jiggles[t] = jiggle(state)
     if max_steps < n_record:
-        record[max_steps, :6] = state
+        _copy(record[max_steps], state)
         record[max_steps, 6] = np.nan
     return max_steps
 
@@ -180,7 +187,7 @@ def gruau_solution_test(wf, wr, tau, start_theta1, long_steps, starts, markov,
     for s in range(starts.shape[0]):
         v[:] = 0.0
         y[:] = 0.0
-        state[:] = starts[s]
+        _copy(state, starts[s])
         if episode(wf, wr, tau, v, y, state, markov, EPISODE_STEPS, track_limit,
                    half_length_1, out0, n_out, midpoint, no_jiggles, no_record, continuous,
                    min_force, gain) == EPISODE_STEPS and _finished_finite(state, v, y, False):

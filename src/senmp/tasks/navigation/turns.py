@@ -143,10 +143,12 @@ def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
             if not _outputs_finite(y, out0, n_out):
                 nonfinite[i] = True
                 break
-            if want_y:
-                log_y[i, t, :] = y
+            if want_y:  # element by element (senmp.model.codegen)
+                for k in range(y.shape[0]):
+                    log_y[i, t, k] = y[k]
             if want_v:
-                log_v[i, t, :] = v
+                for k in range(v.shape[0]):
+                    log_v[i, t, k] = v[k]
             left, right = wheel_commands(y, out0, n_out, top_speed)
             new = drive(pose, left, right, CONTROL_PERIOD, WHEEL_BASE, RADIUS, reach, segs, cull,
                         local, nloc, sectors, bumpers, flags)
