@@ -1,19 +1,31 @@
-"""Seconds from process start to the first evaluated generation, cold and warm cache.
+"""Seconds from process start to the first evaluated generation, cold and warm cache, and where
+a first-ever run spends them.
 
 For each experiment file a fresh process imports the command line (``senmp.cli``) and runs one
-generation into a temporary run directory; the time is taken from just before the process is
-started to the first ``after_generation`` hook. Three runs per file, each with its own
-``NUMBA_CACHE_DIR`` (empty at first): the first-ever run (compiles its kernels), the second run
-(loads them from the disk cache) and a second run with ``--workers 2`` (whose workers load them
-too). The full ``python -m senmp.cli run FILE --epochs 1 --quiet`` wall time is shown as well.
-Targets (issue 9): second run < 1.5 s; the workers add < 0.5 s.
+generation into a temporary run directory (``--seed 1``); the time is taken from just before
+the process is started to the first ``after_generation`` hook. Each *first run* gets an empty
+``NUMBA_CACHE_DIR`` of its own (it compiles every kernel, as on a new machine); the *second run*
+loads them from the cache the first one wrote; ``--workers 2`` is a second run whose workers
+load them too. Wall seconds are the minimum over ``--repeat`` processes. The CPU seconds in
+brackets, the process's own ``time.process_time()`` at its first generation (for ``--workers 2``
+and its *added* column: the whole run's, workers included), hardly depend on what else the
+machine is running; the wall seconds do.
 
-    python bench/startup.py [--files xor dpv navigation] [--repeat 1]
+The second table splits the first run's CPU seconds: importing ``senmp.cli``; compiling, as
+Numba's ``numba:compile`` events report it (self time of each compiled function, so nested
+compilations are not counted twice), for the generated modules of the network's step and the
+kernels that call it, senmp's other kernels (physics, geometry, compiled once per machine for
+every network) and Numba's own helpers (``np.zeros``, ...); and the rest (configuration, task,
+run directory, the generation itself). ``--kernels`` lists every function compiled. Targets:
+first run < 5 s (issue 19), second run < 1.5 s, the workers add < 0.5 s (issue 9).
+
+    python bench/startup.py [--files xor dpv ...] [--repeat 3] [--kernels]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import subprocess
@@ -23,17 +35,36 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+FILES = ["xor", "dpv", "dpnv", "navigation", "navigation-real", "adaptation-20", "adaptation-30"]
 
 CHILD = """
-import sys, time
+import json, sys, time
 import senmp.cli  # what the command line imports
+imported = time.process_time()
+import numba.core.event
 import senmp
 from senmp.run import Run
+
+compiled = []  # (module, name, self CPU seconds) of each function Numba compiles
+open_ = []
+class Compiled(numba.core.event.Listener):
+    def on_start(self, event):
+        open_.append([time.process_time(), 0.0])
+    def on_end(self, event):
+        start, nested = open_.pop()
+        spent = time.process_time() - start
+        if open_:
+            open_[-1][1] += spent
+        func = getattr((event.data or {}).get("dispatcher"), "py_func", None)
+        compiled.append((getattr(func, "__module__", "?"), getattr(func, "__qualname__", "?"),
+                         spent - nested))
+numba.core.event.register("numba:compile", Compiled())
 
 class FirstGeneration:
     def after_generation(self, run, result):
         if result.generation == 1:
-            print(f"first-generation {time.time():.6f}", flush=True)
+            print(json.dumps({"wall": time.time(), "cpu": time.process_time(),
+                              "import": imported, "compiled": compiled}), flush=True)
 
 config = senmp.load_config(sys.argv[1])
 Run(config, seed=1, out=sys.argv[2], workers=int(sys.argv[3]),
@@ -46,52 +77,87 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def first_generation(file: Path, cache: Path, workers: int) -> tuple[float, float]:
-    """Seconds from starting a process to its first evaluated generation, and the CPU seconds
-    of the whole run (its processes, workers included; the same on a busy machine)."""
+def first_generation(file: Path, cache: Path, workers: int) -> dict:
+    """One process to its first evaluated generation: ``wall`` seconds since it was started,
+    ``cpu`` seconds it had used then, ``whole`` CPU seconds of the whole run (its workers
+    included), ``import`` CPU seconds of importing the command line, ``compiled``
+    ``(module, function, seconds)``."""
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     env.update(NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(ROOT / "src"))
     with tempfile.TemporaryDirectory() as out:
         cpu0, t0 = _children_cpu(), time.time()
         done = subprocess.run([sys.executable, "-c", CHILD, str(file), out + "/run", str(workers)],
                               env=env, capture_output=True, text=True, check=False)
-        cpu = _children_cpu() - cpu0
+        whole_cpu = _children_cpu() - cpu0
     if done.returncode != 0:
         raise SystemExit(done.stderr[-2000:])
-    stamp = next(line for line in done.stdout.splitlines() if line.startswith("first-generation"))
-    return float(stamp.split()[1]) - t0, cpu
+    stamp = json.loads(next(line for line in done.stdout.splitlines() if line.startswith("{")))
+    stamp["wall"] -= t0
+    stamp["whole"] = whole_cpu
+    return stamp
 
 
-def cli_wall(file: Path, cache: Path) -> float:
-    """Wall seconds of ``python -m senmp.cli run FILE --epochs 1 --quiet``."""
-    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
-    env.update(NUMBA_CACHE_DIR=str(cache), PYTHONPATH=str(ROOT / "src"))
-    with tempfile.TemporaryDirectory() as out:
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "senmp.cli", "run", str(file), "--epochs", "1",
-                        "--seed", "1", "--workers", "1", "--quiet", "--out", out + "/run"],
-                       env=env, check=True, capture_output=True)
-        return time.perf_counter() - t0
+def best(runs: list[dict]) -> dict:
+    """The run with the least CPU, with the least wall time and whole-run CPU of all."""
+    chosen = dict(min(runs, key=lambda r: r["cpu"]))
+    chosen["wall"] = min(r["wall"] for r in runs)
+    chosen["whole"] = min(r["whole"] for r in runs)
+    return chosen
+
+
+def kind(module: str) -> str:
+    """Which part a compiled function belongs to (see the module docstring)."""
+    if module.startswith("senmp_kernels_"):
+        return "network"
+    return "senmp" if module.startswith("senmp") else "numba"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--files", nargs="+", default=["xor", "dpv", "navigation"])
-    parser.add_argument("--repeat", type=int, default=1, help="warm runs (best taken)")
+    parser.add_argument("--files", nargs="+", default=FILES, help="stems in examples/thesis")
+    parser.add_argument("--repeat", type=int, default=3, help="processes per measurement")
+    parser.add_argument("--kernels", action="store_true", help="list every compiled function")
     args = parser.parse_args()
-    print("seconds to the first evaluated generation (CPU seconds of the run in brackets)")
-    print(f"{'file':<12}{'first run':>16}{'second run':>16}{'--workers 2':>16}{'added':>14}"
-          f"{'cli wall':>10}")
+    rows = []
     for stem in args.files:
         file = ROOT / "examples" / "thesis" / f"{stem}.xml"
-        with tempfile.TemporaryDirectory() as cache:
-            cold = first_generation(file, Path(cache), 1)
-            warm = min(first_generation(file, Path(cache), 1) for _ in range(args.repeat))
-            pool = min(first_generation(file, Path(cache), 2) for _ in range(args.repeat))
-            wall = min(cli_wall(file, Path(cache)) for _ in range(args.repeat))
-        cells = [f"{t:.2f} ({c:.2f})" for t, c in (cold, warm, pool)]
-        added = f"{pool[0] - warm[0]:.2f} ({pool[1] - warm[1]:.2f})"
-        print(f"{stem:<12}{cells[0]:>16}{cells[1]:>16}{cells[2]:>16}{added:>14}{wall:>10.2f}")
+        with tempfile.TemporaryDirectory() as kept:
+            colds = [first_generation(file, Path(kept), 1)]
+            for _ in range(args.repeat - 1):
+                with tempfile.TemporaryDirectory() as cache:
+                    colds.append(first_generation(file, Path(cache), 1))
+            warm = best([first_generation(file, Path(kept), 1) for _ in range(args.repeat)])
+            pool = best([first_generation(file, Path(kept), 2) for _ in range(args.repeat)])
+        rows.append((stem, best(colds), warm, pool))
+
+    print(f"seconds to the first evaluated generation, wall (CPU): min of {args.repeat}")
+    print(f"{'file':<16}{'first run':>16}{'second run':>16}{'--workers 2':>16}{'added':>14}")
+    for stem, cold, warm, pool in rows:
+        cells = [f"{r['wall']:.2f} ({r['cpu']:.2f})" for r in (cold, warm)]
+        cells.append(f"{pool['wall']:.2f} ({pool['whole']:.2f})")
+        added = f"{pool['wall'] - warm['wall']:.2f} ({pool['whole'] - warm['whole']:.2f})"
+        print(f"{stem:<16}{cells[0]:>16}{cells[1]:>16}{cells[2]:>16}{added:>14}")
+
+    print("\nthe first run's CPU seconds: import, compiling (functions compiled), the rest")
+    print(f"{'file':<16}{'total':>7}{'import':>8}{'compile':>13}{'network':>9}{'senmp':>7}"
+          f"{'numba':>7}{'rest':>7}")
+    for stem, cold, _, _ in rows:
+        parts = {"network": 0.0, "senmp": 0.0, "numba": 0.0}
+        for module, _, seconds in cold["compiled"]:
+            parts[kind(module)] += seconds
+        compiling = sum(parts.values())
+        rest = cold["cpu"] - cold["import"] - compiling
+        print(f"{stem:<16}{cold['cpu']:>7.2f}{cold['import']:>8.2f}"
+              f"{compiling:>7.2f} ({len(cold['compiled']):>3})"
+              + "".join(f"{parts[k]:>{w}.2f}" for k, w in (("network", 9), ("senmp", 7),
+                                                          ("numba", 7)))
+              + f"{rest:>7.2f}")
+    if args.kernels:
+        for stem, cold, _, _ in rows:
+            print(f"\n{stem}: CPU seconds compiling each function (self time)")
+            for module, name, seconds in sorted(cold["compiled"], key=lambda c: -c[2]):
+                where = "<generated>" if kind(module) == "network" else module
+                print(f"  {seconds:6.2f}  {where}.{name}")
 
 
 if __name__ == "__main__":
