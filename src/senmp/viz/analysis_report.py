@@ -33,16 +33,6 @@ def markdown_sections(text: str) -> list[tuple[str, list[list[str]], list[str]]]
     return sections
 
 
-def markdown_parts(text: str) -> tuple[str, list[list[str]], list[str]]:
-    """Title, table cells (header first, no separator row) and notes of a one-table
-    ``table.md`` (the first section; the notes of all)."""
-    sections = markdown_sections(text)
-    if not sections:
-        return "", [], []
-    title, cells, _ = sections[0]
-    return title, cells, [n for _, _, notes in sections for n in notes]
-
-
 def table_html(cells: list[list[str]]) -> str:
     if not cells:
         return "<p>No table.</p>"

@@ -11,7 +11,6 @@ import argparse
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
-from pathlib import Path
 
 from senmp.arguments import positive, positive_float
 from senmp.config.schema import comma_items, quoted
@@ -150,7 +149,3 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="frames of the embedded animation (default: 48)")
     p.add_argument("--no-animation", action="store_true", help="leave the animation out")
     p.set_defaults(func=cmd_report)
-
-
-def default_report_path(run_dirs: list[str | Path]) -> Path:
-    return Path(run_dirs[0]) / "report.html" if len(run_dirs) == 1 else Path("report.html")

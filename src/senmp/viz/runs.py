@@ -47,11 +47,6 @@ def run_notes(runs: Sequence[RunRecord]) -> list[str]:
     return [f"{r.path}: {note}" for r in runs for note in r.notes]
 
 
-def run_label(record: RunRecord, index: int | None = None) -> str:
-    """A short name: the directory name, or D1, D2, … as the thesis labels its runs."""
-    return f"D{index + 1}" if index is not None else record.path.name
-
-
 def system_tag(record: RunRecord) -> str:
     return record.config.system.tag
 

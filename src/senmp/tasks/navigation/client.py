@@ -402,9 +402,6 @@ class RemoteRobot:
             message["pose"] = [float(v) for v in pose]
         self._request(message)
 
-    def refresh(self) -> None:
-        self._request({"type": "sense"})
-
     def state_dict(self) -> dict[str, np.ndarray]:
         return {"pose": self.pose.copy(), "bumpers": self.bumpers.copy()}
 
