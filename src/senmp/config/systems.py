@@ -35,6 +35,7 @@ from senmp.config.types import (
     XorSystemConfig,
 )
 from senmp.errors import ConfigError, SenmpError
+from senmp.registry import MESSAGE_CHARS, failure  # noqa: F401 - MESSAGE_CHARS: its old home
 
 if TYPE_CHECKING:
     from senmp.config.types import Config, NetworkConfig
@@ -47,9 +48,6 @@ ENTRY_POINT_GROUP = "senmp.tasks"
 REQUIRED_PROPERTIES = ("enabletau", "enablefeedback", "stopifoptimal")
 """What every system configuration declares (a field or a class attribute): whether the
 mutation moves τ and the feedback genes (thesis §6.2.1) and whether a solution ends the run."""
-
-MESSAGE_CHARS = 200
-"""Characters of a third-party exception's message quoted in an error (one short line)."""
 
 Ref = str | Callable[..., Any]
 """A callable, or the ``module:object`` string naming one (imported when first used)."""
@@ -167,16 +165,6 @@ def resolve(ref: Ref, what: str) -> Callable[..., Any]:
         raise
     except BaseException as exc:  # a third-party module that fails (or exits) on import
         raise SenmpError(f"{what}: cannot load {ref!r} ({failure(exc)})") from None
-
-
-def failure(exc: BaseException) -> str:
-    """``Type: first line of the message`` of what third-party code raised, for one line
-    (``SystemExit: 7`` for a ``sys.exit(7)``)."""
-    text = str(exc).strip()
-    first = text.splitlines()[0] if text else ""
-    if len(first) > MESSAGE_CHARS:
-        first = first[:MESSAGE_CHARS] + "…"
-    return f"{type(exc).__name__}: {first}" if first else type(exc).__name__
 
 
 # -- the built-in systems (thesis ch. 7) ------------------------------------------------------
