@@ -12,13 +12,12 @@ import numpy as np
 import pytest
 
 import senmp
-from senmp.config.types import METHODS as XML_METHODS
 from senmp.errors import ConfigError, RunError
 from senmp.model import FEEDBACK, SIGMA, TAU
 from senmp.model.network import NetworkSpec
 from senmp.run.records import RunDirectory
+from senmp.search import METHODS as RECOMBINATIONS
 from senmp.search import (
-    METHOD_NAMES,
     SEARCHES,
     Search,
     Senmp,
@@ -26,7 +25,6 @@ from senmp.search import (
     restore_search,
     search_class,
 )
-from senmp.search import METHODS as RECOMBINATIONS
 
 SIZE = 6
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "architecture.md"
@@ -42,13 +40,16 @@ def _docs_example() -> types.ModuleType:
     return module
 
 
-@pytest.fixture(params=(*METHOD_NAMES, EXAMPLE))
+@pytest.fixture(params=(*SEARCHES.local_names(), EXAMPLE))
 def method(request, monkeypatch):
     """Every registered method, and the documented example registered as the docs say."""
     if request.param == EXAMPLE:
         monkeypatch.setitem(sys.modules, "senmp_docs_search_example", _docs_example())
-        monkeypatch.setitem(SEARCHES, EXAMPLE, "senmp_docs_search_example:RandomSearch")
-    return request.param
+        SEARCHES.register(EXAMPLE, "senmp_docs_search_example:RandomSearch")
+        yield request.param
+        SEARCHES.unregister(EXAMPLE)
+        return
+    yield request.param
 
 
 @pytest.fixture
@@ -74,12 +75,12 @@ def _through_checkpoint(state, tmp_path):
 
 
 def test_method_names_are_listed_once():
-    assert XML_METHODS == METHOD_NAMES == tuple(SEARCHES)
-    assert {"factoredsampling", "ea", "cmaes"} <= set(METHOD_NAMES)
-    for name in METHOD_NAMES:
+    names = SEARCHES.names()
+    assert {"factoredsampling", "ea", "cmaes"} <= set(names)
+    for name in names:
         cls = search_class(name)
         assert issubclass(cls, Search)
-    senmp_family = {name for name in METHOD_NAMES if search_class(name) is Senmp}
+    senmp_family = {name for name in names if search_class(name) is Senmp}
     assert senmp_family == set(RECOMBINATIONS)  # Senmp's recombination by method name
     with pytest.raises(ValueError, match="unknown method 'nope'.*cmaes"):
         search_class("nope")

@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from senmp.config.schema import (
     SYSTEMS_LISTED,
     Attr,
+    AttrProblem,
     attr_error,
     listing,
     quoted,
     read_attrs,
     shown,
 )
+from senmp.config.searches import SEARCHES, method_attrs
 from senmp.config.systems import (
     SystemProblem,
     SystemSpec,
@@ -38,6 +42,7 @@ from senmp.config.types import (
 )
 from senmp.config.xmltree import Node, parse_xml
 from senmp.errors import ConfigError, SenmpError
+from senmp.registry import PluginError
 
 
 def load_config(path: str | Path) -> Config:
@@ -154,15 +159,87 @@ def _check_memory(config: Config, senmp_node: Node, path: str) -> None:
     )
 
 
+def senmp_attrs(method: str) -> tuple[Attr, ...]:
+    """Every attribute of ``<senmp>`` for ``method``: the core ones, with the registered methods
+    as the choices of ``method``, then the method's own (its ``Settings``)."""
+    core = tuple(replace(a, choices=SEARCHES.names()) if a.name == "method" else a
+                 for a in SENMP_ATTRS)
+    return core + method_attrs(method)
+
+
+def _method_of(node: Node, path: str) -> tuple[str, tuple[Attr, ...]]:
+    """The ``method`` of a ``<senmp>`` element (choices read from the registry now) and its
+    attribute table; a method whose plugin cannot load is an error on the ``method`` line."""
+    (method_attr,) = (a for a in SENMP_ATTRS if a.name == "method")
+    method_attr = replace(method_attr, choices=SEARCHES.names())
+    method = read_attrs(_only(node, ("method",)), (method_attr,), path)["method"]
+    try:
+        return method, senmp_attrs(method)
+    except PluginError as exc:
+        raise attr_error(node, path, "method", str(exc)) from None
+
+
+def _only(node: Node, names: tuple[str, ...]) -> Node:
+    """``node`` with only the attributes ``names`` (to read some of them first)."""
+    return replace(node, attrs={k: v for k, v in node.attrs.items() if k in names})
+
+
+def _foreign(node: Node, path: str, method: str, table: tuple[Attr, ...]) -> tuple[Attr, ...]:
+    """The attributes of ``node`` that another built-in or registered method declares.
+
+    Earlier versions wrote every method's attributes into each ``config.xml``: one at its
+    default is read and dropped; another value is an error naming the methods it is for.
+    An attribute no method declares is the usual unknown-attribute error.
+    """
+    known = {a.name for a in table}
+    extra = [name for name in node.attrs if name not in known]
+    if not extra:
+        return ()
+    owners: dict[str, tuple[Attr, list[str]]] = {}
+    for other in SEARCHES.local_names():  # no entry point loaded for another method's attribute
+        if other == method:
+            continue
+        for a in method_attrs(other):
+            if a.name in extra:
+                owners.setdefault(a.name, (a, []))[1].append(other)
+    found = []
+    for name in extra:
+        if name not in owners:
+            raise ConfigError(path, node.attr_lines.get(name, node.line), "unknown attribute",
+                              element=shown(node.tag), attribute=shown(name),
+                              allowed="known: " + ", ".join(a.name for a in table))
+        found.append(owners[name][0])
+    values = read_attrs(_only(node, tuple(extra)), tuple(found), path)
+    for a in found:
+        if values[a.py] != a.default:
+            methods = " or ".join(f"'{m}'" for m in owners[a.name][1])
+            raise attr_error(node, path, a.name, f"is for method={methods} (this file: "
+                             f"'{method}')", "allowed: only with that method")
+    return tuple(found)
+
+
 def _parse_senmp(node: Node, path: str) -> SenmpConfig:
-    values = read_attrs(node, SENMP_ATTRS, path)
+    method, table = _method_of(node, path)
+    foreign = _foreign(node, path, method, table)
+    values = read_attrs(node, table + foreign, path)
     nets = _children(node, path, ("neuralnetwork",))
     if len(nets) != 1:
         raise ConfigError(
             path, nets[1].line if nets else node.line,
             f"expected exactly one <neuralnetwork>, found {len(nets)}", element="senmp",
         )
-    return SenmpConfig(**values, network=_parse_network(nets[0], path))
+    own = {a.py: values.pop(a.py) for a in table[len(SENMP_ATTRS):]}
+    for a in foreign:
+        values.pop(a.py)
+    cls = SEARCHES.get(method)
+    try:
+        settings = cls.Settings(**own) if own else None  # type: ignore[attr-defined]
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # a third-party settings class that refuses its values
+        raise ConfigError(path, node.line, f"the settings of method={method!r} refuse these "
+                          f"attributes ({failure(exc)})", element="senmp") from None
+    return SenmpConfig(**values, network=_parse_network(nets[0], path), settings=settings)
 
 
 def _parse_network(node: Node, path: str) -> NetworkConfig:
@@ -291,20 +368,26 @@ def _check_system(config: Config, spec: SystemSpec, sys_node: Node, senmp_node: 
         raise attr_error(layer_node[out.id], path, "size", f"<{tag}> reads "
                          f"{' or '.join(map(str, outs))} outputs{_note(reads)}, the output layer "
                          f"has {out.size}", "allowed: " + " or ".join(map(str, outs)))
-    if config.senmp.elite >= config.senmp.configs:
-        raise attr_error(senmp_node, path, "elite", f"{config.senmp.elite} elite networks of "
-                         f"{config.senmp.configs}", f"allowed: 0..{config.senmp.configs - 1}")
-    if config.senmp.crossover < 1.0 and config.senmp.method != "factoredsampling":
-        raise attr_error(senmp_node, path, "crossover", f"{config.senmp.crossover:g} is for "
-                         f"method='factoredsampling' (this file: '{config.senmp.method}')",
-                         "allowed: 1 with this method")
-    for attr, what in (("restart", "restarts are"), ("restartdiameter", "restarts are"),
-                       ("lambdadiameter", "the range of SENMP's mutation is")):
-        if getattr(config.senmp, attr) and config.senmp.method not in ("factoredsampling", "ea"):
-            raise attr_error(senmp_node, path, attr, f"{what} for factoredsampling and ea (this "
-                             f"file: '{config.senmp.method}')", "allowed: 0 with this method")
-    if config.senmp.method == "ea" and config.senmp.configs < 2:  # pragma: no cover - low=2
-        raise attr_error(senmp_node, path, "configs", "the EA needs two parents")
+    _check_search(config, senmp_node, path)
+
+
+def _check_search(config: Config, senmp_node: Node, path: str) -> None:
+    """The method's own check of its settings with the rest of the file (``check_config``,
+    raising :class:`AttrProblem` naming the attribute)."""
+    cls: Any = SEARCHES.get(config.senmp.method)
+    check = getattr(cls, "check_config", None)
+    if check is None:
+        return
+    try:
+        check(config)
+    except AttrProblem as exc:
+        raise attr_error(senmp_node, path, exc.attribute, str(exc), exc.allowed) from None
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # a third-party check that fails
+        raise ConfigError(path, senmp_node.line, f"the check of method="
+                          f"{config.senmp.method!r} failed ({failure(exc)})",
+                          element="senmp") from None
 
 
 _ESCAPES = {"&": "&amp;", "<": "&lt;", ">": "&gt;", "'": "&apos;", '"': "&quot;",
@@ -319,10 +402,11 @@ def quote_attribute(text: str) -> str:
     return "'" + text.translate(_ESCAPE_TABLE) + "'"
 
 
-def _element(tag: str, schema: tuple[Attr, ...], obj: object, indent: str, close: bool) -> str:
+def _element(tag: str, schema: tuple[Attr, ...], obj: object, indent: str, close: bool,
+             more: object = None, more_schema: tuple[Attr, ...] = ()) -> str:
     parts = []
-    for a in schema:
-        value = getattr(obj, a.py)
+    for a, holder in [*((a, obj) for a in schema), *((a, more) for a in more_schema)]:
+        value = getattr(holder, a.py)
         if value is None:
             continue
         parts.append(f"{a.name}={quote_attribute(a.format(value))}")
@@ -338,7 +422,8 @@ def config_to_xml(config: Config) -> str:
     net = config.network
     lines = [f"<controller epochs='{config.epochs}'>",
              _element(sysc.tag, sys_schema, sysc, "  ", True),
-             _element("senmp", SENMP_ATTRS, config.senmp, "  ", False),
+             _element("senmp", SENMP_ATTRS, config.senmp, "  ", False, config.senmp.settings,
+                      method_attrs(config.senmp.method)),
              _element("neuralnetwork", NETWORK_ATTRS, net, "    ", False)]
     for la in net.layers:
         lines.append(_element("layer", LAYER_ATTRS, la, "      ", True))

@@ -6,7 +6,7 @@ import math
 import re
 import unicodedata
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import MISSING, dataclass, field, fields, is_dataclass
 from typing import Any
 
 from senmp.config.xmltree import Node
@@ -235,6 +235,49 @@ def read_attrs(node: Node, schema: tuple[Attr, ...], path: str) -> dict[str, Any
         else:
             out[a.py] = a.default
     return out
+
+
+ATTR_KEY = "senmp_attr"
+"""The key of a dataclass field's metadata that holds its XML attribute (:func:`attribute`)."""
+
+
+def attribute(kind: str, default: Any = REQUIRED, *, xml: str | None = None,
+              **options: Any) -> Any:
+    """A dataclass field that is also an XML attribute: the dataclass is declared once and its
+    :class:`Attr` table is read from it (:func:`attrs_of`). ``xml`` is the attribute's name when
+    it differs from the field's; ``options`` are :class:`Attr`'s (``low``, ``high``,
+    ``choices``, ``doc``, …)."""
+    meta = {ATTR_KEY: {"kind": kind, "xml": xml, **options}}
+    if default is REQUIRED:
+        return field(metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def attrs_of(cls: type) -> tuple[Attr, ...]:
+    """The :class:`Attr` table of a dataclass declared with :func:`attribute` fields
+    (``ValueError`` for a field declared otherwise)."""
+    if not (isinstance(cls, type) and is_dataclass(cls)):
+        raise ValueError(f"{getattr(cls, '__name__', cls)!r} is not a dataclass")
+    out = []
+    for f in fields(cls):
+        meta = f.metadata.get(ATTR_KEY)
+        if meta is None:
+            raise ValueError(f"field {f.name!r} of {cls.__name__} is not declared with "
+                             "senmp.config.schema.attribute()")
+        options = dict(meta)
+        kind, xml = options.pop("kind"), options.pop("xml") or f.name
+        default = REQUIRED if f.default is MISSING else f.default
+        out.append(Attr(xml, kind, default, field=None if xml == f.name else f.name, **options))
+    return tuple(out)
+
+
+class AttrProblem(ValueError):
+    """A value that parses but cannot run with the rest of the element: raised by an
+    extension's check naming the attribute, turned into one ``file:line`` error."""
+
+    def __init__(self, attribute: str, message: str, allowed: str = "") -> None:
+        super().__init__(message)
+        self.attribute, self.allowed = attribute, allowed
 
 
 def attr_error(

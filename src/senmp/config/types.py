@@ -6,16 +6,15 @@ its configuration read alike; a few properties give the thesis's words for them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any, ClassVar, Protocol
 
 from senmp.config.schema import Attr
-from senmp.search.base import METHOD_NAMES, SELECTIONS
+from senmp.config.searches import settings_class
 
 NODE_FUNCTIONS = ("linear", "threshold", "tanh", "logistic", "pulsed")
 LAYER_TYPES = ("input", "hidden", "output")
 EDGE_FUNCTIONS = ("forward", "recurrent")
-METHODS = METHOD_NAMES  # the search methods, listed once in senmp.search.base.SEARCHES
 
 CONTROLLER_ATTRS = (Attr("epochs", "int", low=1, high=10_000_000,
                          doc="maximum number of generations"),)
@@ -54,31 +53,14 @@ SENMP_ATTRS = (
     Attr("enablenodeoutputlog", "bool", False),
     Attr("enablenodeactionpotentiallog", "bool", False),
     Attr("lambda", "float", 0.01, low=1e-12, high=1, field="lambda_"),
-    Attr("method", "choice", "factoredsampling", choices=METHODS),
+    Attr("method", "choice", "factoredsampling"),
     Attr("seed", "int", None, low=0),
     Attr("normalizationradius", "float", None, low=0, high=1000),
-    Attr("cmasigma", "float", 1.0, low=1e-6, high=1e6,
-         doc="method='cmaes': initial step size in units of the SENMP mutation's steps"),
-    Attr("selection", "choice", "proportional", choices=SELECTIONS,
-         doc="factored sampling's pi: f/sum f (thesis), linear rank, exp(beta*z-score) or "
-             "exp(-beta*(rank from the top - 1))"),
-    Attr("beta", "float", 2.0, low=0, low_open=True, high=100,
-         doc="selection='boltzmann': inverse temperature on the z-scored fitness; "
-             "selection='exprank': on the rank from the top"),
-    Attr("elite", "int", 0, low=0, high=10_000_000,
-         doc="networks of highest fitness carried over whole and unmutated"),
-    Attr("crossover", "float", 1.0, low=0, high=1,
-         doc="factoredsampling: probability that a neuron is drawn from its cluster across "
-             "the ensemble rather than from its network's own parent (1: always, the thesis)"),
-    Attr("restart", "int", 0, low=0, high=10_000_000,
-         doc="generations without a new best fitness after which the ensemble is drawn "
-             "afresh (0: never)"),
-    Attr("restartdiameter", "float", 0.0, low=0, high=1000,
-         doc="mean diameter of the ensemble at which it is drawn afresh (0: never)"),
-    Attr("lambdadiameter", "float", 0.0, low=-4, high=4,
-         doc="exponent k of a mutation range driven by the diameter: each network mutates "
-             "with lambda*(d/d0)^k, d0 the initial square's diagonal (0: lambda, the thesis)"),
 )
+"""The core attributes of ``<senmp>``; each search method adds its own (its ``Settings``,
+``senmp.config.searches``), and the ``method`` choices are the registered methods, read when a
+file is loaded."""
+
 XOR_ATTRS = (
     Attr("mseenabled", "bool", False),
     Attr("enabletau", "bool", True),
@@ -197,7 +179,9 @@ class NetworkConfig:
 
 @dataclass(frozen=True)
 class SenmpConfig:
-    """``<senmp>``: the ensemble, its initialisation and the mutation switches (thesis §6.2.1)."""
+    """``<senmp>``: the ensemble, its initialisation and the mutation switches (thesis §6.2.1),
+    and in ``settings`` the attributes its search method adds (the method's ``Settings``, e.g.
+    SENMP's levers or CMA-ES's ``cmasigma``), which also read as attributes of this object."""
 
     configs: int
     offsetradius: float
@@ -213,19 +197,44 @@ class SenmpConfig:
     method: str
     seed: int | None
     normalizationradius: float | None
-    cmasigma: float
     network: NetworkConfig
-    selection: str = "proportional"
-    beta: float = 2.0
-    elite: int = 0
-    crossover: float = 1.0
-    restart: int = 0
-    restartdiameter: float = 0.0
-    lambdadiameter: float = 0.0
+    settings: Any = None
+
+    def __post_init__(self) -> None:
+        if self.settings is None:  # the method's defaults
+            object.__setattr__(self, "settings", settings_class(self.method)())
+
+    def __getattr__(self, name: str) -> Any:
+        """An attribute of the method's settings (``config.senmp.cmasigma``)."""
+        if name.startswith("__") or name == "settings":
+            raise AttributeError(name)
+        try:
+            return getattr(self.settings, name)
+        except AttributeError:
+            raise AttributeError(f"<senmp method={self.method!r}> has no attribute "
+                                 f"{name!r}") from None
 
     @property
     def population_size(self) -> int:
         return self.configs
+
+    def changed(self, **changes: Any) -> SenmpConfig:
+        """This ``<senmp>`` with core attributes and the method's settings changed by field
+        name; a new ``method`` starts from its own defaults unless it has the same settings."""
+        method = changes.get("method", self.method)
+        cls: Any = settings_class(method)
+        settings: Any = changes.pop("settings", self.settings)
+        names = {f.name for f in fields(cls)}
+        own = {k: changes.pop(k) for k in list(changes) if k in names}
+        if type(settings) is not cls:
+            settings = cls(**own)
+        elif own:
+            settings = replace(settings, **own)
+        return replace(self, settings=settings, **changes)
+
+    def settings_dict(self) -> dict[str, Any]:
+        """The method's settings by field name."""
+        return asdict(self.settings)
 
 
 @dataclass(frozen=True)
@@ -349,7 +358,7 @@ class Config:
         return replace(self, epochs=epochs)
 
     def with_senmp(self, **changes: Any) -> Config:
-        return replace(self, senmp=replace(self.senmp, **changes))
+        return replace(self, senmp=self.senmp.changed(**changes))
 
     def with_system(self, **changes: Any) -> Config:
         system: Any = self.system  # every system configuration is a frozen dataclass

@@ -22,7 +22,7 @@ from senmp.model.network import NetworkSpec
 from senmp.run.evaluators import Evaluator, make_evaluator
 from senmp.run.records import CHECKPOINT, LOGS, SUMMARY, RunDirectory
 from senmp.search.base import Search, make_search, restore_search
-from senmp.search.senmp import evaluation_generator, mutation_params
+from senmp.search.streams import evaluation_generator
 from senmp.tasks.base import Evaluation, Task, make_task
 
 if TYPE_CHECKING:
@@ -393,7 +393,7 @@ def _search_from_state(where: Path, state: dict[str, Any], run: Run) -> Search:
     problem = gene_problem(pop)
     if problem is not None:
         raise _bad_checkpoint(where, f"the ensemble holds an invalid gene ({problem})")
-    params = getattr(search, "params", None)
-    if params is not None and params != mutation_params(run.config):
-        raise _bad_checkpoint(where, "search parameters differ from the configuration's")
+    problem = search.state_problem(run.config)
+    if problem is not None:
+        raise _bad_checkpoint(where, problem)
     return search

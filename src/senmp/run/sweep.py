@@ -83,8 +83,8 @@ def variants(config: Config, spec: str) -> list[tuple[str, Config]]:
     """``"ATTR=V1,V2,..."`` as one configuration per value, for an attribute of ``<senmp>`` or of
     the system element (XML names, values checked as in a file), or ``layerID.size`` for the
     size of the network's layer ``ID`` (``layer1.size=5,10,15``)."""
+    from senmp.config.loader import senmp_attrs
     from senmp.config.systems import system_spec
-    from senmp.config.types import SENMP_ATTRS
 
     name, sep, values = spec.partition("=")
     name = name.strip()
@@ -93,7 +93,7 @@ def variants(config: Config, spec: str) -> list[tuple[str, Config]]:
     if name.startswith("layer") and name.endswith(".size"):
         return _layer_sizes(config, name, values)
     system_attrs = system_spec(config.system.tag).attrs
-    where = {a.name: ("senmp", a) for a in SENMP_ATTRS if a.name != "seed"}
+    where = {a.name: ("senmp", a) for a in senmp_attrs(config.senmp.method) if a.name != "seed"}
     where.update({a.name: ("system", a) for a in system_attrs})
     if name not in where:
         known = ", ".join(sorted(where))

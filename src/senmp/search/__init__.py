@@ -1,8 +1,8 @@
 """Search methods behind one protocol: factored sampling and the standard EA with the SENMP
 mutation, and CMA-ES; ask/tell with exactly serialisable state.
 
-Names are imported on first use, so that ``senmp.config`` can read the method names from
-:mod:`senmp.search.base` without importing the searches (which import the configuration).
+Names are imported on first use, so that importing the package loads no search method; the
+methods themselves are found by name in ``senmp.config.searches.SEARCHES``.
 """
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from senmp.search.base import (
-        METHOD_NAMES,
         SEARCHES,
         Search,
         make_search,
+        method_names,
         restore_search,
         search_class,
     )
@@ -28,26 +28,23 @@ if TYPE_CHECKING:
         selection_probabilities,
         standard_ea,
     )
-    from senmp.search.senmp import (
-        Senmp,
-        evaluation_generator,
-        mutation_params,
-        search_generator,
-    )
+    from senmp.search.senmp import Levers, Senmp, mutation_params
+    from senmp.search.streams import evaluation_generator, search_generator
 
 _HOMES = {
-    "senmp.search.base": ("METHOD_NAMES", "SEARCHES", "Search", "make_search", "restore_search",
-                          "search_class"),
+    "senmp.search.base": ("SEARCHES", "Search", "make_search", "method_names",
+                          "restore_search", "search_class"),
     "senmp.search.operators": ("METHODS", "MutationParams", "factored_sampling", "mutate",
                                "normalising_diameter", "selection_probabilities", "standard_ea"),
-    "senmp.search.senmp": ("Senmp", "evaluation_generator", "mutation_params",
-                           "search_generator"),
+    "senmp.search.senmp": ("Levers", "Senmp", "mutation_params"),
+    "senmp.search.streams": ("evaluation_generator", "search_generator"),
 }
 _HOME = {name: module for module, names in _HOMES.items() for name in names}
 
 __all__ = [
-    "METHODS", "METHOD_NAMES", "MutationParams", "SEARCHES", "Search", "Senmp",
-    "evaluation_generator", "factored_sampling", "make_search", "mutate", "mutation_params",
+    "METHODS", "Levers", "MutationParams", "SEARCHES", "Search", "Senmp",
+    "evaluation_generator", "factored_sampling", "make_search", "method_names", "mutate",
+    "mutation_params",
     "normalising_diameter", "restore_search", "search_class", "search_generator",
     "selection_probabilities", "standard_ea",
 ]

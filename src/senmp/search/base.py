@@ -1,38 +1,33 @@
-"""What every search method provides to the run loop, and the one list of methods.
+"""What every search method provides to the run loop, and how a method is found by name.
 
 A search proposes an ensemble ``(N, n, 6)`` (``ask``), learns its fitness (``tell``) and can be
 written down and restored exactly (``state_dict`` / ``from_state_dict``): arrays plus one JSON
 header, no pickle. The run loop drives any :class:`Search`; the ``method`` attribute of
-``<senmp>`` picks one by its name in :data:`SEARCHES`.
-
-This module imports no configuration or task code, so that ``senmp.config`` can read the
-method names from it.
+``<senmp>`` picks one by its name in :data:`SEARCHES` (``senmp.config.searches``: built-ins,
+``SEARCHES.register(name, cls)`` and the entry-point group ``senmp.searches``).
 """
 
 from __future__ import annotations
 
-import importlib
 import json
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from senmp.config.searches import SEARCHES, NoSettings
 from senmp.errors import RunError, SenmpError
+from senmp.model.network import NetworkSpec
+from senmp.registry import PluginError
 
 if TYPE_CHECKING:
     from senmp.config.types import Config
-    from senmp.model.network import NetworkSpec
 
-SEARCHES: dict[str, str] = {
-    "factoredsampling": "senmp.search.senmp:Senmp",
-    "ea": "senmp.search.senmp:Senmp",
-    "cmaes": "senmp.search.cmaes:CmaEs",
-}
-"""The search methods by their ``<senmp method>`` value: ``module:class`` of a :class:`Search`.
-The XML choices, ``senmp validate``, the run loop and the checkpoints all read this table."""
 
-METHOD_NAMES: tuple[str, ...] = tuple(SEARCHES)
+def method_names() -> tuple[str, ...]:
+    """Every search method a file may name: built in, registered, and from entry points."""
+    return SEARCHES.names()
+
 
 SELECTIONS: tuple[str, ...] = ("proportional", "rank", "boltzmann", "exprank")
 """The ``<senmp selection>`` values, each a shape of factored sampling's π
@@ -41,8 +36,6 @@ SELECTIONS: tuple[str, ...] = ("proportional", "rank", "boltzmann", "exprank")
 
 def network_size(config: Config, n_neurons: int | None = None) -> int:
     """The neurons of ``config``'s network; ``n_neurons``, when given, must be that number."""
-    from senmp.model.network import NetworkSpec
-
     n = NetworkSpec.from_config(config.network).n
     if n_neurons is not None and n_neurons != n:
         raise ValueError(f"the configured network has {n} neurons, not {n_neurons}")
@@ -54,11 +47,26 @@ class Search(ABC):
 
     ``generation`` counts the generations told so far (0 before the first ``tell``) and
     ``evaluations`` the networks told. Fitness is maximised, finite and >= 0.
+
+    ``Settings`` is the frozen dataclass of the attributes the method adds to ``<senmp>``
+    (fields declared with :func:`senmp.config.schema.attribute`, each with a default); the
+    loaded file's values are ``config.senmp.settings``.
     """
 
     method: str
     generation: int
     evaluations: int
+    Settings: ClassVar[type] = NoSettings
+
+    @classmethod
+    def check_config(cls, config: Config) -> None:
+        """Refuse settings that cannot run with the rest of ``config``: raise
+        :class:`senmp.config.schema.AttrProblem` naming the attribute (none by default)."""
+        return None
+
+    def state_problem(self, config: Config) -> str | None:
+        """Why this restored search does not fit ``config`` (checked on resume), or ``None``."""
+        return None
 
     @classmethod
     @abstractmethod
@@ -104,12 +112,14 @@ def checked_fitness(fitness: np.ndarray, size: int) -> np.ndarray:
 
 
 def search_class(method: str) -> type[Search]:
-    """The :class:`Search` class registered for ``method``."""
-    target = SEARCHES.get(method)
-    if target is None:
-        raise ValueError(f"unknown method {method!r} (known: {', '.join(SEARCHES)})")
-    module, name = target.split(":")
-    cls: type[Search] = getattr(importlib.import_module(module), name)
+    """The :class:`Search` class registered for ``method`` (``ValueError`` for an unknown
+    method, :class:`~senmp.registry.PluginError` for one whose plugin is broken)."""
+    cls = SEARCHES.find(method)
+    if cls is None:
+        raise ValueError(f"unknown method {method!r} (known: {', '.join(SEARCHES.names())})")
+    if not issubclass(cls, Search):
+        raise PluginError(f"search method {method!r}: {cls.__name__} is not a "
+                          "senmp.search.base.Search")
     return cls
 
 
@@ -130,7 +140,7 @@ def restore_search(state: dict[str, Any], where: str = "checkpoint",
     try:
         header = json.loads(str(state["header"]))
         found = header["method"] if isinstance(header, dict) else None
-        if not isinstance(found, str) or found not in SEARCHES:
+        if not isinstance(found, str) or found not in SEARCHES.names():
             raise ValueError(f"unknown search method {found!r}")
         if method is not None and found != method:
             raise RunError(f"the checkpoint holds a search of method={found!r}, the "

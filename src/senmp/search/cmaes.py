@@ -21,17 +21,20 @@ and is verified against the recorded mean.
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import cma  # type: ignore[import-untyped]
 import numpy as np
 
+from senmp.config.schema import attribute
 from senmp.errors import RunError
 from senmp.model.genome import FEEDBACK, PHASE, SIGMA, TAU, X, Y
 from senmp.model.genome import initial_population as _initial_population
 from senmp.search.base import Search, checked_fitness, network_size
 from senmp.search.operators import MutationParams, normalising_diameter
-from senmp.search.senmp import mutation_params, search_generator
+from senmp.search.senmp import mutation_params
+from senmp.search.streams import search_generator
 
 if TYPE_CHECKING:
     from senmp.config.types import Config
@@ -66,10 +69,20 @@ def gene_steps(params: MutationParams, genome: np.ndarray,
     return np.array([step[g] for g in genes])
 
 
+@dataclass(frozen=True)
+class CmaSettings:
+    """CMA-ES's own ``<senmp>`` attribute."""
+
+    cmasigma: float = attribute(
+        "float", 1.0, low=1e-6, high=1e6,
+        doc="method='cmaes': initial step size in units of the SENMP mutation's steps")
+
+
 class CmaEs(Search):
     """CMA-ES over the flattened genes of one network; ``ask()`` gives ``configs`` networks."""
 
     method = "cmaes"
+    Settings = CmaSettings
 
     def __init__(self, start: np.ndarray, genes: tuple[int, ...], stds: np.ndarray,
                  sigma0: float, popsize: int, rng_state: dict[str, Any],
@@ -131,7 +144,8 @@ class CmaEs(Search):
             start[:, TAU] = 0.0
         genes = searched_genes(params)
         stds = np.tile(gene_steps(params, start, genes), start.shape[0])
-        return cls(start, genes, stds, s.cmasigma, s.configs, dict(rng.bit_generator.state))
+        return cls(start, genes, stds, s.settings.cmasigma, s.configs,
+                   dict(rng.bit_generator.state))
 
     @property
     def population_size(self) -> int:

@@ -4,48 +4,76 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from senmp.config.schema import AttrProblem, attribute
 from senmp.model.genome import diameters
 from senmp.model.genome import initial_population as _initial_population
-from senmp.search.base import Search, checked_fitness, network_size
+from senmp.search.base import SELECTIONS, Search, checked_fitness, network_size
 from senmp.search.operators import METHODS, MutationParams, next_generation
+from senmp.search.streams import (  # noqa: F401 - their home before senmp.search.streams
+    EVALUATION_STREAM,
+    SEARCH_STREAM,
+    evaluation_generator,
+    search_generator,
+)
 
 if TYPE_CHECKING:
     from senmp.config.types import Config
 
-SEARCH_STREAM = 0
-EVALUATION_STREAM = 1
 
+@dataclass(frozen=True)
+class Levers:
+    """SENMP's own ``<senmp>`` attributes: the levers of its resampling and mutation beyond the
+    thesis (each default is the thesis's); :func:`mutation_params` gives them to the mutation
+    as the fields of :class:`MutationParams` of the same names (``restart_diameter`` and
+    ``lambda_diameter`` for the last two)."""
 
-def search_generator(seed: int | None) -> np.random.Generator:
-    """The search's generator for a run seed (independent of the evaluation streams)."""
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed,
-                                                                      spawn_key=(SEARCH_STREAM,))))
-
-
-def evaluation_generator(seed: int, generation: int) -> np.random.Generator:
-    """The generator of generation ``generation``'s evaluation draws (start states etc.)."""
-    ss = np.random.SeedSequence(seed, spawn_key=(EVALUATION_STREAM, generation))
-    return np.random.Generator(np.random.PCG64(ss))
+    selection: str = attribute(
+        "choice", "proportional", choices=SELECTIONS,
+        doc="factored sampling's pi: f/sum f (thesis), linear rank, exp(beta*z-score) or "
+            "exp(-beta*(rank from the top - 1))")
+    beta: float = attribute(
+        "float", 2.0, low=0, low_open=True, high=100,
+        doc="selection='boltzmann': inverse temperature on the z-scored fitness; "
+            "selection='exprank': on the rank from the top")
+    elite: int = attribute("int", 0, low=0, high=10_000_000,
+                           doc="networks of highest fitness carried over whole and unmutated")
+    crossover: float = attribute(
+        "float", 1.0, low=0, high=1,
+        doc="factoredsampling: probability that a neuron is drawn from its cluster across "
+            "the ensemble rather than from its network's own parent (1: always, the thesis)")
+    restart: int = attribute(
+        "int", 0, low=0, high=10_000_000,
+        doc="generations without a new best fitness after which the ensemble is drawn "
+            "afresh (0: never)")
+    restartdiameter: float = attribute(
+        "float", 0.0, low=0, high=1000,
+        doc="mean diameter of the ensemble at which it is drawn afresh (0: never)")
+    lambdadiameter: float = attribute(
+        "float", 0.0, low=-4, high=4,
+        doc="exponent k of a mutation range driven by the diameter: each network mutates "
+            "with lambda*(d/d0)^k, d0 the initial square's diagonal (0: lambda, the thesis)")
 
 
 def mutation_params(config: Config) -> MutationParams:
     """The mutation switches of ``config``'s ``<senmp>`` and system (every system configuration
-    declares ``enabletau`` and ``enablefeedback``: ``senmp.config.systems``)."""
+    declares ``enabletau`` and ``enablefeedback``: ``senmp.config.systems``), with SENMP's
+    :class:`Levers` when the method is SENMP's (the thesis's values otherwise)."""
     s = config.senmp
+    levers = s.settings if isinstance(s.settings, Levers) else Levers()
     return MutationParams(
         lambda_=s.lambda_, normalize_phase=s.normalizephase,
         normalize_feedback=s.normalizefeedback, normalize_tau=s.normalizetau,
         lock_sigma=s.locksigma, enable_tau=bool(config.system.enabletau),
         enable_feedback=bool(config.system.enablefeedback),
-        normalization_radius=s.normalizationradius, selection=s.selection, beta=s.beta,
-        elite=s.elite, crossover=s.crossover, restart=s.restart, restart_diameter=s.restartdiameter,
-        offset_radius=s.offsetradius,
-        offset_sigma=s.offsetsigma, lambda_diameter=s.lambdadiameter,
+        normalization_radius=s.normalizationradius, offset_radius=s.offsetradius,
+        offset_sigma=s.offsetsigma, selection=levers.selection, beta=levers.beta,
+        elite=levers.elite, crossover=levers.crossover, restart=levers.restart,
+        restart_diameter=levers.restartdiameter, lambda_diameter=levers.lambdadiameter,
     )
 
 
@@ -56,6 +84,25 @@ class Senmp(Search):
     ``generation`` counts the generations told so far (0 before the first ``tell``), and
     ``evaluations`` the networks evaluated.
     """
+
+    Settings = Levers
+
+    @classmethod
+    def check_config(cls, config: Config) -> None:
+        """The levers against the ensemble and the recombination."""
+        s = config.senmp
+        if s.elite >= s.configs:
+            raise AttrProblem("elite", f"{s.elite} elite networks of {s.configs}",
+                              f"allowed: 0..{s.configs - 1}")
+        if s.crossover < 1.0 and s.method != "factoredsampling":
+            raise AttrProblem("crossover", f"{s.crossover:g} is for method='factoredsampling' "
+                              f"(this file: '{s.method}')", "allowed: 1 with this method")
+
+    def state_problem(self, config: Config) -> str | None:
+        """A checkpoint's mutation parameters must be the configuration's."""
+        if self.params != mutation_params(config):
+            return "search parameters differ from the configuration's"
+        return None
 
     def __init__(self, population: np.ndarray, rng: np.random.Generator,
                  params: MutationParams, method: str = "factoredsampling") -> None:
