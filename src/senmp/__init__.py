@@ -20,4 +20,13 @@ from senmp.tasks.envs import register_envs  # noqa: E402
 
 register_envs()  # gymnasium.make("senmp/DoublePole-v0") after `import senmp`
 
-__all__ = ["__version__", "evaluate", "load_config", "weights"]
+__all__ = ["__version__", "check_search", "evaluate", "load_config", "weights"]
+
+
+def __getattr__(name: str) -> object:
+    """``senmp.check_search``, imported when first used (it loads the search methods)."""
+    if name == "check_search":
+        from senmp.search.check import check_search
+
+        return check_search
+    raise AttributeError(f"module 'senmp' has no attribute {name!r}")
