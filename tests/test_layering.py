@@ -64,8 +64,6 @@ NOT_IMPORTS = {
 # (importer, imported) edges against the layering today, each removed by the restructuring
 # of issue 19 section 1 (the item named in the comment). Remove an entry when its edge is gone.
 KNOWN_VIOLATIONS: dict[tuple[str, str], str] = {
-    ("senmp.config.types", "senmp.search.base"):
-        "config.types → search.base cycle: XML method choices read from the search registry",
     ("senmp.config.systems", "senmp.model.network"):
         "config.systems ↔ tasks: each system's spec owned by its package in senmp.tasks",
     ("senmp.config.systems", "senmp.tasks.base"):
@@ -86,8 +84,6 @@ KNOWN_VIOLATIONS: dict[tuple[str, str], str] = {
         "config.systems names viz functions by string: figures through the registry",
     ("senmp.config.systems", "senmp.viz.navigation"):
         "config.systems names viz functions by string: figures through the registry",
-    ("senmp.run.loop", "senmp.search.senmp"):
-        "run/loop imports the concrete search.senmp: the generators in a module of their own",
     ("senmp.analysis.adaptation", "senmp.viz.navigation"):
         "analysis ↔ viz cycle: figures through the registry",
     ("senmp.analysis.cli", "senmp.viz._mpl"):
@@ -168,6 +164,13 @@ def _is_import_call(node: ast.Call) -> bool:
     return name in ("import_module", "__import__")
 
 
+def _is_registry(node: ast.Call) -> bool:
+    """``Registry(...)`` (or ``registry.Registry(...)``): a registry and its built-ins."""
+    f = node.func
+    return (isinstance(f, ast.Name) and f.id == "Registry") or \
+        (isinstance(f, ast.Attribute) and f.attr == "Registry")
+
+
 def edges_of(root: Path, not_imports: dict[str, str] | None = None) -> list[Edge]:
     """Every import between modules of the package in ``root``, each once per line."""
     not_imports = not_imports or {}
@@ -184,6 +187,10 @@ def edges_of(root: Path, not_imports: dict[str, str] | None = None) -> list[Edge
         here = module.split(".") if path.name == "__init__.py" else module.split(".")[:-1]
         calls = {id(n.args[0]) for n in nodes if isinstance(n, ast.Call)
                  and _is_import_call(n) and n.args and isinstance(n.args[0], ast.Constant)}
+        # the built-ins of a `Registry(...)` are "module:object" strings looked up lazily, the
+        # first time a file names them, like an entry point: a registration, not an import
+        registered = {id(c) for n in nodes if isinstance(n, ast.Call) and _is_registry(n)
+                      for c in ast.walk(n) if isinstance(c, ast.Constant)}
         for node in nodes:
             targets: list[str] = []
             kind = "import"
@@ -204,7 +211,8 @@ def edges_of(root: Path, not_imports: dict[str, str] | None = None) -> list[Edge
                 text = node.value
                 if id(node) in calls:
                     targets, kind = [text], "import_module"
-                elif DOTTED.fullmatch(text) and text not in not_imports:
+                elif DOTTED.fullmatch(text) and text not in not_imports \
+                        and id(node) not in registered:
                     name = text.split(":")[0]
                     if ":" in text or name in modules:  # "module:object", or a module's name
                         targets, kind = [name], "string"
@@ -389,6 +397,7 @@ def toy(tmp_path: Path) -> Path:
             "    return thing\n"
             "TASK = 'pkg.right.task:Task'\n"         # a module:object string resolved later
             "GROUP = 'pkg.left'\n"                   # a name, not an import (listed as such)
+            "PLUGINS = Registry('x', {'a': 'pkg.high.api:thing'})\n"  # a registry's built-in
         ),
         "low/util.py": "from . import base\nfrom .base import later\n",  # relative, one part
         "left/__init__.py": "import importlib\n"
