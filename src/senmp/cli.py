@@ -29,6 +29,7 @@ from pathlib import Path  # noqa: E402
 from types import ModuleType  # noqa: E402
 from typing import Any  # noqa: E402
 
+from senmp._optional import missing_extra_of  # noqa: E402
 from senmp.arguments import at_least, positive  # noqa: E402
 from senmp.config.schema import listing, quoted  # noqa: E402
 from senmp.errors import ConfigError, SenmpError  # noqa: E402
@@ -442,6 +443,10 @@ def main(argv: list[str] | None = None) -> int:
         except BrokenPipeError:  # pragma: no cover - e.g. piping into head
             return 0
         except Exception as exc:
+            missing = missing_extra_of(exc) if isinstance(exc, ImportError) else None
+            if missing is not None:  # an optional package that no check of the command covered
+                print(f"senmp: {missing}", file=sys.stderr)
+                return missing.exit_code
             _internal_error(exc)
             return 1
 

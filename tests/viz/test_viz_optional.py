@@ -6,6 +6,11 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
+
+import pytest
+
+THESIS = Path(__file__).resolve().parents[2] / "examples" / "thesis"
 
 
 def run_python(code: str) -> subprocess.CompletedProcess:
@@ -36,3 +41,83 @@ def test_plot_without_the_extra_is_a_one_line_error(tmp_path) -> None:
     assert done.returncode != 0
     assert done.stderr.strip() == (
         "senmp: plotting needs the optional viz extra: pip install 'senmp[viz]'")
+
+
+VIZ_MODULES = ("matplotlib", "PIL", "imageio", "imageio_ffmpeg")
+
+
+def run_without(modules: tuple[str, ...], argv: list[str], cwd=None) -> subprocess.CompletedProcess:
+    """``senmp ARGV`` in a fresh interpreter where ``modules`` cannot be imported, as on an
+    install without their extra."""
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(f"""
+        import sys
+        for name in {modules!r}:
+            sys.modules[name] = None  # as if the extra were not installed
+        from senmp.cli import main
+        sys.exit(main({argv!r}))
+    """)], capture_output=True, text=True, timeout=120, cwd=cwd)
+
+
+def _analysis_dir(tmp_path):
+    d = tmp_path / "an-analysis"
+    d.mkdir()
+    (d / "analysis.json").write_text("{}")
+    return d
+
+
+@pytest.mark.parametrize(("argv", "what"), [
+    (lambda t: ["plot", str(t)], "plotting"),
+    (lambda t: ["report", str(t)], "the HTML report"),
+    (lambda t: ["report", str(_analysis_dir(t))], "the HTML report"),
+    (lambda t: ["report", str(t), str(t)], "the HTML report"),
+    (lambda t: ["animate", str(t)], "the animation"),
+    (lambda t: ["analysis", "population", "--runs", "1", "--epochs", "1",
+                "--out", str(t / "a")], "the analysis figures"),
+], ids=["plot", "report", "report-analysis", "report-several", "animate", "analysis"])
+def test_every_viz_command_without_the_extra_is_one_line(tmp_path, argv, what) -> None:
+    done = run_without(VIZ_MODULES, argv(tmp_path))
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip() == (
+        f"senmp: {what} needs the optional viz extra: pip install 'senmp[viz]'")
+    assert not (tmp_path / "a").exists()  # the analysis stopped before its first run
+
+
+@pytest.mark.parametrize("argv", [
+    lambda t: ["run", str(THESIS / "xor.xml"), "--backend", "ray", "--out", str(t / "r"),
+               "--quiet"],
+    lambda t: ["analysis", "population", "--runs", "1", "--epochs", "1", "--backend", "ray",
+               "--out", str(t / "r")],
+], ids=["run", "analysis"])
+def test_the_ray_backend_without_its_extra_is_one_line(tmp_path, argv) -> None:
+    done = run_without(("ray",), argv(tmp_path))
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip() == (
+        "senmp: the Ray backend needs the optional ray extra: pip install 'senmp[ray]'")
+    assert not (tmp_path / "r").exists()  # nothing written: a retry with the same --out runs
+
+
+def test_resume_on_ray_without_its_extra_leaves_the_directory_as_it_was(tmp_path) -> None:
+    """Asked for Ray, a resume refuses before it locks, cuts or runs anything, rather than
+    continuing in this process."""
+    from senmp.cli import main
+
+    d = tmp_path / "r"
+    assert main(["run", str(THESIS / "xor.xml"), "--epochs", "2", "--seed", "1",
+                 "--out", str(d), "--quiet"]) == 0
+    before = {p.name: (p.stat().st_size, p.stat().st_mtime_ns) for p in d.iterdir()}
+    done = run_without(("ray",), ["resume", str(d), "--backend", "ray", "--quiet"])
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip() == (
+        "senmp: the Ray backend needs the optional ray extra: pip install 'senmp[ray]'")
+    assert {p.name: (p.stat().st_size, p.stat().st_mtime_ns) for p in d.iterdir()} == before
+
+
+def test_an_unchecked_import_of_an_optional_package_is_still_one_line() -> None:
+    """The command line's last resort: an optional package that a path imports without a
+    check is the same one line, never an internal error."""
+    from senmp._optional import missing_extra_of
+
+    exc = ModuleNotFoundError("No module named 'PIL'", name="PIL")
+    assert str(missing_extra_of(exc)) == (
+        "plotting needs the optional viz extra: pip install 'senmp[viz]'")
+    assert missing_extra_of(ModuleNotFoundError("x", name="numpy_nope")) is None

@@ -9,6 +9,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from senmp._optional import require
 from senmp.analysis.chapter8 import ANALYSES
 from senmp.arguments import at_least
 
@@ -71,7 +72,10 @@ def cmd_analysis(args: argparse.Namespace) -> int:
     workers = (usable_workers(args.workers, total, f"the analysis has {total} run"
                               f"{'s' if total != 1 else ''}",
                               args.backend) if args.workers else default_workers())
-    import senmp.viz._mpl  # noqa: F401 - the figures need the viz extra: say so before any run
+    # the figures need the viz extra, a Ray backend its extra: say so before any run
+    for module, what in (("matplotlib", "the analysis figures"), ("PIL", "the analysis figures"),
+                         *((("ray", "the Ray backend"),) if args.backend == "ray" else ())):
+        require(module, what)
     from senmp.analysis.study import run_analysis, run_plasticity_analysis
 
     try:

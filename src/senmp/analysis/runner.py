@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from senmp._optional import require
 from senmp._procs import process_pool
 from senmp.config import Config, config_to_xml
 from senmp.errors import SenmpError
@@ -166,11 +167,7 @@ def _run_ray(jobs: list[Job], workers: int, finished: Callable[[Job, dict[str, A
     """The runs as Ray tasks (one CPU each), at most ``workers`` at once. The cluster is the
     one ``RAY_ADDRESS`` names, else a local instance; every node must see ``--out`` (a shared
     file system) and have senmp installed."""
-    try:
-        import ray
-    except ImportError:  # pragma: no cover - depends on the optional extra
-        raise SenmpError("the Ray backend needs the 'ray' extra: pip install 'senmp[ray]'"
-                         ) from None
+    ray = require("ray", "the Ray backend")
     if not jobs:
         return
     if not ray.is_initialized():

@@ -12,6 +12,7 @@ from typing import Protocol
 
 import numpy as np
 
+from senmp._optional import require
 from senmp._procs import process_pool
 from senmp.config import Config, config_to_xml, loads_config
 from senmp.tasks.base import Evaluation, Task, make_task
@@ -91,13 +92,7 @@ class RayEvaluator:
     """
 
     def __init__(self, config: Config, workers: int, address: str | None = None) -> None:
-        try:
-            import ray
-        except ImportError:  # pragma: no cover - depends on the optional extra
-            from senmp.errors import SenmpError
-
-            raise SenmpError("the Ray backend needs the 'ray' extra: pip install "
-                             "'senmp[ray]'") from None
+        ray = require("ray", "the Ray backend")
         self.ray = ray
         if not ray.is_initialized():
             ray.init(address=address, include_dashboard=False, log_to_driver=False)
@@ -147,6 +142,18 @@ def usable_workers(asked: int | None, work: int, what: str, backend: str = "loca
     return usable
 
 
+BACKENDS = ("local", "ray")
+
+
+def check_backend(backend: str) -> None:
+    """``backend`` known and its package installed (one line naming the extra otherwise):
+    a run checks this before it creates anything in its directory."""
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r} (known: 'local', 'ray')")
+    if backend == "ray":
+        require("ray", "the Ray backend")
+
+
 def make_evaluator(config: Config, task: Task, workers: int | None,
                    backend: str = "local", rebuildable: bool = True) -> Evaluator:
     """The evaluator for ``workers`` processes (``None``: all cores where the task gains), at
@@ -155,8 +162,7 @@ def make_evaluator(config: Config, task: Task, workers: int | None,
     Workers build their task from the configuration, through the system's registration; a task
     object given to the run (``rebuildable=False``) is evaluated in this process only.
     """
-    if backend not in ("local", "ray"):
-        raise ValueError(f"unknown backend {backend!r} (known: 'local', 'ray')")
+    check_backend(backend)
     size = config.senmp.configs
     if workers is None:
         worthwhile = rebuildable and getattr(task, "parallel_worthwhile", False)

@@ -19,7 +19,7 @@ from senmp.config import Config, config_to_xml
 from senmp.errors import RunError
 from senmp.model.genome import diameters, gene_problem, population_sha256
 from senmp.model.network import NetworkSpec
-from senmp.run.evaluators import Evaluator, make_evaluator
+from senmp.run.evaluators import Evaluator, check_backend, make_evaluator
 from senmp.run.records import CHECKPOINT, LOGS, SUMMARY, RunDirectory
 from senmp.search.base import Search, make_search, restore_search
 from senmp.search.senmp import evaluation_generator, mutation_params
@@ -95,6 +95,7 @@ class Run:
         fitness: Fitness | None = None,
         _directory: RunDirectory | None = None,
     ) -> None:
+        check_backend(backend)  # before anything is built or written
         if seed is None:
             seed = config.senmp.seed if config.senmp.seed is not None else fresh_seed()
         self.config = config.with_seed(seed)
@@ -137,6 +138,7 @@ class Run:
         Takes the directory's lock before reading or cutting anything; a directory whose run
         stopped before its first checkpoint starts again from generation 1 with its seed.
         """
+        check_backend(backend)  # before the directory is locked or cut
         directory = RunDirectory.open(path)
         given = {"task": task, "fitness": fitness}
         try:

@@ -7,15 +7,13 @@ import io
 from collections.abc import Iterable
 from pathlib import Path
 
-from senmp.errors import SenmpError
+from senmp._optional import missing_extra
 
 try:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-except ImportError as exc:  # pragma: no cover - exercised only without the extra
-    raise SenmpError(
-        "plotting needs the optional viz extra: pip install 'senmp[viz]'"
-    ) from exc
+except ImportError:  # exercised by faking the extra away (tests/viz/test_viz_optional.py)
+    raise missing_extra("matplotlib", "plotting") from None
 
 __all__ = ["Figure", "new_figure", "png_bytes", "rgb_array", "save_figure"]
 

@@ -10,14 +10,19 @@ from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
 
 from senmp._atomic import atomic_path
+from senmp._optional import missing_extra
 from senmp.errors import SenmpError
 from senmp.model.genome import diameters
 from senmp.viz._mpl import new_figure, rgb_array
 from senmp.viz.distribution import draw_neuron_distribution, legend_handles, plane_limits
 from senmp.viz.output import output_dir
+
+try:
+    from PIL import Image
+except ImportError:  # the viz extra brings Pillow
+    raise missing_extra("PIL", "the animation") from None
 
 FRAMINGS = ("follow", "fixed")
 

@@ -13,6 +13,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from senmp._optional import require
 from senmp.arguments import positive, positive_float
 from senmp.config.schema import comma_items, quoted
 from senmp.errors import RunError, SenmpError
@@ -63,7 +64,15 @@ def _print_notes(notes: list[str]) -> None:
         print(f"senmp: note: {note}", file=sys.stderr)
 
 
+def needs_viz(what: str) -> None:
+    """The viz extra (Matplotlib, Pillow) checked before a command reads anything: without it,
+    one line naming the extra, exit 2."""
+    for module in ("matplotlib", "PIL"):
+        require(module, what)
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
+    needs_viz("plotting")
     from senmp.viz.runs import plot_runs
 
     notes: list[str] = []
@@ -77,6 +86,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
+    needs_viz("the animation")
     from senmp.viz.animation import mp4_encoder
     from senmp.viz.runs import animate_run
 
@@ -95,6 +105,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    needs_viz("the HTML report")
     from senmp.analysis.study import is_analysis
     from senmp.viz.report import build_report
 

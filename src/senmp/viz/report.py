@@ -12,9 +12,13 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from PIL import Image
-
+from senmp._optional import missing_extra
 from senmp.errors import SenmpError
+
+try:
+    from PIL import Image
+except ImportError:  # the viz extra brings Pillow
+    raise missing_extra("PIL", "the HTML report") from None
 
 CSP = "default-src 'none'; img-src data:; style-src 'unsafe-inline'"
 
