@@ -176,3 +176,15 @@ def test_a_broken_block_fails(tmp_path: Path):
         run_block(found[2], work, namespace)
     with pytest.raises(AssertionError, match=r"doc.md:16: the bash block exits 2"):
         run_block(found[3], work, namespace)
+
+
+def test_python_api_snippet_runs_again(tmp_path: Path):
+    """A script run a second time in the same place: the README's Python blocks run again as
+    written (the run already in ``runs/xor-api`` is continued, not refused)."""
+    work = _workdir(tmp_path)
+    readme = [b for b in blocks(ROOT / "README.md") if b.lang == "python" and not b.mark]
+    for _ in range(2):
+        namespace = {"__name__": "__docs__"}
+        for block in readme:
+            run_block(block, work, namespace)
+    assert (work / "runs" / "xor-api" / "summary.json").is_file()

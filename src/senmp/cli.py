@@ -32,7 +32,7 @@ from typing import Any  # noqa: E402
 from senmp._optional import missing_extra_of  # noqa: E402
 from senmp.arguments import at_least, positive  # noqa: E402
 from senmp.config.schema import listing, quoted  # noqa: E402
-from senmp.errors import ConfigError, SenmpError  # noqa: E402
+from senmp.errors import ConfigError, SenmpError, command_line  # noqa: E402
 
 EXTENSIONS = (
     "senmp.tasks.navigation.cli",
@@ -425,7 +425,7 @@ def plain_warnings() -> Iterator[None]:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command; the exit status follows ``EXIT_CODES``."""
-    with interrupts.handling(), plain_warnings():
+    with interrupts.handling(), plain_warnings(), command_line():
         try:
             interrupts.release()
             interrupts.check()  # a Ctrl-C while the command was starting

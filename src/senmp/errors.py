@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+
 
 class SenmpError(Exception):
     """Base of every error meant for the user: the message is the whole story."""
@@ -49,3 +52,23 @@ class RunError(SenmpError):
     """A run directory that cannot be resumed, read or written."""
 
     exit_code = 2
+
+
+_COMMAND_LINE = [False]  # a list, so that forked pool workers inherit the caller's voice
+
+
+@contextlib.contextmanager
+def command_line() -> Iterator[None]:
+    """Inside, errors give their remedies as command lines (``senmp resume D``); outside, as
+    Python (``Run.resume('D')``): the ``senmp`` command enters this, the Python API does not."""
+    before = _COMMAND_LINE[0]
+    _COMMAND_LINE[0] = True
+    try:
+        yield
+    finally:
+        _COMMAND_LINE[0] = before
+
+
+def advice(command: str, python: str) -> str:
+    """A remedy in the caller's terms: ``command`` under :func:`command_line`, else ``python``."""
+    return command if _COMMAND_LINE[0] else python

@@ -211,7 +211,7 @@ def test_resume_of_an_edited_config_names_the_first_change(xor, tmp_path, old, n
     line = next(i for i, t in enumerate(path.read_text().splitlines(), 1)
                 if new.split()[-1] in t and (attribute != "size" or "size='3'" in t))
     assert f"{path}:{line}: attribute '{attribute}' of <{element}> changed" in message
-    assert f"senmp run {path} --out NEW" in message
+    assert f"Run(load_config({str(path)!r}), out=NEW)" in message  # the API's remedy
     assert _lock_is_free(d)
 
 
@@ -254,7 +254,7 @@ def test_resume_before_the_first_generation_equals_an_uninterrupted_run(xor, tmp
         if stage == "partial first generation":
             (d / "ensembles.f64").write_bytes(b"\0" * 100)
             (d / "generations.csv").write_text("generation,evaluations\n1,2")
-    with pytest.raises(RunError, match=re.escape(f"resume it with 'senmp resume {d}'")):
+    with pytest.raises(RunError, match=re.escape(f"resume it with Run.resume({str(d)!r})")):
         Run(xor, seed=5, out=d)
     resumed = Run.resume(d)
     assert resumed.generation == 0
@@ -355,7 +355,7 @@ def test_failed_write_is_one_line_and_the_run_resumes(xor, tmp_path, monkeypatch
         Run(xor, seed=2, out=d).run()
     message = _one_line(exc)
     assert f"{d / target}:" in message and os.strerror(code) in message
-    assert f"resume with: senmp resume {d}" in message
+    assert f"resume with: Run.resume({str(d)!r})" in message  # the API, not the command line
     assert _lock_is_free(d)
     monkeypatch.undo()
     resumed = Run.resume(d)

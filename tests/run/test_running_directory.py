@@ -121,7 +121,7 @@ def test_a_lost_lock_file_keeps_a_second_owner_out(tmp_path, xor):
     finally:
         if holder.poll() is None:
             holder.kill()
-    assert ".lock: the lock file was removed" in out and "senmp resume" in out
+    assert ".lock: the lock file was removed" in out and f"Run.resume({str(d)!r})" in out
     assert not owner_alive(d)
 
 

@@ -159,8 +159,8 @@ def test_workers_are_capped_at_the_networks_and_cores(capsys):
         assert used == min(24, default_workers())
     finally:
         evaluator.close()
-    err = capsys.readouterr().err.strip().splitlines()
-    assert err == [f"senmp: --workers 1000: using {used} (this machine has "
+    err = capsys.readouterr().err.strip().splitlines()  # the API: workers=, not --workers
+    assert err == [f"senmp: workers=1000: using {used} (this machine has "
                    f"{default_workers()} core{'s' if default_workers() != 1 else ''})"]
     small = config.with_senmp(configs=2)
     evaluator = make_evaluator(small, make_task(small), 1000, backend="local")

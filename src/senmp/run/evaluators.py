@@ -15,6 +15,7 @@ import numpy as np
 from senmp._optional import require
 from senmp._procs import process_pool
 from senmp.config import Config, config_to_xml, loads_config
+from senmp.errors import advice
 from senmp.tasks.base import Evaluation, Task, make_task
 
 
@@ -138,7 +139,8 @@ def usable_workers(asked: int | None, work: int, what: str, backend: str = "loca
         return usable if asked is None else asked
     why = (f"{what}" if cores is None or work <= cores
            else f"this machine has {cores} core{'s' if cores != 1 else ''}")
-    print(f"senmp: --workers {asked}: using {usable} ({why})", file=sys.stderr, flush=True)
+    asked_for = advice(f"--workers {asked}", f"workers={asked}")
+    print(f"senmp: {asked_for}: using {usable} ({why})", file=sys.stderr, flush=True)
     return usable
 
 

@@ -20,7 +20,7 @@ from senmp.errors import RunError
 from senmp.model.genome import diameters, gene_problem, population_sha256
 from senmp.model.network import NetworkSpec
 from senmp.run.evaluators import Evaluator, check_backend, make_evaluator
-from senmp.run.records import CHECKPOINT, LOGS, SUMMARY, RunDirectory
+from senmp.run.records import CHECKPOINT, CONFIG, LOGS, SUMMARY, RunDirectory, first_change
 from senmp.search.base import Search, make_search, restore_search
 from senmp.search.senmp import evaluation_generator, mutation_params
 from senmp.tasks.base import Evaluation, Task, make_task
@@ -64,6 +64,10 @@ def _task_of(config: Config, spec: NetworkSpec, task: Task | None,
     return task if task is not None else make_task(config, spec)
 
 
+EXIST_OK = ("error", "resume")
+"""What ``Run(out=D)`` does when ``D`` already holds a run: refuse it, or continue it."""
+
+
 def fresh_seed() -> int:
     """A seed from fresh OS entropy (recorded in the run so that it can be repeated)."""
     entropy = np.random.SeedSequence().entropy  # an int when drawn from the OS
@@ -79,6 +83,10 @@ class Run:
     the last checkpoint exactly as if the run had never stopped. A run with a directory owns
     it (:class:`~senmp.run.lock.DirectoryLock`) from construction until ``run()`` returns or
     raises, or until :meth:`close` (also a context manager).
+
+    ``exist_ok`` says what a run with ``out`` does when ``out`` already holds a run:
+    ``'error'`` (the default) refuses it, ``'resume'`` continues it (:meth:`resume`) when it
+    is the run of this configuration and seed, so that a script can simply be run again.
     """
 
     def __init__(
@@ -93,9 +101,17 @@ class Run:
         initial_population: np.ndarray | None = None,
         task: Task | None = None,
         fitness: Fitness | None = None,
+        exist_ok: str = "error",
         _directory: RunDirectory | None = None,
     ) -> None:
         check_backend(backend)  # before anything is built or written
+        if exist_ok not in EXIST_OK:
+            raise ValueError(f"exist_ok={exist_ok!r}: one of {', '.join(map(repr, EXIST_OK))}")
+        if exist_ok == "resume" and out is not None and _directory is None and (
+                Path(out) / CONFIG).is_file():
+            self._continue_existing(config, seed, out, workers=workers, backend=backend,
+                                    hooks=hooks, task=task, fitness=fitness)
+            return
         if seed is None:
             seed = config.senmp.seed if config.senmp.seed is not None else fresh_seed()
         self.config = config.with_seed(seed)
@@ -126,6 +142,21 @@ class Run:
             "milestones": {}, "wall_seconds": 0.0, "finished": False, "epochs": None,
         }
         self.final_population: np.ndarray | None = None
+
+    def _continue_existing(self, config: Config, seed: int | None, out: str | Path,
+                           **given: Any) -> None:
+        """Become the run recorded in ``out`` (``exist_ok='resume'``), if it is this one."""
+        recorded = Run.resume(out, **given)
+        want = config if seed is None else config.with_seed(seed)
+        if want.senmp.seed is None:  # no seed asked for: the recorded run's
+            want = want.with_seed(recorded.seed)
+        if config_to_xml(want) != recorded.config_xml:
+            recorded.close()
+            change = first_change(recorded.config_xml, config_to_xml(want),
+                                  Path(out) / CONFIG)
+            raise RunError(f"{change} (the run there is not this one, so exist_ok='resume' "
+                           f"cannot continue it); choose another out=")
+        self.__dict__.update(recorded.__dict__)
 
     # -- resuming ------------------------------------------------------------------------------
     @classmethod

@@ -34,7 +34,7 @@ import numpy as np
 
 from senmp.config import Config, config_to_xml, load_config, loads_config
 from senmp.config.xmltree import Node, parse_xml
-from senmp.errors import ConfigError, RunError
+from senmp.errors import ConfigError, RunError, advice
 from senmp.model.genome import population_sha256
 from senmp.model.network import NetworkSpec
 from senmp.run.lock import LOCK_FILE, DirectoryLock, owner_alive
@@ -54,6 +54,11 @@ ATOMIC_FILES = (CONFIG, GENERATIONS, RECORDS, CHECKPOINT, SUMMARY)
 """Files of a run directory replaced atomically, through a temporary ``.NAME.<12 hex>``."""
 _TEMPORARY = re.compile(
     r"\.(" + "|".join(map(re.escape, ATOMIC_FILES)) + r")\.[0-9a-f]{12}")
+
+
+def resume_remedy(path: Path) -> str:
+    """How to resume the run in ``path``, as a command line or as Python (the caller's)."""
+    return advice(f"senmp resume {path}", f"Run.resume({str(path)!r})")
 
 
 def log_file(name: str) -> str:
@@ -162,8 +167,8 @@ class RunDirectory:
         out = cls(path)
         with out._failing("cannot create the run directory"):
             if out.path.exists() and not out.path.is_dir():
-                raise RunError(f"{out.path}: exists and is not a directory (--out names the "
-                               f"run directory to create)")
+                raise RunError(f"{out.path}: exists and is not a directory ("
+                               f"{advice('--out', 'out=')} names the run directory to create)")
             if out.path.exists() and out._entries():
                 out._refuse_not_empty()
             out.path.mkdir(parents=True, exist_ok=True)
@@ -226,8 +231,11 @@ class RunDirectory:
         if (self.path / LOCK_FILE).exists():
             with DirectoryLock(self.path):  # a directory in use: name its owner
                 pass
-        hint = (f"resume it with 'senmp resume {self.path}' or choose another --out"
-                if (self.path / CONFIG).exists() else "choose another --out")
+        another = advice("choose another --out", "choose another out=")
+        hint = (advice(f"resume it with 'senmp resume {self.path}' or {another}",
+                       f"resume it with Run.resume({str(self.path)!r}) or "
+                       f"exist_ok='resume', or {another}")
+                if (self.path / CONFIG).exists() else another)
         raise RunError(f"{self.path}: the directory exists and is not empty ({hint})")
 
     @contextlib.contextmanager
@@ -240,7 +248,7 @@ class RunDirectory:
             where = self.path / name if name else self.path
             reason = exc.strerror or type(exc).__name__
             tail = (f"; the directory still agrees with its last checkpoint: resume with: "
-                    f"senmp resume {self.path}" if resumable else "")
+                    f"{resume_remedy(self.path)}" if resumable else "")
             raise RunError(f"{where}: {what} ({reason}){tail}") from None
 
     def config(self) -> Config:
@@ -300,7 +308,7 @@ class RunDirectory:
 
     def _stopped(self) -> str:
         return (f"the run stopped without writing more: its records agree with its last "
-                f"checkpoint wherever they now are (resume with: senmp resume {self.path}, "
+                f"checkpoint wherever they now are (resume with: {resume_remedy(self.path)}, "
                 f"once the directory is whole and no other process owns it)")
 
     def take_stock(self) -> None:
@@ -457,9 +465,11 @@ class RunDirectory:
                            f"({exc}); the run cannot be resumed from it") from None
         old, new = config_to_xml(before), config_to_xml(current)
         if old != new:
+            new_run = f"Run(load_config({str(self.path / CONFIG)!r}), out=NEW)"
             raise RunError(f"{first_change(old, new, self.path / CONFIG)}; a run resumes "
                            f"only the configuration it started with (start a new run from "
-                           f"the edited file with: senmp run {self.path / CONFIG} --out NEW)")
+                           f"the edited file with: "
+                           f"{advice(f'senmp run {self.path / CONFIG} --out NEW', new_run)})")
         return current
 
 

@@ -36,7 +36,7 @@ from senmp._atomic import atomic_write_text
 from senmp._procs import process_pool
 from senmp.config import Config, config_to_xml, loads_config
 from senmp.config.schema import comma_items, listing, quoted
-from senmp.errors import ConfigError, RunError, SenmpError
+from senmp.errors import ConfigError, RunError, SenmpError, advice
 from senmp.run.lock import LOCK_FILE, DirectoryLock
 
 CONFIG = "config.xml"
@@ -264,10 +264,15 @@ def sweep(config: Config, seeds: list[int], out: str | Path | None = None, *,
     return result
 
 
+def _another_out() -> str:
+    return advice("choose another --out", "choose another out=")
+
+
 def make_directory(path: Path) -> None:
     """Create ``path`` (and its parents) or say in one line why not."""
     if path.exists() and not path.is_dir():
-        raise RunError(f"{path}: exists and is not a directory (--out names a directory)")
+        raise RunError(f"{path}: exists and is not a directory ({advice('--out', 'out=')} "
+                       f"names a directory)")
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -322,10 +327,10 @@ def _adopt(base: Path, xml: str) -> None:
     recorded = base / CONFIG
     if entries and not recorded.exists():
         raise RunError(f"{base}: the directory is not empty and is not a sweep (no {CONFIG}); "
-                       f"choose another --out")
+                       f"{_another_out()}")
     if recorded.exists() and not _same_config(recorded, xml):
         raise RunError(f"{base}: a sweep of another configuration ({base / CONFIG} differs); "
-                       f"choose another --out")
+                       f"{_another_out()}")
     if not recorded.exists():
         atomic_write_text(recorded, xml)
 
@@ -387,7 +392,7 @@ def check_run(d: Path, expected: Config) -> None:
 
     seed = expected.senmp.seed
     refuse = f"{d}: not the run this sweep makes for seed {seed}"
-    remedy = f"remove {d} to rerun that seed, or choose another --out"
+    remedy = f"remove {d} to rerun that seed, or {_another_out()}"
     want = config_to_xml(expected)
     if not (d / CONFIG).is_file():
         raise RunError(f"{refuse} (no {CONFIG}); {remedy}")
