@@ -222,7 +222,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from senmp.config import config_to_xml, load_config, loads_config
     from senmp.run.evaluators import usable_workers
-    from senmp.run.sweep import grid, owned_directory, parse_seeds, sweep
+    from senmp.run.sweep import grid, owned_directory, parse_seeds, sweep, write_vary_summary
 
     config = load_config(args.file)
     for mod in _extensions():
@@ -255,11 +255,16 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         with owned_directory(base) if base is not None else _nothing():
             if base is not None and args.vary:
                 _check_grid_directory(base)
+            done_cases = []
             for label, case in cases:
                 out = base / label if (base is not None and label) else base
                 result = sweep(case, seeds, out, workers=workers, progress=counter(label))
                 _print_sweep(f"{args.file}{' with ' + label if label else ''}",
                              result["statistics"])
+                done_cases.append((label, result["statistics"]))
+            if base is not None and args.vary:
+                written = write_vary_summary(base, done_cases)
+                print(f"results: {', '.join(str(p) for p in written)}")
     except KeyboardInterrupt as exc:
         again = f"; continue it with the same command (--out {base})" if base else ""
         raise Interrupted(exc, text=f"after {done['n']} of {total} runs{again}") from None
@@ -280,8 +285,11 @@ def _check_grid_directory(base: Path) -> None:
     config.xml), so that it is never an unrelated directory."""
     from senmp.errors import RunError
     from senmp.run.lock import LOCK_FILE
+    from senmp.run.sweep import VARY_FILES
 
     for entry in base.iterdir():
+        if entry.name in VARY_FILES and entry.is_file():
+            continue
         if entry.name != LOCK_FILE and not (entry / "config.xml").is_file():
             raise RunError(f"{base}: the directory is not empty and is not a --vary sweep "
                            f"({entry.name} is not a variant's sweep); choose another --out")
@@ -299,6 +307,10 @@ def _print_sweep(title: str, stats: dict[str, Any]) -> None:
         if isinstance(value, dict) and value["n"]:
             print(f"  {key:28s} mean {value['mean']:10.2f}  sd {value['sd']:10.2f}  "
                   f"median {value['median']:10.1f}  (n={value['n']})")
+    if stats.get("first_run_wall_seconds", {}).get("n"):
+        from senmp.run.sweep import WALL_NOTE
+
+        print(f"  ({WALL_NOTE})")
 
 
 _positive = positive

@@ -3,6 +3,7 @@ first run's wall time apart, and one line for a bad --out."""
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import subprocess
@@ -172,3 +173,28 @@ def test_a_sweep_recorded_before_attributes_were_added_continues(tmp_path, capsy
     recorded.write_text(older.replace("lambda='0.01'", "lambda='0.02'"))
     assert main([*args, "--out", str(out)]) == 2
     assert "a sweep of another configuration" in capsys.readouterr().err
+
+
+def test_a_vary_sweep_writes_one_table_across_its_values(tmp_path, capsys):
+    """vary.md, vary.csv and vary.json at the top level, one row per value; the two wall-time
+    rows are explained; the same command again continues (the table is no stranger there)."""
+    out = tmp_path / "vary"
+    argv = ["sweep", str(XOR), "--seeds", "1-2", "--epochs", "40", "--workers", "1",
+            "--vary", "configs=12,24", "--out", str(out)]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert printed.count("wall_seconds: the runs after each worker's first") == 2
+    assert f"results: {out / 'vary.md'}, {out / 'vary.csv'}, {out / 'vary.json'}" in printed
+    with open(out / "vary.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["value"] for r in rows] == ["configs=12", "configs=24"]
+    summary = json.loads((out / "vary.json").read_text())
+    for row, label in zip(rows, ("configs=12", "configs=24"), strict=True):
+        stats = json.loads((out / label / "sweep.json").read_text())["statistics"]
+        assert int(row["runs"]) == stats["runs"] == 2 and int(row["solved"]) == stats["solved"]
+        assert int(row["generations_n"]) == stats["solved_generation"]["n"]
+        assert summary["statistics"][label] == stats
+    md = (out / "vary.md").read_text().splitlines()
+    assert md[0].startswith("| value | solved | generations mean ± sd | median |")
+    assert md[2].startswith(f"| configs=12 | {rows[0]['solved']}/2 |")
+    assert main([*argv, "--quiet"]) == 0  # continued: every run reused

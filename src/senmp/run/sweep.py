@@ -25,7 +25,7 @@ import json
 import math
 import os
 import re
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
@@ -486,6 +486,61 @@ def _stop(pool: ProcessPoolExecutor) -> None:
         process.terminate()
     for process in processes:
         process.join(5)
+
+
+VARY_FILES = ("vary.md", "vary.csv", "vary.json")
+"""The combined table of a ``--vary`` sweep, at its top level: one row per value."""
+
+WALL_NOTE = ("wall_seconds: the runs after each worker's first, which compiles the kernels; "
+             "first_run_wall_seconds: those first runs")
+
+
+def vary_rows(cases: Sequence[tuple[str, dict[str, Any]]]) -> list[dict[str, Any]]:
+    """One row per ``--vary`` value (its label, its sweep's statistics): runs, solved and the
+    solution generation and evaluations of the solved runs (mean, sd, median, n)."""
+    rows = []
+    for label, stats in cases:
+        row: dict[str, Any] = {"value": label, "runs": stats["runs"], "solved": stats["solved"]}
+        for key, name in (("solved_generation", "generations"),
+                          ("solved_evaluations", "evaluations")):
+            d = stats[key]
+            row.update({f"{name}_{k}": d[k] for k in ("mean", "sd", "median", "n")})
+        rows.append(row)
+    return rows
+
+
+def write_vary_summary(base: Path, cases: Sequence[tuple[str, dict[str, Any]]]) -> list[Path]:
+    """``vary.md``, ``vary.csv`` and ``vary.json`` in ``base``, across every ``--vary`` value
+    (each file replaced whole); the paths."""
+    rows = vary_rows(cases)
+
+    def num(v: float | None, spec: str) -> str:
+        return "–" if v is None else format(v, spec)
+
+    def spread(r: dict[str, Any], name: str, spec: str) -> str:
+        mean = r[f"{name}_mean"]
+        return "–" if mean is None else f"{num(mean, spec)} ± {num(r[f'{name}_sd'], spec)}"
+
+    lines = ["| value | solved | generations mean ± sd | median | evaluations mean ± sd "
+             "| median |", "| --- | --- | --- | --- | --- | --- |"]
+    for r in rows:
+        lines.append(f"| {r['value']} | {r['solved']}/{r['runs']} "
+                     f"| {spread(r, 'generations', ',.1f')} "
+                     f"| {num(r['generations_median'], ',.1f')} "
+                     f"| {spread(r, 'evaluations', ',.0f')} "
+                     f"| {num(r['evaluations_median'], ',.0f')} |")
+    lines += ["", "Generations and evaluations to the solution, over the solved runs."]
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(list(rows[0]) if rows else ["value"])
+    for r in rows:
+        w.writerow(list(r.values()))
+    md, table, summary = (base / name for name in VARY_FILES)
+    atomic_write_text(md, "\n".join(lines) + "\n")
+    atomic_write_text(table, buf.getvalue())
+    atomic_write_text(summary, json.dumps({"values": rows, "statistics": dict(cases)},
+                                          indent=2) + "\n")
+    return [md, table, summary]
 
 
 def _write_table(path: Path, rows: list[dict[str, Any]]) -> None:
