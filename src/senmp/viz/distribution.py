@@ -53,6 +53,47 @@ def plane_limits(
     return (centre[0] - half, centre[0] + half), (centre[1] - half, centre[1] + half)
 
 
+SIGMA_ALPHA = 0.45
+"""The σ circles and phase lines are drawn light, under the neurons."""
+
+LABEL_POINTS = 7.0
+"""Font size of the cluster labels."""
+
+
+def _label_clusters(ax: Axes, centres: np.ndarray) -> None:
+    """Each cluster's number beside its centre, at the first of a ring of offsets (growing
+    outwards) where its box overlaps no label placed before, so close clusters stay legible."""
+    fig = ax.get_figure()
+    root = fig if isinstance(fig, Figure) else getattr(fig, "figure", None)
+    assert isinstance(root, Figure)
+    root.draw_without_rendering()  # the laid-out axes, so that points map onto data correctly
+    to_points = 72.0 / root.dpi
+    xy = ax.transData.transform(centres) * to_points  # centres in points
+    placed: list[tuple[float, float, float, float]] = []
+    angles = np.deg2rad([45, 135, 315, 225, 90, 0, 270, 180])
+    for k, (px, py) in enumerate(xy):
+        w, h = 0.62 * LABEL_POINTS * len(str(k)) + 1.0, LABEL_POINTS + 1.0
+        choice = (3.0, 3.0)
+        for dist in (4.0, 8.0, 12.0, 16.0, 22.0, 30.0):
+            found = None
+            for a in angles:
+                dx, dy = dist * np.cos(a), dist * np.sin(a)
+                bx = px + dx - (w if np.cos(a) < -1e-9 else 0.0 if np.cos(a) > 1e-9 else w / 2)
+                by = py + dy - (h if np.sin(a) < -1e-9 else 0.0 if np.sin(a) > 1e-9 else h / 2)
+                box = (bx, by, bx + w, by + h)
+                if all(box[2] <= b[0] or b[2] <= box[0] or box[3] <= b[1] or b[3] <= box[1]
+                       for b in placed):
+                    found = (box, (bx - px, by - py))
+                    break
+            if found is not None:
+                placed.append(found[0])
+                choice = found[1]
+                break
+        ax.annotate(str(k), (centres[k, 0], centres[k, 1]), xytext=choice,
+                    textcoords="offset points", fontsize=LABEL_POINTS, color="#000000",
+                    ha="left", va="bottom", zorder=5)
+
+
 def _check_kinds(population: np.ndarray, layer_kind: np.ndarray) -> np.ndarray:
     kinds = np.asarray(layer_kind)
     if population.ndim != 3 or kinds.shape != (population.shape[1],):
@@ -96,12 +137,13 @@ def draw_neuron_distribution(
     if show_sigma:
         ax.add_collection(PatchCollection(
             [Circle(tuple(c), r) for c, r in zip(st.centre, st.sigma, strict=True)],
-            facecolor="none", edgecolor=SIGMA_COLOUR, linewidth=0.9, zorder=3,
+            facecolor="none", edgecolor=SIGMA_COLOUR, linewidth=0.6, alpha=SIGMA_ALPHA,
+            zorder=1,  # under the neurons: large early circles must not bury them
         ))
         direction = np.stack([np.cos(st.phase), np.sin(st.phase)], axis=1) * st.sigma[:, None]
         ax.add_collection(LineCollection(
             list(np.stack([st.centre - direction, st.centre + direction], axis=1)),
-            colors=SIGMA_COLOUR, linewidths=1.1, zorder=3,
+            colors=SIGMA_COLOUR, linewidths=0.7, alpha=SIGMA_ALPHA, zorder=1,
         ))
     radius = st.feedback_radius
     for sign, colour in ((1, FEEDBACK_POSITIVE), (-1, FEEDBACK_NEGATIVE)):
@@ -113,15 +155,13 @@ def draw_neuron_distribution(
             ))
     if label_clusters is None:
         label_clusters = n <= LABEL_CLUSTERS_UP_TO
-    if label_clusters:
-        for k, (cx, cy) in enumerate(st.centre):
-            ax.annotate(str(k), (cx, cy), xytext=(3, 3), textcoords="offset points",
-                        fontsize=7, color="#000000", zorder=5)
 
     (x0, x1), (y0, y1) = limits if limits is not None else plane_limits([pop], sigma=show_sigma)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal", adjustable="box")
+    if label_clusters:
+        _label_clusters(ax, st.centre)
     ax.set_xlabel(f"x ({PLANE_UNITS})")
     ax.set_ylabel(f"y ({PLANE_UNITS})")
     ax.tick_params(labelsize=7)

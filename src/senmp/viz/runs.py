@@ -136,7 +136,7 @@ def mse_of_runs(runs: Sequence[RunRecord]) -> Figure | None:
               for r, lb in zip(runs, _labels(runs), strict=True)]
     return curves_figure(series, title="Mean squared error of the ensemble per generation",
                          ylabel=f"ensemble mean MSE + ε (ε = {EPSILON:g}, log scale)",
-                         value_label="mean MSE + ε", log=True, show_best=False)
+                         value_label="mean MSE + ε", log=True, show_best=False, band=True)
 
 
 def _diameter_series(record: RunRecord, label: str) -> Series:
