@@ -36,7 +36,8 @@ Layers = tuple[tuple[str, tuple[str, ...], bool], ...]  # (name, parts, independ
 LAYERS: Layers = (
     # errors and the registry at the bottom, with the helpers that need nothing else of senmp
     ("foundation", ("senmp.errors", "senmp.registry", "senmp._registry", "senmp._atomic",
-                    "senmp._paths", "senmp._procs", "senmp._numba_cache", "senmp.interrupts"),
+                    "senmp._paths", "senmp._procs", "senmp._numba_cache", "senmp.interrupts",
+                    "senmp._optional"),
      False),
     ("config", ("senmp.config",), False),
     ("model", ("senmp.model",), False),
@@ -85,8 +86,6 @@ KNOWN_VIOLATIONS: dict[tuple[str, str], str] = {
     ("senmp.config.systems", "senmp.viz.navigation"):
         "config.systems names viz functions by string: figures through the registry",
     ("senmp.analysis.adaptation", "senmp.viz.navigation"):
-        "analysis ↔ viz cycle: figures through the registry",
-    ("senmp.analysis.cli", "senmp.viz._mpl"):
         "analysis ↔ viz cycle: figures through the registry",
     ("senmp.analysis.study", "senmp.viz._mpl"):
         "analysis ↔ viz cycle: figures through the registry",
