@@ -19,6 +19,7 @@ from senmp.model.network import NetworkSpec
 from senmp.run.records import RunDirectory
 from senmp.search import (
     METHOD_NAMES,
+    RECOMBINATIONS,
     SEARCHES,
     Search,
     Senmp,
@@ -26,7 +27,6 @@ from senmp.search import (
     restore_search,
     search_class,
 )
-from senmp.search import METHODS as RECOMBINATIONS
 
 SIZE = 6
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "architecture.md"

@@ -8,7 +8,7 @@ import pytest
 import senmp
 from senmp.model import FEEDBACK, PHASE, SIGMA, TAU, X, Y, diameters, initial_population
 from senmp.search import (
-    METHODS,
+    RECOMBINATIONS,
     MutationParams,
     Senmp,
     factored_sampling,
@@ -143,9 +143,9 @@ def test_initial_population_follows_the_pseudo_code():
 
 
 def test_registry_and_ask_tell_state_round_trip(thesis_file):
-    assert set(METHODS) == {"factoredsampling", "ea"}
+    assert set(RECOMBINATIONS) == {"factoredsampling", "ea"}
     config = senmp.load_config(thesis_file("dpv"))
-    for method in METHODS:
+    for method in RECOMBINATIONS:
         s = Senmp.from_config(config.with_senmp(method=method), 19, seed=11)
         s.tell(np.arange(48, dtype=float))
         copy = Senmp.from_state_dict(s.state_dict())

@@ -20,7 +20,7 @@ if TYPE_CHECKING:
         search_class,
     )
     from senmp.search.operators import (
-        METHODS,
+        RECOMBINATIONS,
         MutationParams,
         factored_sampling,
         mutate,
@@ -38,7 +38,7 @@ if TYPE_CHECKING:
 _HOMES = {
     "senmp.search.base": ("METHOD_NAMES", "SEARCHES", "Search", "make_search", "restore_search",
                           "search_class"),
-    "senmp.search.operators": ("METHODS", "MutationParams", "factored_sampling", "mutate",
+    "senmp.search.operators": ("RECOMBINATIONS", "MutationParams", "factored_sampling", "mutate",
                                "normalising_diameter", "selection_probabilities", "standard_ea"),
     "senmp.search.senmp": ("Senmp", "evaluation_generator", "mutation_params",
                            "search_generator"),
@@ -46,7 +46,7 @@ _HOMES = {
 _HOME = {name: module for module, names in _HOMES.items() for name in names}
 
 __all__ = [
-    "METHODS", "METHOD_NAMES", "MutationParams", "SEARCHES", "Search", "Senmp",
+    "METHOD_NAMES", "MutationParams", "RECOMBINATIONS", "SEARCHES", "Search", "Senmp",
     "evaluation_generator", "factored_sampling", "make_search", "mutate", "mutation_params",
     "normalising_diameter", "restore_search", "search_class", "search_generator",
     "selection_probabilities", "standard_ea",

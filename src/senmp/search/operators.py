@@ -211,11 +211,12 @@ def mutate(population: np.ndarray, rng: np.random.Generator, params: MutationPar
 
 Recombination = Callable[..., np.ndarray]
 
-METHODS: dict[str, Recombination] = {
+RECOMBINATIONS: dict[str, Recombination] = {
     "factoredsampling": factored_sampling,
     "ea": standard_ea,
 }
-"""Registry of search methods by their ``method`` attribute value."""
+"""The SENMP search's recombinations by its ``method`` value (the search methods themselves,
+SENMP's and others such as CMA-ES, are :data:`senmp.search.base.SEARCHES`)."""
 
 
 def next_generation(population: np.ndarray, fitness: np.ndarray, rng: np.random.Generator,
@@ -235,9 +236,9 @@ def next_generation(population: np.ndarray, fitness: np.ndarray, rng: np.random.
     k = params.elite
     extra = {"crossover": params.crossover} if params.crossover < 1.0 else {}
     if k == 0:
-        return mutate(METHODS[method](population, fitness, rng, p, **extra), rng, params)
+        return mutate(RECOMBINATIONS[method](population, fitness, rng, p, **extra), rng, params)
     if p is None:
         p = selection_probabilities(fitness)
-    children = METHODS[method](population, fitness, rng, p, **extra)[: size - k]
+    children = RECOMBINATIONS[method](population, fitness, rng, p, **extra)[: size - k]
     elite = population[elite_indices(fitness, k)]
     return np.concatenate([elite, mutate(children, rng, params)])

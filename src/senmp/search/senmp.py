@@ -12,7 +12,7 @@ import numpy as np
 from senmp.model.genome import diameters
 from senmp.model.genome import initial_population as _initial_population
 from senmp.search.base import Search, checked_fitness, network_size
-from senmp.search.operators import METHODS, MutationParams, next_generation
+from senmp.search.operators import RECOMBINATIONS, MutationParams, next_generation
 
 if TYPE_CHECKING:
     from senmp.config.types import Config
@@ -59,8 +59,8 @@ class Senmp(Search):
 
     def __init__(self, population: np.ndarray, rng: np.random.Generator,
                  params: MutationParams, method: str = "factoredsampling") -> None:
-        if method not in METHODS:
-            raise ValueError(f"unknown method {method!r} (known: {', '.join(METHODS)})")
+        if method not in RECOMBINATIONS:
+            raise ValueError(f"unknown method {method!r} (known: {', '.join(RECOMBINATIONS)})")
         self.population = np.ascontiguousarray(population, dtype=np.float64)
         if self.population.ndim != 3 or self.population.shape[2] != 6:
             raise ValueError(f"an ensemble is (N, n, 6), got shape {self.population.shape}")
