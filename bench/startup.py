@@ -28,9 +28,9 @@ CHILD = """
 import sys, time
 import senmp.cli  # what the command line imports
 import senmp
-from senmp.run import Run
+from senmp.run import Hook, Run
 
-class FirstGeneration:
+class FirstGeneration(Hook):
     def after_generation(self, run, result):
         if result.generation == 1:
             print(f"first-generation {time.time():.6f}", flush=True)

@@ -17,6 +17,7 @@ import pytest
 import senmp
 from senmp import cli, progress
 from senmp.cli import main
+from senmp.run import RunState
 
 ROOT = Path(__file__).resolve().parents[1]
 XOR = ROOT / "examples/thesis/xor.xml"
@@ -98,7 +99,7 @@ def _result(generation: int, solved: bool = False) -> SimpleNamespace:
                            solution_index=3 if solved else None)
 
 
-RUN = SimpleNamespace(finished=False)
+RUN = SimpleNamespace(finished=False, state=RunState(seed=1))
 
 
 @pytest.mark.parametrize("width", [80, 60, 140])
@@ -129,7 +130,8 @@ def test_a_non_terminal_gets_plain_lines_every_few_generations():
     stream = io.StringIO()
     p = progress.PlainProgress(100, "xor", stream=stream)
     for g in range(1, 101):
-        p.after_generation(SimpleNamespace(finished=g == 100), _result(g))
+        p.after_generation(SimpleNamespace(finished=g == 100, state=RunState(seed=1)),
+                           _result(g))
     lines = stream.getvalue().splitlines()
     assert lines[0].startswith("senmp: xor") and progress.COMPILING in lines[0]
     assert 5 <= len(lines) <= 25
@@ -142,7 +144,7 @@ def test_an_early_solved_runs_last_plain_line_has_no_eta():
     stream = io.StringIO()
     p = progress.PlainProgress(1000, "xor", stream=stream)
     for g in range(1, 24):
-        p.after_generation(SimpleNamespace(finished=g == 23, state={"solved": g == 23}),
+        p.after_generation(SimpleNamespace(finished=g == 23, state=RunState(1, solved=g == 23)),
                            _result(g, solved=g == 23))
     last = stream.getvalue().splitlines()[-1]
     assert last.startswith("senmp: xor generation 23/1000") and last.endswith("  solved")
@@ -179,7 +181,7 @@ def test_the_bar_does_not_flip_between_statistics_from_one_update_to_the_next():
             row = {"best_fitness": 1000.0, "mean_fitness": 917.0 if g % 2 else 917.25,
                    "mean_diameter": 0.5}
             solved = g >= 10 and g % 3 == 0
-            run = SimpleNamespace(finished=False, state={"solved": g >= 10 and g >= 12})
+            run = SimpleNamespace(finished=False, state=RunState(1, solved=g >= 10 and g >= 12))
             p.after_generation(run, SimpleNamespace(generation=g, evaluations=24 * g, row=row,
                                                     solution_index=0 if solved else None))
             out = Console(width=80, file=io.StringIO(), force_terminal=False)

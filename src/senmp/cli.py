@@ -65,31 +65,17 @@ def _default_out(config_path: str, seed: int) -> Path:
 
 def _execute(run: Any, quiet: bool) -> dict[str, Any]:
     """Run with a progress display; a signal leaves the directory resumable and says so."""
-    from senmp.progress import make_progress, system_name
+    from senmp.progress import Recorded, make_progress, system_name
 
-    progress = None
-    saved = _Saved(run.generation)
+    saved = Recorded(run.generation)
     run.hooks.append(saved)
     try:
-        if not quiet:
-            progress = make_progress(run.config.epochs, system_name(run.config),
-                                     run.generation)
-            run.hooks.append(progress)
+        if not quiet:  # the bar stops itself when the run ends or is interrupted
+            run.hooks.append(make_progress(run.config.epochs, system_name(run.config),
+                                           run.generation))
         return run.run()
     except KeyboardInterrupt as exc:
-        if progress is not None:
-            progress.stop()
         raise Interrupted(exc, run, saved.generation) from None
-
-
-class _Saved:
-    """The last generation recorded in the run directory (a hook: runs after the checkpoint)."""
-
-    def __init__(self, generation: int) -> None:
-        self.generation = generation
-
-    def after_generation(self, run: Any, result: Any) -> None:
-        self.generation = result.generation
 
 
 class Interrupted(Exception):

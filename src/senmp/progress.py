@@ -14,6 +14,8 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
+from senmp.run.hooks import GenerationResult, Hook
+
 COMPILING = "preparing kernels…"  # loaded from the cache, or compiled once per machine
 NOT_REACHED = "not reached"
 PLAIN_SECONDS = 10.0  # a plain line at least this often ...
@@ -91,11 +93,21 @@ def stats_text(row: dict[str, Any], evaluations: int, width: int) -> str:
 def run_solved(run: Any, result: Any) -> bool:
     """Whether the run has been solved by this generation (it stays so: a run with
     ``stopifoptimal='false'`` goes on, and its later generations need not solve again)."""
-    state = getattr(run, "state", None)
-    return bool(state and state.get("solved")) or result.solution_index is not None
+    return run.state.solved or result.solution_index is not None
 
 
-class RichProgress:
+class Recorded(Hook):
+    """The last generation recorded in the run directory, which an interruption's message
+    names (its ``after_generation`` comes after the run's records and checkpoint)."""
+
+    def __init__(self, generation: int) -> None:
+        self.generation = generation
+
+    def after_generation(self, run: Any, result: GenerationResult) -> None:
+        self.generation = result.generation
+
+
+class RichProgress(Hook):
     """The live bar on a terminal."""
 
     FIXED = 58  # title, bar, M/N, elapsed and ETA columns at their widest, with gaps
@@ -139,11 +151,14 @@ class RichProgress:
                         of=summary["generations"])
         self.bar.stop()
 
+    def interrupted(self, run: Any, error: BaseException) -> None:
+        self.stop()
+
     def stop(self) -> None:
         self.bar.stop()
 
 
-class PlainProgress:
+class PlainProgress(Hook):
     """One log line every few generations or seconds, for a stderr that is not a terminal."""
 
     def __init__(self, total: int, title: str, start: int = 0, stream: TextIO | None = None,
@@ -174,11 +189,6 @@ class PlainProgress:
                    f"{stats_text(result.row, result.evaluations, 200)}  "
                    f"elapsed {clock(self.rate.elapsed())}{eta}{solved}")
 
-    def end_of_run(self, run: Any, summary: dict[str, Any]) -> None:
-        pass
-
-    def stop(self) -> None:
-        pass
 
 
 def make_progress(total: int, title: str, start: int = 0) -> RichProgress | PlainProgress:

@@ -16,6 +16,7 @@ from senmp.analysis.runner import case_directory, plan
 from senmp.analysis.study import run_analysis
 from senmp.cli import main
 from senmp.errors import RunError, SenmpError
+from senmp.run import Hook
 from senmp.run.records import load_run
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -151,7 +152,7 @@ def test_symmetry_draws_fig46_with_the_axis_of_generations_1_and_last(tmp_path) 
     _reported(tmp_path)
 
 
-class _Stop:
+class _Stop(Hook):
     """A hook that interrupts a run after generation ``at``, as Ctrl-C would."""
 
     def __init__(self, at: int) -> None:

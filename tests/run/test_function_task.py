@@ -120,7 +120,7 @@ def test_a_non_finite_fitness_fails_the_network(files):
     fit[3] = np.nan
     run = Run(function.with_epochs(1), seed=1, fitness=lambda nets: fit)
     assert run.run()["best_fitness"] == 1.0
-    assert run.state["generation"] == 1
+    assert run.state.generation == 1
 
 
 def test_a_task_object_is_not_sent_to_worker_processes(files):

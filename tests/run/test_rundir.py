@@ -20,7 +20,7 @@ import pytest
 
 import senmp
 from senmp.errors import RunError
-from senmp.run import Run, load_run
+from senmp.run import Hook, Run, load_run
 from senmp.run import records as records_module
 from senmp.run.lock import DirectoryLock
 from senmp.run.records import RunDirectory
@@ -49,7 +49,7 @@ def _one_line(exc: pytest.ExceptionInfo) -> str:
     return text
 
 
-class _StopAt:
+class _StopAt(Hook):
     """Raise KeyboardInterrupt after generation ``g`` (as Ctrl-C would)."""
 
     def __init__(self, g):
@@ -78,8 +78,8 @@ def _env():
 def _slow_run(thesis_file, d: Path, workers: int) -> subprocess.Popen:
     """A process running XOR into ``d``, slowed to 50 ms a generation (never finishing)."""
     code = ("import sys, time, senmp\n"
-            "from senmp.run import Run\n"
-            "class Slow:\n"
+            "from senmp.run import Hook, Run\n"
+            "class Slow(Hook):\n"
             "    def after_generation(self, run, result):\n"
             "        time.sleep(0.05)\n"
             f"config = senmp.load_config({str(thesis_file('xor'))!r}).with_epochs(10**6)\n"
@@ -450,6 +450,8 @@ def _negative_sigma(pop):
     (_run_header(seed=8), "seed 8 but config.xml says 1"),
     (_run_header(finished="no"), "'finished' is 'no'"),
     (_run_header(best_fitness=float("nan")), "'best_fitness' is nan"),
+    (_run_header(solved_generation="3"), "'solved_generation' is '3', not a count"),
+    (_run_header(milestones={"solved": 1.5}), "milestone 'solved' is 1.5, not a generation"),
     (_population(lambda p: p[:12]), r"ensemble of shape \(12, 5, 6\)"),
     (_population(lambda p: p.astype(np.float32)), "dtype float32"),
     (_population(_nan), "network 4, neuron 2: gene phase is nan .genes must be finite"),

@@ -17,7 +17,7 @@ import pytest
 
 import senmp
 from senmp.errors import RunError
-from senmp.run import Run, load_run
+from senmp.run import Hook, Run, load_run
 from senmp.run.lock import DirectoryLock, owner_alive
 
 CLI = [sys.executable, "-m", "senmp.cli"]
@@ -178,7 +178,7 @@ DAMAGE = {
 }
 
 
-class _Damage:
+class _Damage(Hook):
     def __init__(self, change, at: int = 3) -> None:
         self.change, self.at = change, at
 

@@ -13,7 +13,7 @@ import pytest
 
 import senmp
 from senmp.cli import main
-from senmp.run import Run
+from senmp.run import Hook, Run
 from senmp.run.records import load_run
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -84,7 +84,7 @@ def test_sweeping_into_its_out_again_continues_the_sweep(tmp_path, capsys):
                  "--out", str(out), "--quiet"]) == 0
     first = (out / "seed-1/summary.json").read_text()
 
-    class Stop:
+    class Stop(Hook):
         def after_generation(self, run, result):
             if result.generation == 3:
                 raise KeyboardInterrupt

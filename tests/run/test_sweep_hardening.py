@@ -17,7 +17,7 @@ from senmp.analysis.runner import Case, plan
 from senmp.cli import main
 from senmp.config import config_to_xml
 from senmp.errors import RunError, SenmpError
-from senmp.run import Run
+from senmp.run import Hook, Run
 from senmp.run.evaluators import ProcessPoolEvaluator, default_workers, make_evaluator
 from senmp.run.sweep import MAX_SEEDS, grid, parse_seeds, pool_size
 from senmp.tasks import make_task
@@ -32,7 +32,7 @@ def _env() -> dict[str, str]:
     return dict(os.environ, PYTHONPATH=str(Path(senmp.__file__).parents[1]))
 
 
-class _Stop:
+class _Stop(Hook):
     def after_generation(self, run, result):
         if result.generation == 2:
             raise KeyboardInterrupt

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from senmp.config import load_config
-from senmp.run import Run
+from senmp.run import Hook, Run
 from senmp.run.evaluators import LocalEvaluator, ProcessPoolEvaluator
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -17,7 +17,7 @@ def _run(config, workers, seed):
     run = Run(config, seed=seed, workers=workers)
     rows = []
 
-    class Keep:
+    class Keep(Hook):
         def after_generation(self, run, result):
             rows.append((result.row["best_fitness"], result.row["mean_fitness"],
                          result.evaluation.fitness.tolist()))

@@ -13,7 +13,7 @@ from numba import njit
 from senmp.cli import main
 from senmp.config import load_config, loads_config
 from senmp.errors import ConfigError
-from senmp.run import Run
+from senmp.run import Hook, Run
 from senmp.run.evaluators import ProcessPoolEvaluator, make_evaluator
 from senmp.run.records import RunDirectory
 from senmp.tasks import make_task
@@ -326,7 +326,7 @@ def _rows(config, workers, out=None, hooks=()):
     run = Run(config, seed=7, workers=workers, out=out, hooks=list(hooks))
     rows = []
 
-    class Keep:
+    class Keep(Hook):
         def after_generation(self, run, result):
             rows.append(result.evaluation.fitness.tobytes())
 

@@ -9,7 +9,7 @@ import pytest
 
 from senmp.config import loads_config
 from senmp.errors import ConfigError
-from senmp.run import Run, load_run
+from senmp.run import Hook, Run, load_run
 from senmp.tasks.navigation import load_world
 
 THESIS = Path(__file__).parents[2] / "examples" / "thesis" / "navigation.xml"
@@ -23,7 +23,7 @@ def config(extra: str = CHANGE):
 
 
 def crash_at(generation: int):
-    class Crash:
+    class Crash(Hook):
         def after_generation(self, run, result):
             if result.generation == generation:
                 raise KeyboardInterrupt

@@ -14,7 +14,7 @@ from senmp.model.genome import FEEDBACK, PHASE, SIGMA, TAU, X, Y, initial_popula
 from senmp.model.kernel import network_step
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
-from senmp.run import Run
+from senmp.run import Hook, Run
 from senmp.tasks.base import make_task
 from senmp.tasks.navigation import NavigationTask, Simulator, load_world
 from senmp.tasks.navigation.robot import WHEEL_BASE, RobotSpec
@@ -340,7 +340,7 @@ class TestRun:
         straight = Run(cfg, seed=9, out=tmp_path / "a")
         straight.run()
 
-        class Crash:
+        class Crash(Hook):
             def after_generation(self, run, result):
                 if result.generation == 2:
                     raise KeyboardInterrupt

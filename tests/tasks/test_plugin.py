@@ -66,9 +66,9 @@ def test_a_task_from_another_package_runs_resumes_plots_and_reports(plugin, tmp_
     cut = tmp_path / "cut"
     script = textwrap.dedent(f"""
         from senmp.config import load_config
-        from senmp.run import Run
+        from senmp.run import Hook, Run
 
-        class StopAfterTwo:
+        class StopAfterTwo(Hook):
             def after_generation(self, run, result):
                 if result.generation == 2:
                     raise KeyboardInterrupt

@@ -1,4 +1,4 @@
-"""Runs: the training loop, its records and checkpoints, and the evaluators."""
+"""Runs: the training loop, its hooks and state, its records and checkpoints, the evaluators."""
 
 from senmp.run.evaluators import (
     Evaluator,
@@ -7,10 +7,13 @@ from senmp.run.evaluators import (
     RayEvaluator,
     make_evaluator,
 )
-from senmp.run.loop import GenerationResult, Hook, Run, run
+from senmp.run.hooks import GenerationResult, Hook
+from senmp.run.loop import Run, run
 from senmp.run.records import RunDirectory, RunRecord, load_run
+from senmp.run.state import RunState
 
 __all__ = [
     "Evaluator", "GenerationResult", "Hook", "LocalEvaluator", "ProcessPoolEvaluator",
-    "RayEvaluator", "Run", "RunDirectory", "RunRecord", "load_run", "make_evaluator", "run",
+    "RayEvaluator", "Run", "RunDirectory", "RunRecord", "RunState", "load_run", "make_evaluator",
+    "run",
 ]

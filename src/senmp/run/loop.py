@@ -1,16 +1,19 @@
-"""The training loop: evaluate, record, checkpoint, migrate — until solved or out of epochs."""
+"""The training loop: evaluate, migrate, record, checkpoint — until solved or out of epochs.
+
+The loop keeps the run's state (:class:`~senmp.run.state.RunState`) and calls its hooks
+(:class:`~senmp.run.hooks.Hook`); the run directory's records and checkpoints are one of them
+(:class:`~senmp.run.hooks.Recorder`), always called first.
+"""
 
 from __future__ import annotations
 
 import contextlib
-import math
 import signal
 import threading
 import time
-from collections.abc import Iterator
-from dataclasses import dataclass
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -20,36 +23,15 @@ from senmp.errors import RunError
 from senmp.model.genome import diameters, gene_problem, population_sha256
 from senmp.model.network import NetworkSpec
 from senmp.run.evaluators import Evaluator, make_evaluator
-from senmp.run.records import CHECKPOINT, LOGS, SUMMARY, RunDirectory
+from senmp.run.hooks import GenerationResult, Hook, Recorder, as_hook
+from senmp.run.records import CHECKPOINT, SUMMARY, RunDirectory
+from senmp.run.state import RunState, bad_checkpoint
 from senmp.search.base import Search, make_search, restore_search
 from senmp.search.senmp import evaluation_generator, mutation_params
-from senmp.tasks.base import Evaluation, Task, make_task
+from senmp.tasks.base import Task, make_task
 
 if TYPE_CHECKING:
     from senmp.tasks.function import Fitness
-
-
-@dataclass
-class GenerationResult:
-    """What one evaluated generation gave, handed to ``after_generation`` hooks."""
-
-    generation: int
-    evaluations: int
-    population: np.ndarray
-    evaluation: Evaluation
-    diameters: np.ndarray
-    row: dict[str, float]
-    solution_index: int | None
-
-
-class Hook(Protocol):
-    """Callbacks around each generation; implement any subset."""
-
-    def before_generation(self, run: Run, generation: int) -> None: ...
-
-    def after_generation(self, run: Run, result: GenerationResult) -> None: ...
-
-    def end_of_run(self, run: Run, summary: dict[str, Any]) -> None: ...
 
 
 def _task_of(config: Config, spec: NetworkSpec, task: Task | None,
@@ -78,7 +60,9 @@ class Run:
     generation is appended to the records and checkpointed, and :meth:`resume` continues from
     the last checkpoint exactly as if the run had never stopped. A run with a directory owns
     it (:class:`~senmp.run.lock.DirectoryLock`) from construction until ``run()`` returns or
-    raises, or until :meth:`close` (also a context manager).
+    raises, or until :meth:`close` (also a context manager). ``hooks`` (a list that may be
+    added to until ``run()``) are :class:`~senmp.run.hooks.Hook` objects; ``state`` is the
+    run's :class:`~senmp.run.state.RunState`, ``resumed`` whether it continues a recorded run.
     """
 
     def __init__(
@@ -89,7 +73,7 @@ class Run:
         out: str | Path | None = None,
         workers: int | None = 1,
         backend: str = "local",
-        hooks: tuple[Hook, ...] | list[Hook] = (),
+        hooks: Sequence[Hook] = (),
         initial_population: np.ndarray | None = None,
         task: Task | None = None,
         fitness: Fitness | None = None,
@@ -104,7 +88,8 @@ class Run:
         self.task_given = task is not None or fitness is not None  # not rebuilt in workers
         self.workers = workers
         self.backend = backend
-        self.hooks = list(hooks)
+        self.hooks: list[Hook] = list(hooks)
+        self.resumed = False
         if initial_population is not None:
             expected = (self.config.senmp.configs, self.spec.n, 6)
             if initial_population.shape != expected:
@@ -119,17 +104,13 @@ class Run:
         self.directory = _directory
         if out is not None and _directory is None:
             self.directory = RunDirectory.create(out, self.config)
-        self.state: dict[str, Any] = {
-            "seed": seed, "generation": 0, "evaluations": 0, "best_fitness": None,
-            "solved": False, "solved_generation": None, "solved_evaluations": None,
-            "milestones": {}, "wall_seconds": 0.0, "finished": False, "epochs": None,
-        }
+        self.state = RunState(seed=seed)
         self.final_population: np.ndarray | None = None
 
     # -- resuming ------------------------------------------------------------------------------
     @classmethod
     def resume(cls, path: str | Path, *, workers: int | None = 1, backend: str = "local",
-               hooks: tuple[Hook, ...] | list[Hook] = (), task: Task | None = None,
+               hooks: Sequence[Hook] = (), task: Task | None = None,
                fitness: Fitness | None = None) -> Run:
         """The run recorded in ``path``, positioned after its last checkpointed generation
         (a run of a task or fitness function given in Python needs it again).
@@ -149,7 +130,7 @@ class Run:
 
     @classmethod
     def _restart(cls, directory: RunDirectory, workers: int | None, backend: str,
-                 hooks: tuple[Hook, ...] | list[Hook], given: dict[str, Any]) -> Run:
+                 hooks: Sequence[Hook], given: dict[str, Any]) -> Run:
         """A directory with ``config.xml`` but no checkpoint: the run from its beginning."""
         if directory.recorded_generations() > 1:  # records a checkpoint should have covered
             raise RunError(f"{directory.path}: records of several generations but no "
@@ -159,29 +140,33 @@ class Run:
             raise RunError(f"{directory.path / 'config.xml'}: no seed recorded and no "
                            f"{CHECKPOINT}; the run cannot be resumed")
         directory.truncate(0)
-        return cls(config, seed=config.senmp.seed, workers=workers, backend=backend,
-                   hooks=hooks, _directory=directory, **given)
+        run = cls(config, seed=config.senmp.seed, workers=workers, backend=backend,
+                  hooks=hooks, _directory=directory, **given)
+        run.resumed = True
+        return run
 
     @classmethod
     def _continue(cls, directory: RunDirectory, workers: int | None, backend: str,
-                  hooks: tuple[Hook, ...] | list[Hook], given: dict[str, Any]) -> Run:
+                  hooks: Sequence[Hook], given: dict[str, Any]) -> Run:
         search_state, run_state, task_state, stored = directory.read_checkpoint()
         config = directory.check_config(stored) if stored is not None else directory.config()
         where = directory.path / CHECKPOINT
-        _check_run_state(where, run_state, config, directory.recorded_generations())
-        run = cls(config, seed=run_state["seed"], workers=workers, backend=backend,
+        state = RunState.from_header(run_state, where, seed=config.senmp.seed,
+                                     recorded=directory.recorded_generations())
+        run = cls(config, seed=state.seed, workers=workers, backend=backend,
                   hooks=hooks, _directory=directory, **given)
         run.search = _search_from_state(where, search_state, run)
-        run.state = {"epochs": None, **run_state}
+        run.state = state
+        run.resumed = True
         try:
             run.task.load_state_dict(task_state)
         except Exception as exc:
             raise RunError(f"{where}: task state does not fit this configuration "
                            f"({type(exc).__name__}: {exc}); the run cannot be resumed "
                            f"from it") from None
-        if run_state["finished"]:
+        if state.finished:
             run.final_population = run.search.ask()  # the last ensemble, evaluated, not told
-        directory.truncate(run_state["generation"])
+        directory.truncate(state.generation)
         if run.finished and not (directory.path / SUMMARY).exists():
             directory.write_summary(run.summary())  # a write that failed at the end
         return run
@@ -201,11 +186,12 @@ class Run:
     # -- the loop ------------------------------------------------------------------------------
     @property
     def generation(self) -> int:
-        return int(self.state["generation"])
+        """Generations evaluated (and recorded) so far."""
+        return self.state.generation
 
     @property
     def finished(self) -> bool:
-        return bool(self.state["finished"])
+        return self.state.finished
 
     def run(self, epochs: int | None = None) -> dict[str, Any]:
         """Run until solved (with ``stopifoptimal``) or ``epochs`` generations; the summary.
@@ -213,70 +199,72 @@ class Run:
         ``epochs`` defaults to the bound of the run so far (the configuration's for a new
         run); the bound used is recorded in the state and the summary.
         """
-        epochs = int(epochs or self.state.get("epochs") or self.config.epochs)
-        self.state["epochs"] = epochs
+        epochs = int(epochs or self.state.epochs or self.config.epochs)
+        self.state.epochs = epochs
+        hooks: list[Hook] = []
         try:
+            hooks = self._hooks()
             with _file_size_limit_as_error():
                 if self.directory is not None:
                     self.directory.acquire()
-                    if self.generation == 0:  # resumable before the first generation ends
-                        with interrupts.deferred():
-                            self._checkpoint(self.search.state_dict())
-                self._loop(epochs)
+                for hook in hooks:
+                    hook.start_of_run(self)
+                self._loop(epochs, hooks)
                 if not self.finished:  # epochs lowered below the configured ones on a resume
-                    self.state["finished"] = True
+                    self.state.finished = True
                 summary = self.summary()
-                if self.directory is not None:
-                    self.directory.write_summary(summary)
+                for hook in hooks:
+                    hook.end_of_run(self, summary)
+        except BaseException as error:
+            for hook in hooks:
+                hook.interrupted(self, error)
+            raise
         finally:
             self.close()
-        for hook in self.hooks:
-            if hasattr(hook, "end_of_run"):
-                hook.end_of_run(self, summary)
         return summary
 
-    def _loop(self, epochs: int) -> None:
+    def _hooks(self) -> list[Hook]:
+        """The run directory's :class:`Recorder` first (every other hook sees a generation
+        once it is recorded and checkpointed, the summary once written), then ``hooks``."""
+        recorder = [Recorder(self.directory)] if self.directory is not None else []
+        return [*recorder, *(as_hook(hook) for hook in self.hooks)]
+
+    def _loop(self, epochs: int, hooks: list[Hook]) -> None:
         self.task.prepare()
         evaluator = make_evaluator(self.config, self.task, self.workers, self.backend,
                                    rebuildable=not self.task_given)
-        wall0, started = self.state["wall_seconds"], time.perf_counter()
+        wall0, started = self.state.wall_seconds, time.perf_counter()
         try:
             while not self.finished and self.generation < epochs:
-                self._generation(evaluator, epochs, wall0, started)
+                self._generation(evaluator, epochs, wall0, started, hooks)
         finally:
             evaluator.close()
 
-    def _checkpoint(self, search_state: dict[str, Any]) -> None:
-        assert self.directory is not None
-        self.directory.write_checkpoint(search_state, self.state, self.task.state_dict(),
-                                        self.config_xml)
-
-    def _generation(self, evaluator: Evaluator, epochs: int, wall0: float,
-                    started: float) -> None:
+    def _generation(self, evaluator: Evaluator, epochs: int, wall0: float, started: float,
+                    hooks: list[Hook]) -> None:
         g = self.generation + 1
-        for hook in self.hooks:
-            if hasattr(hook, "before_generation"):
-                hook.before_generation(self, g)
+        for hook in hooks:
+            hook.before_generation(self, g)
         population = self.search.ask()
         size = population.shape[0]
         draws = self.task.draw(size, evaluation_generator(self.seed, g))
         ev = evaluator.evaluate(population, draws).sanitised()  # NaN/inf: fitness 0, unsolved
         fitness = np.asarray(ev.fitness, dtype=np.float64)
         st = self.state
-        before = st["evaluations"]
+        before = st.evaluations
         index = self.task.solution_index(ev)
         evaluations = before + size
-        if index is not None and not st["solved"]:
-            st.update(solved=True, solved_generation=g, solved_evaluations=before + index + 1)
+        if index is not None and not st.solved:
+            st.solved, st.solved_generation, st.solved_evaluations = True, g, before + index + 1
         stop = index is not None and self.task.stop_if_optimal
-        if stop:
+        if index is not None and stop:
             evaluations = before + index + 1
         for name, hit in self.task.milestones(ev).items():
-            if hit and st["milestones"].get(name) is None:
-                st["milestones"][name] = g
-            st["milestones"].setdefault(name, None)
+            if hit and st.milestones.get(name) is None:
+                st.milestones[name] = g
+            st.milestones.setdefault(name, None)
         best = float(fitness.max())
-        st["best_fitness"] = best if st["best_fitness"] is None else max(st["best_fitness"], best)
+        st.best_fitness = best if st.best_fitness is None else max(st.best_fitness, best)
         diam = diameters(population)
         row: dict[str, float] = {
             "generation": g, "evaluations": evaluations, "best_fitness": best,
@@ -285,25 +273,20 @@ class Run:
             "nonfinite": int(np.count_nonzero(ev.extras["nonfinite"])),
         }
         row.update(self.task.metrics(ev))
-        st["generation"], st["evaluations"] = g, evaluations
+        st.generation, st.evaluations = g, evaluations
         self.final_population = population
         if stop or g >= epochs:
-            st["finished"] = True
+            st.finished = True
         else:
             self.search.tell(fitness)
-        st["wall_seconds"] = wall0 + time.perf_counter() - started
+        st.wall_seconds = wall0 + time.perf_counter() - started
         # under the command line's signal handling a Ctrl-C waits until the generation is
-        # recorded, checkpointed and reported (library use: no handler, nothing changes)
+        # recorded, checkpointed (the Recorder, first) and reported (library use: no
+        # handler, nothing changes)
+        result = GenerationResult(g, evaluations, population, ev, diam, row, index)
         with interrupts.deferred():
-            if self.directory is not None:
-                keys = (*LOGS, *self.task.recorded_extras)
-                logs = {k: ev.extras[k] for k in keys if k in ev.extras}
-                self.directory.append(row, population, fitness, logs)
-                self._checkpoint(self.search.state_dict())
-            result = GenerationResult(g, evaluations, population, ev, diam, row, index)
-            for hook in self.hooks:
-                if hasattr(hook, "after_generation"):
-                    hook.after_generation(self, result)
+            for hook in hooks:
+                hook.after_generation(self, result)
 
     def summary(self) -> dict[str, Any]:
         st = self.state
@@ -312,17 +295,17 @@ class Run:
             "senmp_version": __version__,
             "system": self.config.system.tag,
             "method": self.config.senmp.method,
-            "seed": st["seed"],
-            "epochs": st.get("epochs") or self.config.epochs,
+            "seed": st.seed,
+            "epochs": st.epochs or self.config.epochs,
             "population_size": self.config.senmp.configs,
-            "generations": st["generation"],
-            "evaluations": st["evaluations"],
-            "solved": st["solved"],
-            "solved_generation": st["solved_generation"],
-            "solved_evaluations": st["solved_evaluations"],
-            "best_fitness": st["best_fitness"],
-            "milestones": st["milestones"],
-            "wall_seconds": round(float(st["wall_seconds"]), 3),
+            "generations": st.generation,
+            "evaluations": st.evaluations,
+            "solved": st.solved,
+            "solved_generation": st.solved_generation,
+            "solved_evaluations": st.solved_evaluations,
+            "best_fitness": st.best_fitness,
+            "milestones": st.milestones,
+            "wall_seconds": round(float(st.wall_seconds), 3),
             "final_population_sha256": population_sha256(pop) if pop is not None else None,
         }
 
@@ -347,53 +330,22 @@ def _file_size_limit_as_error() -> Iterator[None]:
         signal.signal(signal.SIGXFSZ, previous if previous is not None else signal.SIG_DFL)
 
 
-def _bad_checkpoint(where: Path, what: str) -> RunError:
-    return RunError(f"{where}: {what}; the run cannot be resumed from it")
-
-
-def _check_run_state(where: Path, st: dict[str, Any], config: Config, recorded: int) -> None:
-    """Refuse a run state that a checkpoint written by :class:`Run` cannot hold."""
-    def count(key: str) -> int:
-        v = st.get(key)
-        if not isinstance(v, int) or isinstance(v, bool) or v < 0:
-            raise _bad_checkpoint(where, f"'{key}' is {v!r}, not a count")
-        return v
-
-    for key in ("seed", "generation", "evaluations"):
-        count(key)
-    for key in ("finished", "solved"):
-        if not isinstance(st.get(key), bool):
-            raise _bad_checkpoint(where, f"'{key}' is {st.get(key)!r}, not true or false")
-    if not isinstance(st.get("milestones"), dict):
-        raise _bad_checkpoint(where, "'milestones' is missing")
-    for key in ("best_fitness", "wall_seconds"):
-        v = st.get(key)
-        if v is not None and (not isinstance(v, (int, float)) or not math.isfinite(v)):
-            raise _bad_checkpoint(where, f"'{key}' is {v!r}, not a finite number")
-    if config.senmp.seed is not None and st["seed"] != config.senmp.seed:
-        raise _bad_checkpoint(where, f"seed {st['seed']} but config.xml says "
-                                     f"{config.senmp.seed}")
-    if st["generation"] > recorded:
-        raise _bad_checkpoint(where, f"generation {st['generation']} but the records hold "
-                                     f"only {recorded}")
-
-
 def _search_from_state(where: Path, state: dict[str, Any], run: Run) -> Search:
     """The search of a checkpoint, if its ensemble and parameters fit the run's configuration."""
     for key, value in state.items():
         if isinstance(value, np.ndarray) and value.dtype.kind == "f" and value.dtype != np.float64:
-            raise _bad_checkpoint(where, f"search state {key!r} of dtype {value.dtype}, "
+            raise bad_checkpoint(where, f"search state {key!r} of dtype {value.dtype}, "
                                          f"not float64")
     search = restore_search(state, str(where), run.config.senmp.method)
     pop = search.ask()
     expected = (run.config.senmp.configs, run.spec.n, 6)
     if pop.dtype != np.float64 or pop.shape != expected:
-        raise _bad_checkpoint(where, f"ensemble of shape {pop.shape} and dtype {pop.dtype}, "
+        raise bad_checkpoint(where, f"ensemble of shape {pop.shape} and dtype {pop.dtype}, "
                                      f"this configuration needs {expected} float64")
     problem = gene_problem(pop)
     if problem is not None:
-        raise _bad_checkpoint(where, f"the ensemble holds an invalid gene ({problem})")
+        raise bad_checkpoint(where, f"the ensemble holds an invalid gene ({problem})")
     params = getattr(search, "params", None)
     if params is not None and params != mutation_params(run.config):
-        raise _bad_checkpoint(where, "search parameters differ from the configuration's")
+        raise bad_checkpoint(where, "search parameters differ from the configuration's")
     return search
