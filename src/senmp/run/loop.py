@@ -25,7 +25,8 @@ from senmp.model.network import NetworkSpec
 from senmp.run.evaluators import Evaluator, make_evaluator
 from senmp.run.hooks import GenerationResult, Hook, Recorder, as_hook
 from senmp.run.records import CHECKPOINT, SUMMARY, RunDirectory
-from senmp.run.state import RunState, bad_checkpoint
+from senmp.run.state import RunState
+from senmp.run.state import bad_checkpoint as _bad_checkpoint
 from senmp.search.base import Search, make_search, restore_search
 from senmp.search.senmp import evaluation_generator, mutation_params
 from senmp.tasks.base import Task, make_task
@@ -334,18 +335,18 @@ def _search_from_state(where: Path, state: dict[str, Any], run: Run) -> Search:
     """The search of a checkpoint, if its ensemble and parameters fit the run's configuration."""
     for key, value in state.items():
         if isinstance(value, np.ndarray) and value.dtype.kind == "f" and value.dtype != np.float64:
-            raise bad_checkpoint(where, f"search state {key!r} of dtype {value.dtype}, "
+            raise _bad_checkpoint(where, f"search state {key!r} of dtype {value.dtype}, "
                                          f"not float64")
     search = restore_search(state, str(where), run.config.senmp.method)
     pop = search.ask()
     expected = (run.config.senmp.configs, run.spec.n, 6)
     if pop.dtype != np.float64 or pop.shape != expected:
-        raise bad_checkpoint(where, f"ensemble of shape {pop.shape} and dtype {pop.dtype}, "
+        raise _bad_checkpoint(where, f"ensemble of shape {pop.shape} and dtype {pop.dtype}, "
                                      f"this configuration needs {expected} float64")
     problem = gene_problem(pop)
     if problem is not None:
-        raise bad_checkpoint(where, f"the ensemble holds an invalid gene ({problem})")
+        raise _bad_checkpoint(where, f"the ensemble holds an invalid gene ({problem})")
     params = getattr(search, "params", None)
     if params is not None and params != mutation_params(run.config):
-        raise bad_checkpoint(where, "search parameters differ from the configuration's")
+        raise _bad_checkpoint(where, "search parameters differ from the configuration's")
     return search
