@@ -43,7 +43,7 @@ import senmp.cli  # what the command line imports
 imported = time.process_time()
 import numba.core.event
 import senmp
-from senmp.run import Run
+from senmp.run import Hook, Run
 
 compiled = []  # (module, name, self CPU seconds) of each function Numba compiles
 open_ = []
@@ -60,7 +60,7 @@ class Compiled(numba.core.event.Listener):
                          spent - nested))
 numba.core.event.register("numba:compile", Compiled())
 
-class FirstGeneration:
+class FirstGeneration(Hook):
     def after_generation(self, run, result):
         if result.generation == 1:
             print(json.dumps({"wall": time.time(), "cpu": time.process_time(),

@@ -16,8 +16,8 @@ from senmp.errors import ConfigError, RunError
 from senmp.model import FEEDBACK, SIGMA, TAU
 from senmp.model.network import NetworkSpec
 from senmp.run.records import RunDirectory
-from senmp.search import METHODS as RECOMBINATIONS
 from senmp.search import (
+    RECOMBINATIONS,
     SEARCHES,
     Search,
     Senmp,

@@ -20,7 +20,7 @@ if TYPE_CHECKING:
         search_class,
     )
     from senmp.search.operators import (
-        METHODS,
+        RECOMBINATIONS,
         MutationParams,
         factored_sampling,
         mutate,
@@ -34,7 +34,7 @@ if TYPE_CHECKING:
 _HOMES = {
     "senmp.search.base": ("SEARCHES", "Search", "make_search", "method_names",
                           "restore_search", "search_class"),
-    "senmp.search.operators": ("METHODS", "MutationParams", "factored_sampling", "mutate",
+    "senmp.search.operators": ("RECOMBINATIONS", "MutationParams", "factored_sampling", "mutate",
                                "normalising_diameter", "selection_probabilities", "standard_ea"),
     "senmp.search.senmp": ("Levers", "Senmp", "mutation_params"),
     "senmp.search.streams": ("evaluation_generator", "search_generator"),
@@ -42,7 +42,7 @@ _HOMES = {
 _HOME = {name: module for module, names in _HOMES.items() for name in names}
 
 __all__ = [
-    "METHODS", "Levers", "MutationParams", "SEARCHES", "Search", "Senmp",
+    "Levers", "MutationParams", "RECOMBINATIONS", "SEARCHES", "Search", "Senmp",
     "evaluation_generator", "factored_sampling", "make_search", "method_names", "mutate",
     "mutation_params",
     "normalising_diameter", "restore_search", "search_class", "search_generator",
