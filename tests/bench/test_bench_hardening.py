@@ -16,7 +16,7 @@ from senmp.bench import ablation
 from senmp.bench import double_pole as bench
 from senmp.bench.ablation import ablation_variants
 from senmp.cli import main
-from senmp.errors import SenmpError
+from senmp.errors import SenmpError, command_line
 from senmp.run.evaluators import default_workers
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -133,7 +133,10 @@ def test_workers_beyond_the_runs_or_networks_are_capped_with_one_line(tmp_path, 
     err = capsys.readouterr().err.strip().splitlines()
     used = min(1, default_workers())
     assert err == [f"senmp: --workers 200: using {used} (the ablation has 1 run)"]
-    assert bench.senmp_workers(1000, bench.PRESETS["dpv"].config(EXAMPLES)) == min(
-        48, default_workers())
+    with command_line():  # as `senmp bench` calls it: the remedy in the command's terms
+        assert bench.senmp_workers(1000, bench.PRESETS["dpv"].config(EXAMPLES)) == min(
+            48, default_workers())
     assert capsys.readouterr().err.count("senmp: --workers 1000: using") == 1
+    bench.senmp_workers(1000, bench.PRESETS["dpv"].config(EXAMPLES))  # from Python
+    assert capsys.readouterr().err.count("senmp: workers=1000: using") == 1
     assert bench.senmp_workers(None, bench.PRESETS["dpv"].config(EXAMPLES)) is None
