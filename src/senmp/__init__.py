@@ -20,13 +20,18 @@ from senmp.tasks.envs import register_envs  # noqa: E402
 
 register_envs()  # gymnasium.make("senmp/DoublePole-v0") after `import senmp`
 
-__all__ = ["__version__", "check_search", "evaluate", "load_config", "weights"]
+__all__ = ["__version__", "check_search", "check_task", "evaluate", "load_config", "weights"]
 
 
 def __getattr__(name: str) -> object:
-    """``senmp.check_search``, imported when first used (it loads the search methods)."""
+    """``senmp.check_search`` and ``senmp.check_task``, imported when first used (they load
+    the search methods and the tasks)."""
     if name == "check_search":
         from senmp.search.check import check_search
 
         return check_search
+    if name == "check_task":
+        from senmp.tasks.check import check_task
+
+        return check_task
     raise AttributeError(f"module 'senmp' has no attribute {name!r}")
