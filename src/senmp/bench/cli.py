@@ -6,18 +6,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from senmp.arguments import at_least, float_between, positive
+from senmp.arguments import at_least, positive
 from senmp.config.schema import comma_items, quoted
 from senmp.errors import SenmpError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    from senmp.bench.double_pole import (
-        CMA_SIGMA0_RANGE,
-        PRESETS,
-        add_output_arguments,
-        runs_count,
-    )
+    from senmp.bench.double_pole import PRESETS, add_output_arguments, runs_count
+    from senmp.bench.peer import add_peer_arguments, local_peers
 
     bench = subparsers.add_parser("bench", help="benchmarks (seeded repeated runs)")
     sub = bench.add_subparsers(dest="benchmark", required=True, metavar="BENCHMARK")
@@ -35,24 +31,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="evaluation processes per SENMP run (default 1)")
     p.add_argument("--epochs", type=positive, help="maximum generations (default: the file's)")
     p.add_argument("--peers", default="",
-                   help="comma list of peers: neat, cma, cosyne (default none)")
+                   help="comma list of registered peers (here: "
+                        f"{', '.join(p.name for p in local_peers('double-pole'))}; default none)")
     p.add_argument("--peer-runs", type=runs_count, default=10, help="runs per peer (default 10)")
     p.add_argument("--peer-max-evaluations", type=positive, default=100_000,
                    help="evaluation budget of a peer run (default 100000)")
-    p.add_argument("--cma-hidden", type=int,
-                   help="CMA-ES and CoSyNE network: hidden units (default 2 with velocities, "
-                        "3 without)")
-    p.add_argument("--cma-feedforward", type=positive, metavar="H",
-                   help="CMA-ES network: H hidden tanh units and one tanh output, feed-forward, "
-                        "no biases (Igel 2003's 6-6-1 with H = 6)")
-    p.add_argument("--cma-sigma0", type=float_between(*CMA_SIGMA0_RANGE), default=1.0,
-                   help="CMA-ES initial step size, 1e-06 to 1e+06 (default 1)")
-    p.add_argument("--cma-popsize", type=positive, help="CMA-ES population (default: cma's)")
-    p.add_argument("--neat-pop-size", type=positive,
-                   help="neat-python population (default: the NEAT paper's, 150 or 1000)")
-    p.add_argument("--cosyne-variant", choices=("paper", "code"), default="paper",
-                   help="CoSyNE peer: the paper's Algorithm 1 (default) or the authors' "
-                        "CoSyNE 1.1 code (docs/benchmark.md)")
+    add_peer_arguments(p, "double-pole")
     p.add_argument("--examples", type=Path, help="directory of the thesis files")
     add_output_arguments(p, Path("bench/results/double-pole"), "preset")
     p.set_defaults(func=cmd_double_pole)
@@ -66,7 +50,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def cmd_double_pole(args: argparse.Namespace) -> int:
     from senmp.bench.double_pole import (
         PRESETS,
-        PeerOptions,
         ResultWriter,
         format_table,
         missing_extra,
@@ -74,22 +57,16 @@ def cmd_double_pole(args: argparse.Namespace) -> int:
         results_line,
         run_benchmark,
     )
+    from senmp.bench.peer import PeerOptions, chosen_peers, peer_values
 
     names = list(PRESETS) if args.preset == "all" else comma_items(args.preset, "--preset")
     unknown = [n for n in names if n not in PRESETS]
     if unknown:
         raise SenmpError(f"unknown preset {quoted(unknown[0])} (known: {', '.join(PRESETS)}, all)")
     peers = comma_items(args.peers, "--peers") if args.peers else []
-    for peer in peers:
-        if peer not in ("neat", "cma", "cosyne"):
-            raise SenmpError(f"unknown peer {quoted(peer)} (known: neat, cma, cosyne)")
     options = PeerOptions(runs=args.peer_runs, max_evaluations=args.peer_max_evaluations,
-                          cma_hidden=args.cma_hidden, cma_sigma0=args.cma_sigma0,
-                          cma_popsize=args.cma_popsize, neat_pop_size=args.neat_pop_size,
-                          cosyne_variant=args.cosyne_variant,
-                          cma_feedforward=args.cma_feedforward)
-    if options.cma_hidden is not None and options.cma_hidden < 0:
-        raise SenmpError("--cma-hidden must be >= 0")
+                          values=peer_values(args, chosen_peers(peers, "double-pole"),
+                                             "double-pole"))
 
     def report(r):  # type: ignore[no-untyped-def]
         if not args.quiet:

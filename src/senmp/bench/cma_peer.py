@@ -84,8 +84,8 @@ def run_cma(config: Config, seed: int, *, max_evaluations: int, hidden: int = DE
     feed-forward net of H hidden tanh units and one tanh output without biases
     (:func:`feedforward_vectors`; Igel 2003's double pole network as secondary sources give
     it: 6–6–1, 42 weights)."""
-    if feedforward is not None and (linear or problem is not None):
-        raise ValueError("a feed-forward CMA-ES network is for the double pole peer only")
+    if feedforward is not None and (linear or getattr(problem, "n_outputs", 1) != 1):
+        raise ValueError("a feed-forward CMA-ES network has one output unit and weights")
     unit = "tanh" if feedforward is None else "tanh-layered"
     problem = problem if problem is not None else PeerProblem(config, unit)
     problem.seed = seed

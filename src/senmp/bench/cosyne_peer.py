@@ -174,11 +174,12 @@ class CodeCoSyNE:
 
 
 def run_cosyne(config: Config, seed: int, *, max_evaluations: int, hidden: int = 2,
-               subpopulation: int = SUBPOPULATION, variant: str = "paper") -> dict[str, Any]:
+               subpopulation: int = SUBPOPULATION, variant: str = "paper",
+               problem: Any = None) -> dict[str, Any]:
     """One seeded CoSyNE run on ``config``'s system, at most ``max_evaluations`` networks:
     ``variant='paper'`` the paper's Algorithm 1, ``'code'`` the authors' code
-    (:class:`CodeCoSyNE`)."""
-    problem = PeerProblem(config, "tanh")
+    (:class:`CodeCoSyNE`); ``problem`` as for :func:`senmp.bench.cma_peer.run_cma`."""
+    problem = problem if problem is not None else PeerProblem(config, "tanh")
     problem.seed = seed
     n = weight_count(problem.n_inputs, hidden)
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(2,))))

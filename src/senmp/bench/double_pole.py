@@ -25,12 +25,13 @@ import numpy as np
 
 from senmp._atomic import atomic_write_text
 from senmp.arguments import between
+from senmp.bench.builtin_peers import CMA_SIGMA0_RANGE  # noqa: F401 - its old home
+from senmp.bench.peer import BenchTask, Peer, PeerOptions, chosen_peers
+from senmp.bench.peer import warm_up as warm_up_peer
 from senmp.config import Config, load_config
 from senmp.errors import SenmpError
 from senmp.run.lock import DirectoryLock
 from senmp.run.sweep import MAX_SEEDS, check_writable, make_directory
-
-PEER_UNITS = {"neat-python": "sigmoid", "cma-es": "tanh", "cosyne": "tanh"}
 
 S_M_2002 = "Stanley & Miikkulainen 2002"
 GOMEZ_2008 = "Gomez, Schmidhuber & Miikkulainen 2008"
@@ -129,11 +130,6 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
 runs_count = between(1, MAX_SEEDS)
 """``--runs`` of a benchmark: at most as many seeds as a sweep takes."""
 
-CMA_SIGMA0_RANGE = (1e-6, 1e6)
-"""``--cma-sigma0`` of the CMA-ES peer (in weight units): pycma fails an assertion of its own
-far beyond it (at 1e308 or 5e-324)."""
-
-
 def add_output_arguments(parser: Any, default: Path, per: str) -> None:
     """``--out`` (results directory, one subdirectory per ``per``), ``--no-save``, ``--quiet``:
     the output options every ``senmp bench`` command shares."""
@@ -185,15 +181,6 @@ def warm_up(config: Config) -> None:
     task.evaluate(pop, task.draw(2, np.random.default_rng(0)))
 
 
-def warm_up_peer(config: Config, unit: str) -> None:
-    """Compile the peer kernels of ``unit`` for ``config``."""
-    from senmp.bench.peers import DenseBatch, PeerProblem
-
-    problem = PeerProblem(config, unit)
-    n = problem.n_inputs
-    problem.evaluate(DenseBatch(np.zeros((2, 1, n + 1)), np.zeros((2, 2, 1)), np.ones((2, 1))), 1)
-
-
 def senmp_workers(workers: int | None, config: Config) -> int | None:
     """``--workers`` of the SENMP runs (evaluation processes per run), capped once, with one
     line, at the networks of the ensemble and the cores (not again at every run)."""
@@ -237,63 +224,21 @@ def solution_generalisation(run: Any, summary: dict[str, Any]) -> int | None:
     return int(run.task.generalisation_score(run.final_population[index]))
 
 
-@dataclass
-class PeerOptions:
-    runs: int = 10
-    max_evaluations: int = 100_000
-    cma_hidden: int | None = None
-    """Hidden units of the CMA-ES network; default 2 with velocities, 3 without."""
-    cma_sigma0: float = 1.0
-    cma_popsize: int | None = None
-    neat_pop_size: int | None = None
-    cma_feedforward: int | None = None
-    """CMA-ES: a feed-forward net of this many hidden units, no biases (Igel 2003's DPV net)."""
-    cosyne_variant: str = "paper"
-    """``paper``: Algorithm 1 of Gomez et al. 2008; ``code``: their CoSyNE 1.1 code's defaults."""
+def double_pole_task(config: Config, preset: Preset) -> BenchTask:
+    """The double pole system of ``config`` as the peers see it: their networks evaluated by
+    :class:`senmp.bench.peers.PeerProblem`, 2 hidden units with velocities, 3 without."""
+    from senmp.bench.peers import PeerProblem
+
+    hidden = 3 if getattr(config.system, "nonmarkov", False) else 2
+    return BenchTask("double-pole", config, lambda unit: PeerProblem(config, unit), hidden,
+                     preset)
 
 
-def peer_runners(names: Iterable[str], preset: Preset, options: PeerOptions
-                 ) -> dict[str, Callable[[Config, int], dict[str, Any]]]:
-    """Run functions of the requested peers (``neat``, ``cma``)."""
-    runners: dict[str, Callable[[Config, int], dict[str, Any]]] = {}
-    for name in names:
-        if name == "neat":
-            from senmp.bench.neat_peer import run_neat
-
-            def neat_run(config: Config, seed: int) -> dict[str, Any]:
-                return run_neat(config, seed, preset.neat, max_evaluations=options.max_evaluations,
-                                pop_size=options.neat_pop_size)
-
-            runners["neat-python"] = neat_run
-        elif name == "cma":
-            from senmp.bench.cma_peer import run_cma
-
-            def cma_run(config: Config, seed: int) -> dict[str, Any]:
-                hidden = options.cma_hidden
-                if hidden is None:
-                    hidden = 3 if getattr(config.system, "nonmarkov", False) else 2
-                return run_cma(config, seed, max_evaluations=options.max_evaluations,
-                               hidden=hidden, sigma0=options.cma_sigma0,
-                               popsize=options.cma_popsize,
-                               linear=(preset.cma_linear and options.cma_hidden is None
-                                       and options.cma_feedforward is None),
-                               feedforward=options.cma_feedforward)
-
-            runners["cma-es"] = cma_run
-        elif name == "cosyne":
-            from senmp.bench.cosyne_peer import run_cosyne
-
-            def cosyne_run(config: Config, seed: int) -> dict[str, Any]:
-                hidden = options.cma_hidden
-                if hidden is None:
-                    hidden = 3 if getattr(config.system, "nonmarkov", False) else 2
-                return run_cosyne(config, seed, max_evaluations=options.max_evaluations,
-                                  hidden=hidden, variant=options.cosyne_variant)
-
-            runners["cosyne"] = cosyne_run
-        else:
-            raise SenmpError(f"unknown peer {name!r} (known: neat, cma, cosyne)")
-    return runners
+def peer_method(peer: Peer, task: BenchTask, options: PeerOptions) -> SeededMethod:
+    """``peer``'s runs on ``task`` as a seeded method of the bench."""
+    values = options.of(peer)
+    return (lambda seed: peer.run(seed, task, options.max_evaluations, values), options.runs,
+            partial(warm_up_peer, peer, task))
 
 
 # -- statistics and output --------------------------------------------------------------------
@@ -498,22 +443,18 @@ def run_benchmark(
         config = config.with_epochs(epochs)
     workers = senmp_workers(workers, config)
     peer_options = peer_options or PeerOptions()
-    methods: dict[str, tuple[Callable[[Config, int], dict[str, Any]], int]] = {
-        "senmp": (lambda c, s: run_senmp(c, s, workers), runs)}
-    for name, fn in peer_runners(peers, preset, peer_options).items():
-        methods[name] = (fn, peer_options.runs)
+    chosen = chosen_peers(list(peers), "double-pole")
+    seeded: dict[str, SeededMethod] = {
+        "senmp": (lambda s: run_senmp(config, s, workers), runs, partial(warm_up, config))}
+    task = double_pole_task(config, preset)
+    for peer in chosen:
+        seeded[peer.label] = peer_method(peer, task, peer_options)
     started = time.strftime("%Y-%m-%d %H:%M:%S")
-    seeded: dict[str, SeededMethod] = {}
-    for method, (fn, count) in methods.items():
-        unit = PEER_UNITS.get(method)
-        warm = (partial(warm_up, config) if unit is None
-                else partial(warm_up_peer, config, unit))
-        seeded[method] = (partial(fn, config), count, warm)
     with ResultWriter(out) as writer:
         records = run_seeded(preset.name, seeded, seed0=seed0, writer=writer, report=report)
         summary = summarise(records, preset)
         meta = {"started": started, "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
                 "runs": runs, "seed0": seed0, "workers": workers, "epochs": config.epochs,
-                "peer_options": asdict(peer_options), "preset": asdict(preset)}
+                "peer_options": peer_options.record(chosen), "preset": asdict(preset)}
         writer.finish(records, summary, meta)
     return summary

@@ -19,16 +19,11 @@ from __future__ import annotations
 
 import argparse
 import time
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from senmp.arguments import at_least, float_between
+from senmp.arguments import at_least
 from senmp.bench.double_pole import (
-    CMA_SIGMA0_RANGE,
-    PeerOptions,
     Preset,
     ResultWriter,
     RunRecord,
@@ -36,6 +31,7 @@ from senmp.bench.double_pole import (
     add_output_arguments,
     format_table,
     missing_extra,
+    peer_method,
     plural,
     results_line,
     run_seeded,
@@ -45,8 +41,16 @@ from senmp.bench.double_pole import (
     summarise,
     warm_up,
 )
+from senmp.bench.peer import (
+    BenchTask,
+    PeerOptions,
+    add_peer_arguments,
+    chosen_peers,
+    local_peers,
+    peer_values,
+)
 from senmp.config import Config, load_config
-from senmp.config.schema import comma_items, quoted
+from senmp.config.schema import comma_items
 from senmp.config.types import GymnasiumSystemConfig
 from senmp.errors import SenmpError
 
@@ -132,46 +136,21 @@ def hidden_units(config: Config) -> int:
     return sum(la.size for la in config.network.layers if la.type == "hidden")
 
 
-def _warm_peer(config: Config, unit: str) -> None:
-    from senmp.bench.peers import DenseBatch
-
-    problem = GymPeerProblem(config, unit)
-    m = problem.n_outputs
-    batch = DenseBatch(np.zeros((1, m, problem.n_inputs + m)), np.zeros((1, 2, m)),
-                       np.ones((1, m)))
-    problem.evaluate(batch, 1)
+def gymnasium_task(config: Config) -> BenchTask:
+    """The env of ``config`` as the peers see it: their networks evaluated by
+    :class:`GymPeerProblem`, as many hidden units as the SENMP network."""
+    return BenchTask("gymnasium", config, lambda unit: GymPeerProblem(config, unit),
+                     hidden_units(config))
 
 
 def methods(config: Config, runs: int, workers: int | None, peers: list[str],
             options: PeerOptions) -> dict[str, SeededMethod]:
-    """SENMP and the requested peers (``neat``, ``cma``) as seeded methods."""
+    """SENMP and the requested registered peers as seeded methods."""
     out: dict[str, SeededMethod] = {
         "senmp": (lambda s: run_senmp(config, s, workers), runs, lambda: warm_up(config))}
-    for name in peers:
-        if name == "cma":
-            from senmp.bench.cma_peer import run_cma
-
-            def cma_run(seed: int) -> dict[str, Any]:
-                hidden = options.cma_hidden
-                if hidden is None:
-                    hidden = hidden_units(config)
-                return run_cma(config, seed, max_evaluations=options.max_evaluations,
-                               hidden=hidden, sigma0=options.cma_sigma0,
-                               popsize=options.cma_popsize,
-                               problem=GymPeerProblem(config, "tanh"))
-
-            out["cma-es"] = (cma_run, options.runs, lambda: _warm_peer(config, "tanh"))
-        elif name == "neat":
-            from senmp.bench.neat_peer import run_neat
-
-            def neat_run(seed: int) -> dict[str, Any]:
-                return run_neat(config, seed, "dpv", max_evaluations=options.max_evaluations,
-                                pop_size=options.neat_pop_size,
-                                problem=GymPeerProblem(config, "sigmoid"))
-
-            out["neat-python"] = (neat_run, options.runs, lambda: _warm_peer(config, "sigmoid"))
-        else:
-            raise BenchArgumentError(f"unknown peer {name!r} (known: neat, cma)")
+    task = gymnasium_task(config)
+    for peer in chosen_peers(peers, "gymnasium"):
+        out[peer.label] = peer_method(peer, task, options)
     return out
 
 
@@ -207,7 +186,8 @@ def run_gymnasium_benchmark(
         summary["generalisation_test"] = False  # the double pole's 625 starts: not an env's
         meta = {"started": started, "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
                 "env": env, "config": str(config.source), "runs": runs, "seed0": seed0,
-                "workers": workers, "epochs": config.epochs, "peer_options": asdict(options),
+                "workers": workers, "epochs": config.epochs,
+                "peer_options": options.record(chosen_peers(list(peers or ()), "gymnasium")),
                 "description": preset.description}
         writer.finish(records, summary, meta)
     return summary
@@ -232,30 +212,22 @@ def add_parser(sub: argparse._SubParsersAction, positive: Any) -> None:
                    help="evaluation processes per SENMP run (default 1)")
     p.add_argument("--epochs", type=positive, help="SENMP generations (default: the file's)")
     p.add_argument("--peers", default="cma,neat",
-                   help="comma list of peers: neat, cma, or '' (default cma,neat)")
+                   help="comma list of registered peers (here: "
+                        f"{', '.join(p.name for p in local_peers('gymnasium'))}), or '' "
+                        "(default cma,neat)")
     p.add_argument("--peer-max-evaluations", type=positive,
                    help="evaluation budget of a peer run (default: SENMP's epochs × configs)")
-    p.add_argument("--cma-hidden", type=int, help="CMA-ES hidden units (default: SENMP's)")
-    p.add_argument("--cma-sigma0", type=float_between(*CMA_SIGMA0_RANGE), default=1.0,
-                   help="CMA-ES initial step size, 1e-06 to 1e+06 (default 1)")
-    p.add_argument("--cma-popsize", type=positive, help="CMA-ES population (default: cma's)")
-    p.add_argument("--neat-pop-size", type=positive, help="neat-python population (default 150)")
+    add_peer_arguments(p, "gymnasium")
     add_output_arguments(p, Path("bench/results/gymnasium"), "env")
     p.set_defaults(func=cmd_gymnasium)
 
 
 def cmd_gymnasium(args: argparse.Namespace) -> int:
     peers = comma_items(args.peers, "--peers") if args.peers else []
-    for peer in peers:
-        if peer not in ("neat", "cma"):
-            raise BenchArgumentError(f"unknown peer {quoted(peer)} (known: neat, cma)")
-    if args.cma_hidden is not None and args.cma_hidden < 0:
-        raise BenchArgumentError("--cma-hidden must be >= 0")
+    values = peer_values(args, chosen_peers(peers, "gymnasium"), "gymnasium")
     config = benchmark_config(args.env, args.config, args.epochs)
     budget = args.peer_max_evaluations or config.epochs * config.senmp.configs
-    options = PeerOptions(runs=args.runs, max_evaluations=budget, cma_hidden=args.cma_hidden,
-                          cma_sigma0=args.cma_sigma0, cma_popsize=args.cma_popsize,
-                          neat_pop_size=args.neat_pop_size)
+    options = PeerOptions(runs=args.runs, max_evaluations=budget, values=values)
 
     def report(r: RunRecord) -> None:
         if not args.quiet:
