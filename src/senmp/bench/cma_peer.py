@@ -5,7 +5,8 @@ every unit's previous value, itself included), every unit fed by all sensory inp
 the output unit's sign gives the bang-bang force. Its weights are the search vector:
 ``(hidden + 1) · (inputs + 1 + hidden + 1)`` of them, starting from 0 with step size
 ``sigma0`` and the package's default population size. Samples come from a generator seeded by
-the run seed (the ``randn`` option), never from NumPy's global state.
+the run seed (the ``randn`` option), never from NumPy's global state. The strategy is
+:class:`senmp.search.cmaes.Pycma`, the one ``method='cmaes'`` runs on SENMP's genome.
 """
 
 from __future__ import annotations
@@ -19,11 +20,13 @@ from senmp.bench.peers import DenseBatch, PeerProblem, budget_left
 from senmp.config.types import Config
 
 try:
-    import cma
+    import cma  # noqa: F401 - the extra's package, before the strategy that wraps it
 except ImportError as exc:  # pragma: no cover - depends on the optional extra
     raise ModuleNotFoundError(
         "the CMA-ES peer needs the 'bench' extra: pip install 'senmp[bench]'",
         name="cma") from exc
+
+from senmp.search.cmaes import Pycma  # noqa: E402 - after the extra's check
 
 DEFAULT_HIDDEN = 2
 DEFAULT_SIGMA0 = 1.0
@@ -98,14 +101,7 @@ def run_cma(config: Config, seed: int, *, max_evaluations: int, hidden: int = DE
         hidden = feedforward
         dim = feedforward * problem.n_inputs + feedforward
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(0,))))
-    opts: dict[str, Any] = {
-        "randn": lambda *shape: rng.standard_normal(shape), "seed": np.nan, "verbose": -9,
-        "maxfevals": max_evaluations, "tolfun": 0.0, "tolfunhist": 0.0, "tolflatfitness": 10**9,
-        "tolx": 0.0, "tolstagnation": 10**9,
-    }
-    if popsize is not None:
-        opts["popsize"] = popsize
-    es = cma.CMAEvolutionStrategy(np.zeros(dim), sigma0, opts)
+    es = Pycma(np.zeros(dim), sigma0, rng, popsize=popsize)
     evaluations, generation, solved_at, best = 0, 0, None, 0.0
     started = time.perf_counter()
     while solved_at is None and evaluations < max_evaluations:
@@ -126,7 +122,7 @@ def run_cma(config: Config, seed: int, *, max_evaluations: int, hidden: int = DE
         evaluations += take
         if take < len(xs):  # the budget ends within this generation: the run ends here
             break
-        es.tell(xs, list(-ev.fitness))
+        es.tell(xs, ev.fitness)
     wall = time.perf_counter() - started
     return {
         "solved": solved_at is not None,

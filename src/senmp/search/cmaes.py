@@ -69,6 +69,49 @@ def gene_steps(params: MutationParams, genome: np.ndarray,
     return np.array([step[g] for g in genes])
 
 
+def pycma_options(rng: np.random.Generator, popsize: int | None = None,
+                  stds: np.ndarray | None = None) -> dict[str, Any]:
+    """pycma options: samples from ``rng``, a population size (pycma's default if ``None``),
+    per-coordinate initial steps ``stds`` (all 1 if ``None``), no output, no termination."""
+    opts: dict[str, Any] = {
+        "randn": lambda *shape: rng.standard_normal(shape), "seed": np.nan,
+        "verbose": -9, "verb_log": 0, "verb_disp": 0,
+        "maxiter": np.inf, "maxfevals": np.inf, "ftarget": -np.inf, "timeout": np.inf,
+        "tolfun": 0.0, "tolfunhist": 0.0, "tolfunrel": 0.0, "tolx": 0.0,
+        "tolflatfitness": np.inf, "tolstagnation": np.inf,
+    }
+    if popsize is not None:
+        opts["popsize"] = popsize
+    if stds is not None:
+        opts["CMA_stds"] = np.asarray(stds, dtype=np.float64).tolist()
+    return opts
+
+
+class Pycma:
+    """pycma's CMA-ES as senmp uses it, maximising: ``ask()`` the candidates ``(D,)`` of a
+    generation, ``tell(candidates, fitness)`` with their fitness (told negated, as pycma
+    minimises). Shared by ``method='cmaes'`` (SENMP's genome) and the CMA-ES bench peer (a
+    direct weight encoding of its own network), so the two run the one strategy."""
+
+    def __init__(self, x0: np.ndarray, sigma0: float, rng: np.random.Generator, *,
+                 popsize: int | None = None, stds: np.ndarray | None = None) -> None:
+        self.es = cma.CMAEvolutionStrategy(x0, sigma0, pycma_options(rng, popsize, stds))
+
+    @property
+    def popsize(self) -> int:
+        return int(self.es.popsize)
+
+    @property
+    def mean(self) -> np.ndarray:
+        return np.array(self.es.mean, dtype=np.float64)
+
+    def ask(self) -> list[np.ndarray]:
+        return self.es.ask()  # type: ignore[no-any-return]
+
+    def tell(self, candidates: list[np.ndarray], fitness: np.ndarray) -> None:
+        self.es.tell(candidates, (-np.asarray(fitness, dtype=np.float64)).tolist())
+
+
 @dataclass(frozen=True)
 class CmaSettings:
     """CMA-ES's own ``<senmp>`` attribute."""
@@ -100,8 +143,9 @@ class CmaEs(Search):
         self._rng_state0 = rng_state
         self.rng = np.random.Generator(np.random.PCG64())
         self.rng.bit_generator.state = rng_state
-        self.es = cma.CMAEvolutionStrategy(self.start[:, self.genes].ravel(), self.sigma0,
-                                           self._options())
+        self.strategy = Pycma(self.start[:, self.genes].ravel(), self.sigma0, self.rng,
+                              popsize=self._popsize, stds=self.stds)
+        self.es = self.strategy.es
         self.generation = 0
         self.evaluations = 0
         self._told: list[np.ndarray] = []
@@ -110,17 +154,6 @@ class CmaEs(Search):
             self.ask()
             self.tell(fitness)
 
-    def _options(self) -> dict[str, Any]:
-        """pycma options: our sampler, our population size, no output, no termination."""
-        rng = self.rng
-        return {
-            "randn": lambda *shape: rng.standard_normal(shape), "seed": np.nan,
-            "popsize": self._popsize, "CMA_stds": self.stds.tolist(),
-            "verbose": -9, "verb_log": 0, "verb_disp": 0,
-            "maxiter": np.inf, "maxfevals": np.inf, "ftarget": -np.inf, "timeout": np.inf,
-            "tolfun": 0.0, "tolfunhist": 0.0, "tolfunrel": 0.0, "tolx": 0.0,
-            "tolflatfitness": np.inf, "tolstagnation": np.inf,
-        }
 
     @classmethod
     def from_config(cls, config: Config, n_neurons: int | None = None,
@@ -165,7 +198,7 @@ class CmaEs(Search):
     def ask(self) -> np.ndarray:
         """The candidates of this generation as networks (drawn once, then the same)."""
         if self._pending is None:
-            self._pending = self.es.ask()
+            self._pending = self.strategy.ask()
         return self.decode(np.array(self._pending))
 
     def tell(self, fitness: np.ndarray) -> None:
@@ -174,7 +207,7 @@ class CmaEs(Search):
         if self._pending is None:
             self.ask()
         assert self._pending is not None
-        self.es.tell(self._pending, (-f).tolist())
+        self.strategy.tell(self._pending, f)
         self._pending = None
         self._told.append(f.copy())
         self.generation += 1
