@@ -218,7 +218,7 @@ class CmaEs(Search):
         told = np.array(self._told).reshape(len(self._told), self._popsize)
         return {
             "start": self.start.copy(), "stds": self.stds.copy(), "told": told,
-            "mean": np.array(self.es.mean, dtype=np.float64),
+            "mean": self.strategy.mean,
             "header": json.dumps({
                 "method": self.method, "cma_version": cma.__version__,
                 "rng": self._rng_state0, "sigma0": self.sigma0, "popsize": self._popsize,
