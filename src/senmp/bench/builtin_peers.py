@@ -34,7 +34,8 @@ class CmaPeer:
         PeerOption("hidden", at_least(0), None, "CMA-ES and CoSyNE network: " + HIDDEN_HELP),
         PeerOption("feedforward", positive, None,
                    "CMA-ES network: H hidden tanh units and one tanh output, feed-forward, no "
-                   "biases (Igel 2003's 6-6-1 with H = 6)", benches=("double-pole",)),
+                   "biases (Igel 2003's 6-6-1 with H = 6)", benches=("double-pole",),
+                   metavar="H"),
         PeerOption("sigma0", float_between(*CMA_SIGMA0_RANGE), 1.0,
                    "CMA-ES initial step size, 1e-06 to 1e+06 (default 1)"),
         PeerOption("popsize", positive, None, "CMA-ES population (default: cma's)"),

@@ -39,7 +39,7 @@ class PeerOption:
     """One value a peer takes: ``key``, its parser (``type``: text → value, ``ValueError`` or
     ``argparse.ArgumentTypeError`` for bad text), ``default``, ``help``; ``flags`` are its
     command-line flags (default ``--NAME-KEY``; a flag several peers declare sets them all);
-    ``benches`` where it applies."""
+    ``benches`` where it applies; ``choices`` and ``metavar`` as for ``argparse``."""
 
     key: str
     type: Callable[[str], Any] = str
@@ -48,6 +48,7 @@ class PeerOption:
     flags: tuple[str, ...] = ()
     benches: tuple[str, ...] = BENCHES
     choices: tuple[Any, ...] | None = None
+    metavar: str | None = None
 
     def flags_of(self, peer: str) -> tuple[str, ...]:
         return self.flags or (f"--{peer}-{self.key.replace('_', '-')}",)
@@ -178,7 +179,8 @@ def add_peer_arguments(parser: argparse.ArgumentParser, bench: str) -> None:
                     continue
                 flags[flag] = option
                 parser.add_argument(flag, type=option.type, default=None,
-                                    choices=option.choices, help=option.help)
+                                    choices=option.choices, metavar=option.metavar,
+                                    help=option.help)
     parser.add_argument("--peer-option", action="append", default=[], metavar="NAME.KEY=VALUE",
                         help="an option of a peer (e.g. cma.sigma0=0.5); may be repeated")
 
