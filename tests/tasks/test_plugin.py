@@ -107,31 +107,44 @@ def test_the_example_solves_its_own_task(monkeypatch):
     """The documented example is a working one: its file, unchanged, solves in a short run."""
     import importlib.util
 
-    from senmp.config import load_config, systems
+    from senmp.config import load_config
     from senmp.run import Run
+    from senmp.tasks import SYSTEMS
 
     found = importlib.util.spec_from_file_location("senmp_parity", EXAMPLE / "senmp_parity.py")
     module = importlib.util.module_from_spec(found)
     monkeypatch.setitem(sys.modules, "senmp_parity", module)
     found.loader.exec_module(module)
-    monkeypatch.setitem(systems._REGISTERED, "paritysystem", module.SYSTEM)
-    summary = Run(load_config(EXAMPLE / "parity.xml"), seed=2).run()
+    SYSTEMS.register("paritysystem", module.SYSTEM)
+    try:
+        config = load_config(EXAMPLE / "parity.xml")
+        summary = Run(config, seed=2).run()
+    finally:
+        SYSTEMS.unregister("paritysystem")
     assert summary["solved"] and summary["best_fitness"] == 1000.0
-    assert 1 < summary["solved_generation"] < load_config(EXAMPLE / "parity.xml").epochs
+    assert 1 < summary["solved_generation"] < config.epochs
 
 
 def test_without_its_package_the_element_is_unknown(plugin, monkeypatch, capsys):
     """Hermetic: the example package may be installed (the docs say to), so its entry point is
     filtered out of the discovery rather than assumed absent."""
+    import importlib.metadata
+
     from senmp import cli
-    from senmp.config import systems
+    from senmp.tasks import SYSTEMS
 
     _, xml = plugin
-    installed = systems._entry_points
-    monkeypatch.setattr(systems, "_entry_points",
-                        lambda: {k: v for k, v in installed().items() if k != "paritysystem"})
-    monkeypatch.setattr(systems, "_REGISTERED", {})
-    monkeypatch.setattr(systems, "_FAILED", {})
+    installed = importlib.metadata.entry_points
+
+    def entry_points(**params):
+        found = installed(**params)
+        if params.get("group") != SYSTEMS.group:
+            return found
+        return importlib.metadata.EntryPoints(ep for ep in found if ep.name != "paritysystem")
+
+    monkeypatch.setattr(importlib.metadata, "entry_points", entry_points)
+    SYSTEMS.unregister("paritysystem")  # nothing this process loaded or registered before
+    assert "paritysystem" not in SYSTEMS
     assert cli.main(["validate", str(xml)]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"senmp: {xml}:3: <paritysystem>: unknown element inside <controller>")

@@ -18,11 +18,11 @@ import pytest
 
 import senmp
 from senmp.cli import main
-from senmp.config import loads_config, systems
+from senmp.config import loads_config
 from senmp.config.schema import Attr
 from senmp.errors import RunError
 from senmp.run import Run
-from senmp.tasks import Evaluation, SystemSpec, Task
+from senmp.tasks import SYSTEMS, Evaluation, SystemSpec, Task
 
 SRC = Path(senmp.__file__).resolve().parents[1]
 NETWORK = """
@@ -99,9 +99,9 @@ WHO = f"<faultysystem> (FaultyTask of module {__name__})"
 
 
 @pytest.fixture
-def faulty(tmp_path, monkeypatch, capsys):
+def faulty(tmp_path, capsys):
     """``run(fault)``: the exit status and stderr of a 2-generation ``senmp run``."""
-    monkeypatch.setitem(systems._REGISTERED, "faultysystem", SPEC)
+    SYSTEMS.register("faultysystem", SPEC)
 
     def run(fault: str, command: str = "run") -> tuple[int, str]:
         path = tmp_path / f"{fault}.xml"
@@ -112,7 +112,8 @@ def faulty(tmp_path, monkeypatch, capsys):
         return rc, capsys.readouterr().err.replace("senmp: compiling kernels (once per "
                                                    "machine)…\n", "")
 
-    return run
+    yield run
+    SYSTEMS.unregister("faultysystem")
 
 
 @pytest.mark.parametrize(("fault", "words"), [

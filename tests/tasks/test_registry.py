@@ -3,6 +3,7 @@ switches and the figures all go through it; an unknown or broken one is one clea
 
 from __future__ import annotations
 
+import importlib.metadata
 from dataclasses import dataclass
 from importlib.metadata import EntryPoint
 
@@ -10,11 +11,18 @@ import numpy as np
 import pytest
 
 from senmp.config import loads_config
-from senmp.config import systems as registry
 from senmp.config.schema import Attr
-from senmp.config.systems import SystemSpec, register_system, system_tags
+from senmp.config.systems import (
+    ENTRY_POINT_GROUP,
+    SYSTEMS,
+    SystemSpec,
+    register_system,
+    system_spec,
+    system_tags,
+)
 from senmp.errors import ConfigError, SenmpError
 from senmp.model.network import NetworkSpec
+from senmp.registry import resolve
 from senmp.search.senmp import mutation_params
 from senmp.tasks.base import Evaluation, Task, make_task
 
@@ -66,10 +74,46 @@ ECHO = SystemSpec(
 
 
 @pytest.fixture
-def echo(monkeypatch):
-    monkeypatch.setattr(registry, "_REGISTERED", {})
-    register_system(ECHO)
-    return ECHO
+def registered():
+    """``register(spec)``: ``register_system`` for this test only (forgotten after it)."""
+    tags: list[str] = []
+
+    def register(spec: SystemSpec) -> SystemSpec:
+        tags.append(spec.tag)
+        return register_system(spec)
+
+    yield register
+    for tag in tags:
+        SYSTEMS.unregister(tag)
+
+
+@pytest.fixture
+def echo(registered):
+    return registered(ECHO)
+
+
+@pytest.fixture
+def declare(monkeypatch):
+    """``declare(*entry_points)``: entry points of the group ``senmp.tasks`` as an installed
+    package declares them (beside those installed), for this test only."""
+    real = importlib.metadata.entry_points
+    names: list[str] = []
+
+    def declare(*eps: EntryPoint) -> None:
+        names.extend(ep.name for ep in eps)
+
+        def entry_points(**params):
+            found = real(**params)
+            if params.get("group") != ENTRY_POINT_GROUP:
+                return found
+            return importlib.metadata.EntryPoints(
+                (*(ep for ep in found if ep.name not in names), *eps))
+
+        monkeypatch.setattr(importlib.metadata, "entry_points", entry_points)
+
+    yield declare
+    for name in names:
+        SYSTEMS.unregister(name)  # forget what was loaded or failed
 
 
 def test_an_unknown_system_element_is_a_file_line_error_listing_the_known_ones():
@@ -100,10 +144,9 @@ def test_the_size_check_applies_to_a_registered_system(echo):
                               "sensory inputs, the input layer has 2 (allowed: 3)")
 
 
-def test_a_broken_io_of_a_third_party_system_is_a_config_error(monkeypatch):
-    monkeypatch.setattr(registry, "_REGISTERED", {})
-    register_system(SystemSpec("echosystem", EchoConfig, ECHO.attrs, EchoTask,
-                               lambda system, network: 1 / 0))
+def test_a_broken_io_of_a_third_party_system_is_a_config_error(registered):
+    registered(SystemSpec("echosystem", EchoConfig, ECHO.attrs, EchoTask,
+                          lambda system, network: 1 / 0))
     with pytest.raises(ConfigError, match=r"e.xml:2: <echosystem>: the input/output sizes of "
                        r"<echosystem> cannot be computed \(ZeroDivisionError"):
         loads_config(xml("<echosystem width='2'/>"), "e.xml")
@@ -125,18 +168,15 @@ def test_a_spec_that_cannot_work_is_refused_when_it_is_made(change, problem):
 
 
 def test_a_built_in_system_cannot_be_replaced():
-    spec = registry.BUILTIN_SYSTEMS["xorsystem"]
+    spec = SYSTEMS.get("xorsystem")
     with pytest.raises(SenmpError, match="built-in"):
         register_system(spec)
+    with pytest.raises(SenmpError, match="built-in"):
+        SYSTEMS.register("xorsystem", spec)
+    assert SYSTEMS.get("xorsystem") is spec
 
 
-def _entry_points(monkeypatch, *eps: EntryPoint) -> None:
-    monkeypatch.setattr(registry, "_REGISTERED", {})
-    monkeypatch.setattr(registry, "_FAILED", {})
-    monkeypatch.setattr(registry, "_entry_points", lambda: {ep.name: ep for ep in eps})
-
-
-def test_an_entry_point_is_loaded_by_its_tag_once(monkeypatch):
+def test_an_entry_point_is_loaded_by_its_tag_once(monkeypatch, declare):
     import sys
     import types
 
@@ -149,8 +189,7 @@ def test_an_entry_point_is_loaded_by_its_tag_once(monkeypatch):
 
     module.make = factory  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, module.__name__, module)
-    _entry_points(monkeypatch, EntryPoint("echosystem", f"{module.__name__}:make",
-                                          registry.ENTRY_POINT_GROUP))
+    declare(EntryPoint("echosystem", f"{module.__name__}:make", ENTRY_POINT_GROUP))
     for _ in range(2):
         config = loads_config(xml("<echosystem width='2'/>"), "e.xml")
     assert isinstance(make_task(config), EchoTask)
@@ -161,10 +200,10 @@ def test_an_entry_point_is_loaded_by_its_tag_once(monkeypatch):
     ("senmp_no_such_module_xyz:SYSTEM", "failed to load (ModuleNotFoundError"),
     ("senmp.config.systems:ENTRY_POINT_GROUP", "gives str, not a senmp SystemSpec"),
     ("senmp.config.types:Config", "failed to load (TypeError"),
-    ("senmp.config.systems:BUILTIN_SYSTEMS", "gives dict, not a senmp SystemSpec"),
+    ("senmp.config.systems:REQUIRED_PROPERTIES", "gives tuple, not a senmp SystemSpec"),
 ])
-def test_a_failing_entry_point_is_one_error_naming_it(monkeypatch, value, problem):
-    _entry_points(monkeypatch, EntryPoint("brokensystem", value, registry.ENTRY_POINT_GROUP))
+def test_a_failing_entry_point_is_one_error_naming_it(declare, value, problem):
+    declare(EntryPoint("brokensystem", value, ENTRY_POINT_GROUP))
     with pytest.raises(ConfigError) as err:
         loads_config(xml("<brokensystem/>"), "b.xml")
     msg = str(err.value)
@@ -174,15 +213,14 @@ def test_a_failing_entry_point_is_one_error_naming_it(monkeypatch, value, proble
     assert "\n" not in msg
 
 
-def test_an_entry_point_naming_another_tag_is_refused(monkeypatch):
+def test_an_entry_point_naming_another_tag_is_refused(monkeypatch, declare):
     import sys
     import types
 
     module = types.ModuleType("senmp_test_misnamed_plugin")
     module.SYSTEM = ECHO  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, module.__name__, module)
-    _entry_points(monkeypatch, EntryPoint("paritysystem", f"{module.__name__}:SYSTEM",
-                                          registry.ENTRY_POINT_GROUP))
+    declare(EntryPoint("paritysystem", f"{module.__name__}:SYSTEM", ENTRY_POINT_GROUP))
     with pytest.raises(ConfigError, match="registers <echosystem>, not <paritysystem>"):
         loads_config(xml("<paritysystem/>"), "p.xml")
 
@@ -193,8 +231,8 @@ def test_the_thesis_systems_keep_their_sizes_and_tasks(thesis_file):
     for stem, task in (("xor", "XorTask"), ("dpv", "DoublePoleTask"),
                        ("navigation", "NavigationTask")):
         config = load_config(thesis_file(stem))
-        spec = registry.system_spec(config.system.tag)
-        assert registry.resolve(spec.task, stem).__name__ == task
+        spec = system_spec(config.system.tag)
+        assert resolve(spec.task, stem).__name__ == task
         n_in, outs, _, _ = spec.io(config.system, config.network)
         net = NetworkSpec.from_config(config.network)
         assert n_in == net.n_sensory and net.n_outputs in outs

@@ -6,16 +6,15 @@ network sizes it feeds and reads, and the figures that show its behaviour. The l
 check, ``senmp validate``, the run loop, the mutation switches and ``senmp plot``/``report`` all
 read this record, and nothing else, about a system.
 
-Built-in systems are listed in :data:`BUILTIN_SYSTEMS` with ``module:object`` strings for the
-task and the figures, so that reading a configuration imports no task code. Third-party
-packages add systems through the entry-point group ``senmp.tasks``: the entry point's name is
-the element's tag and it names a :class:`SystemSpec` (or a callable returning one), loaded the
-first time a file uses that tag. :func:`register_system` adds one from Python.
+The systems are the :class:`~senmp.registry.Registry` :data:`SYSTEMS`, by tag: the built-in
+ones, those registered in this process (``SYSTEMS.register(tag, spec)`` or
+:func:`register_system`) and those that third-party packages declare under the entry-point
+group ``senmp.tasks``: the entry point's name is the element's tag and it names a
+:class:`SystemSpec` (or a callable returning one), loaded the first time a file uses that tag.
 """
 
 from __future__ import annotations
 
-import importlib
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, fields, is_dataclass
@@ -35,7 +34,12 @@ from senmp.config.types import (
     XorSystemConfig,
 )
 from senmp.errors import ConfigError, SenmpError
-from senmp.registry import MESSAGE_CHARS, failure  # noqa: F401 - MESSAGE_CHARS: its old home
+from senmp.registry import (  # noqa: F401 - MESSAGE_CHARS: its old home
+    MESSAGE_CHARS,
+    Registry,
+    failure,
+    resolve,
+)
 
 if TYPE_CHECKING:
     from senmp.config.types import Config, NetworkConfig
@@ -154,19 +158,6 @@ def spec_problem(spec: SystemSpec) -> str | None:
     return None
 
 
-def resolve(ref: Ref, what: str) -> Callable[..., Any]:
-    """The callable ``ref`` names (``module:object``), or ``ref`` itself."""
-    if not isinstance(ref, str):
-        return ref
-    module, _, name = ref.partition(":")
-    try:
-        return getattr(importlib.import_module(module), name)  # type: ignore[no-any-return]
-    except KeyboardInterrupt:
-        raise
-    except BaseException as exc:  # a third-party module that fails (or exits) on import
-        raise SenmpError(f"{what}: cannot load {ref!r} ({failure(exc)})") from None
-
-
 # -- the built-in systems (thesis ch. 7) ------------------------------------------------------
 def _xor_io(system: XorSystemConfig, network: NetworkConfig) -> Sizes:
     return Sizes(2, (1,))
@@ -273,7 +264,7 @@ def _function_io(system: FunctionSystemConfig, network: NetworkConfig) -> Sizes:
     return Sizes(system.inputs, (system.outputs,))
 
 
-BUILTIN_SYSTEMS: dict[str, SystemSpec] = {s.tag: s for s in (
+_BUILTINS: dict[str, SystemSpec] = {s.tag: s for s in (
     SystemSpec(
         "xorsystem", XorSystemConfig, XOR_ATTRS, "senmp.tasks.xor:XorTask", _xor_io,
         name="XOR", fitness_label="fitness 1/(MSE + 0.001)", fitness_log=True,
@@ -308,64 +299,53 @@ BUILTIN_SYSTEMS: dict[str, SystemSpec] = {s.tag: s for s in (
 """The systems of the thesis, ``<gymnasiumsystem>`` for any Gymnasium environment and
 ``<functionsystem>`` for a Python fitness function."""
 
-_REGISTERED: dict[str, SystemSpec] = {}
-_FAILED: dict[str, str] = {}
+
+
+def _system_spec(name: str, obj: Any) -> SystemSpec:
+    """``obj``, or what calling it returns, if that is the :class:`SystemSpec` of ``<name>``
+    (else ``TypeError``/``ValueError`` saying what it is instead)."""
+    spec = obj
+    if not isinstance(obj, SystemSpec) and callable(obj):
+        try:
+            spec = obj()
+        except (SenmpError, KeyboardInterrupt):
+            raise
+        except BaseException as exc:  # a factory of the plugin's that fails (or exits)
+            raise TypeError(f"failed to load ({failure(exc)})") from None
+    if not isinstance(spec, SystemSpec):
+        raise TypeError(f"gives {type(spec).__name__}, not a senmp SystemSpec")
+    if spec.tag != name:
+        raise ValueError(f"registers <{spec.tag}>, not <{name}>")
+    return spec
+
+
+SYSTEMS: Registry[SystemSpec] = Registry(
+    "system", ENTRY_POINT_GROUP, _BUILTINS, check=_system_spec, reserved=("senmp",))
+"""The system elements by tag: the built-in ones, those registered in this process
+(``SYSTEMS.register(tag, spec)``, or :func:`register_system`) and those declared under the
+entry-point group ``senmp.tasks`` (a :class:`SystemSpec`, or a callable returning one)."""
 
 
 def register_system(spec: SystemSpec) -> SystemSpec:
     """Make ``spec`` known in this process (what an entry point does for every process)."""
-    if spec.tag in BUILTIN_SYSTEMS or spec.tag == "senmp":
+    if not isinstance(spec, SystemSpec):
+        raise SenmpError(f"register_system() takes a senmp SystemSpec, not "
+                         f"{type(spec).__name__}")
+    if SYSTEMS.is_builtin(spec.tag) or spec.tag == "senmp":
         raise SenmpError(f"<{spec.tag}> is a built-in element of senmp and cannot be replaced")
-    _REGISTERED[spec.tag] = spec
+    SYSTEMS.register(spec.tag, spec)
     return spec
-
-
-def _entry_points() -> dict[str, Any]:
-    from importlib.metadata import entry_points
-
-    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
 
 
 def system_tags() -> tuple[str, ...]:
     """Every known system tag: built-in, registered, and declared by an entry point."""
-    return tuple(dict.fromkeys((*BUILTIN_SYSTEMS, *_REGISTERED, *_entry_points())))
-
-
-def _load_entry_point(ep: Any) -> SystemSpec:
-    """The spec an entry point names; a failure is one :class:`SenmpError` naming it."""
-    where = f"entry point {ep.name!r} = {ep.value!r} of group {ENTRY_POINT_GROUP!r}"
-    try:
-        obj = ep.load()
-        spec = obj if isinstance(obj, SystemSpec) else obj() if callable(obj) else obj
-    except SenmpError as exc:
-        raise SenmpError(f"{where}: {exc}") from None
-    except KeyboardInterrupt:
-        raise
-    except BaseException as exc:  # a broken third-party package (sys.exit too): one clear line
-        raise SenmpError(f"{where} failed to load ({failure(exc)})") from None
-    if not isinstance(spec, SystemSpec):
-        raise SenmpError(f"{where} gives {type(spec).__name__}, not a senmp SystemSpec")
-    if spec.tag != ep.name:
-        raise SenmpError(f"{where} registers <{spec.tag}>, not <{ep.name}>")
-    return spec
+    return SYSTEMS.names()
 
 
 def find_system(tag: str) -> SystemSpec | None:
-    """The spec of ``tag``, loading its entry point the first time; ``None`` if unknown."""
-    spec = BUILTIN_SYSTEMS.get(tag) or _REGISTERED.get(tag)
-    if spec is not None:
-        return spec
-    if tag in _FAILED:
-        raise SenmpError(_FAILED[tag])
-    ep = _entry_points().get(tag)
-    if ep is None:
-        return None
-    try:
-        spec = _REGISTERED[tag] = _load_entry_point(ep)
-    except SenmpError as exc:
-        _FAILED[tag] = str(exc)
-        raise
-    return spec
+    """The spec of ``tag``, loading its entry point the first time; ``None`` if unknown (a
+    broken plugin is one :class:`~senmp.registry.PluginError`)."""
+    return SYSTEMS.find(tag)
 
 
 def system_spec(tag: str) -> SystemSpec:

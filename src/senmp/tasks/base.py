@@ -135,11 +135,11 @@ HOOKS = ("prepare", "draw", "evaluate", "solution_index", "milestones", "metrics
 def make_task(config: Config, spec: NetworkSpec | None = None) -> Task:
     """The task of ``config``'s system element, as its :class:`~senmp.config.systems.SystemSpec`
     makes it; a third-party system's task is :func:`guarded`."""
-    from senmp.config.systems import BUILTIN_SYSTEMS, spec_of
+    from senmp.config.systems import SYSTEMS, spec_of
 
     system = spec_of(config)
     spec = spec or NetworkSpec.from_config(config.network)
-    if system.tag in BUILTIN_SYSTEMS:
+    if SYSTEMS.is_builtin(system.tag):
         return system.make_task(config, spec)
     who = f"<{system.tag}>"
     task = _called(who, "making its task", system.make_task, config, spec)
