@@ -71,8 +71,6 @@ KNOWN_VIOLATIONS: dict[tuple[str, str], str] = {
         "config.systems ↔ tasks.base: each system's spec owned by its package",
     ("senmp.config.systems", "senmp.tasks.gymnasium.spaces"):
         "config.systems ↔ tasks: no Gymnasium env made by the config layer",
-    ("senmp.config.systems", "senmp.tasks.xor"):
-        "config.systems names task classes: built-ins registered by their packages",
     ("senmp.config.systems", "senmp.tasks.double_pole.task"):
         "config.systems names task classes: built-ins registered by their packages",
     ("senmp.config.systems", "senmp.tasks.navigation.task"):

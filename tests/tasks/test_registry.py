@@ -236,3 +236,28 @@ def test_the_thesis_systems_keep_their_sizes_and_tasks(thesis_file):
         n_in, outs, _, _ = spec.io(config.system, config.network)
         net = NetworkSpec.from_config(config.network)
         assert n_in == net.n_sensory and net.n_outputs in outs
+
+
+OWNED = {"xorsystem": ("senmp.tasks.xor", "XorSystemConfig")}
+
+
+@pytest.mark.parametrize("tag", sorted(OWNED))
+def test_a_built_in_system_is_owned_by_its_task_package(tag):
+    """Its spec and configuration class are declared in the task package, the attribute table
+    is read from the dataclass's fields, and the configuration names where users import them
+    from resolve to that class, through the registry."""
+    import importlib
+
+    import senmp.config
+    import senmp.config.types
+    from senmp.config.schema import attrs_of
+
+    module, name = OWNED[tag]
+    spec = SYSTEMS.get(tag)
+    assert spec is importlib.import_module(module).SYSTEM
+    assert spec.config.__module__ == module and spec.config.__name__ == name
+    assert spec.attrs == attrs_of(spec.config)
+    assert getattr(senmp.config, name) is spec.config
+    assert getattr(senmp.config.types, name) is spec.config
+    with pytest.raises(AttributeError):
+        senmp.config.NoSuchSystemConfig  # noqa: B018

@@ -26,12 +26,10 @@ from senmp.config.types import (
     FUNCTION_ATTRS,
     GYMNASIUM_ATTRS,
     ROBOT_ATTRS,
-    XOR_ATTRS,
     DoublePoleSystemConfig,
     FunctionSystemConfig,
     GymnasiumSystemConfig,
     RobotServerConfig,
-    XorSystemConfig,
 )
 from senmp.errors import ConfigError, SenmpError
 from senmp.registry import (  # noqa: F401 - MESSAGE_CHARS: its old home
@@ -159,10 +157,6 @@ def spec_problem(spec: SystemSpec) -> str | None:
 
 
 # -- the built-in systems (thesis ch. 7) ------------------------------------------------------
-def _xor_io(system: XorSystemConfig, network: NetworkConfig) -> Sizes:
-    return Sizes(2, (1,))
-
-
 def _double_pole_io(system: DoublePoleSystemConfig, network: NetworkConfig) -> Sizes:
     if system.protocol == "thesis":
         for name, default in (("starttheta1", None), ("solutiontest", "generalisation")):
@@ -266,10 +260,6 @@ def _function_io(system: FunctionSystemConfig, network: NetworkConfig) -> Sizes:
 
 _BUILTINS: dict[str, SystemSpec] = {s.tag: s for s in (
     SystemSpec(
-        "xorsystem", XorSystemConfig, XOR_ATTRS, "senmp.tasks.xor:XorTask", _xor_io,
-        name="XOR", fitness_label="fitness 1/(MSE + 0.001)", fitness_log=True,
-        generations=(100, 300, 600, 1000)),  # Fig. 16
-    SystemSpec(
         "doublepolesystem", DoublePoleSystemConfig, DOUBLE_POLE_ATTRS,
         "senmp.tasks.double_pole.task:DoublePoleTask", _double_pole_io,
         figures=(TaskFigure("double_pole_trajectory",
@@ -320,7 +310,10 @@ def _system_spec(name: str, obj: Any) -> SystemSpec:
 
 
 SYSTEMS: Registry[SystemSpec] = Registry(
-    "system", ENTRY_POINT_GROUP, _BUILTINS, check=_system_spec, reserved=("senmp",))
+    "system", ENTRY_POINT_GROUP, {
+        "xorsystem": "senmp.tasks.xor:SYSTEM",
+        **_BUILTINS,
+    }, check=_system_spec, reserved=("senmp",))
 """The system elements by tag: the built-in ones, those registered in this process
 (``SYSTEMS.register(tag, spec)``, or :func:`register_system`) and those declared under the
 entry-point group ``senmp.tasks`` (a :class:`SystemSpec`, or a callable returning one)."""

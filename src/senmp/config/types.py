@@ -61,14 +61,6 @@ SENMP_ATTRS = (
 ``senmp.config.searches``), and the ``method`` choices are the registered methods, read when a
 file is loaded."""
 
-XOR_ATTRS = (
-    Attr("mseenabled", "bool", False),
-    Attr("enabletau", "bool", True),
-    Attr("enablefeedback", "bool", True),
-    Attr("mse", "float", 0.0, low=0, high=1e6),
-    Attr("stopifoptimal", "bool", True),
-    Attr("enablelog", "bool", False),
-)
 DOUBLE_POLE_ATTRS = (
     Attr("time", "int", 100_000, low=1, high=10_000_000, doc="steps to balance"),
     Attr("polelength", "float", 1.0, low=0.05, high=10, doc="full length of pole 1 (m)"),
@@ -238,19 +230,6 @@ class SenmpConfig:
 
 
 @dataclass(frozen=True)
-class XorSystemConfig:
-    """``<xorsystem>`` (thesis §7.1)."""
-
-    mseenabled: bool
-    enabletau: bool
-    enablefeedback: bool
-    mse: float
-    stopifoptimal: bool
-    enablelog: bool
-    tag = "xorsystem"
-
-
-@dataclass(frozen=True)
 class DoublePoleSystemConfig:
     """``<doublepolesystem>`` (thesis §7.2)."""
 
@@ -363,3 +342,20 @@ class Config:
     def with_system(self, **changes: Any) -> Config:
         system: Any = self.system  # every system configuration is a frozen dataclass
         return replace(self, system=replace(system, **changes))
+
+
+SYSTEM_CONFIGS = {"XorSystemConfig": "xorsystem"}
+"""The configuration classes of the built-in systems, each declared in its task package
+(``senmp.tasks.xor.XorSystemConfig``), by the tag of the system that owns it."""
+
+
+def __getattr__(name: str) -> Any:
+    """A built-in system's configuration class by its former name here
+    (``senmp.config.types.XorSystemConfig``), through the registry of systems: this module
+    imports no task."""
+    tag = SYSTEM_CONFIGS.get(name)
+    if tag is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from senmp.config.systems import SYSTEMS
+
+    return SYSTEMS.get(tag).config

@@ -1,22 +1,40 @@
-"""The XOR problem (thesis §7.1).
+"""The XOR problem (thesis §7.1): ``<xorsystem>``, its configuration, task and registration.
 
 The four patterns (0,0)→0, (0,1)→1, (1,0)→1, (1,1)→0 are presented in that order, one network
 step each, action potentials reset before each pattern. Fitness is 1/(MSE + ε), ε = 0.001.
+The system is :data:`SYSTEM`, which the registry ``senmp.tasks.SYSTEMS`` names.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
-from senmp.config.types import Config, XorSystemConfig
+from senmp.config.schema import attribute, attrs_of
+from senmp.config.systems import Sizes, SystemSpec
+from senmp.config.types import Config, NetworkConfig
 from senmp.model.codegen import announce_compiling
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
 from senmp.tasks.base import Evaluation, Task, finite_networks
+
+
+@dataclass(frozen=True)
+class XorSystemConfig:
+    """``<xorsystem>`` (thesis §7.1): one field per XML attribute."""
+
+    mseenabled: bool = attribute("bool", False)
+    enabletau: bool = attribute("bool", True)
+    enablefeedback: bool = attribute("bool", True)
+    mse: float = attribute("float", 0.0, low=0, high=1e6)
+    stopifoptimal: bool = attribute("bool", True)
+    enablelog: bool = attribute("bool", False)
+    tag = "xorsystem"
+
 
 PATTERNS = np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 0.0], [1.0, 1.0]])
 TARGETS = np.array([0.0, 1.0, 1.0, 0.0])
@@ -115,3 +133,15 @@ class XorTask(Task):
     def metrics(self, evaluation: Evaluation) -> dict[str, float]:
         mse = evaluation.extras["mse"]
         return {"mean_mse": float(mse.mean()), "perfect_networks": float(np.sum(mse == 0.0))}
+
+
+def _io(system: XorSystemConfig, network: NetworkConfig) -> Sizes:
+    """Two inputs, one output."""
+    return Sizes(2, (1,))
+
+
+SYSTEM = SystemSpec(
+    "xorsystem", XorSystemConfig, attrs_of(XorSystemConfig), XorTask, _io,
+    name="XOR", fitness_label="fitness 1/(MSE + 0.001)", fitness_log=True,
+    generations=(100, 300, 600, 1000))  # Fig. 16
+"""``<xorsystem>``: what senmp knows about the XOR system."""
