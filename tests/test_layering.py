@@ -65,24 +65,6 @@ NOT_IMPORTS = {
 # (importer, imported) edges against the layering today, each removed by the restructuring
 # of issue 19 section 1 (the item named in the comment). Remove an entry when its edge is gone.
 KNOWN_VIOLATIONS: dict[tuple[str, str], str] = {
-    ("senmp.config.systems", "senmp.model.network"):
-        "config.systems ↔ tasks: each system's spec owned by its package in senmp.tasks",
-    ("senmp.config.systems", "senmp.tasks.base"):
-        "config.systems ↔ tasks.base: each system's spec owned by its package",
-    ("senmp.config.systems", "senmp.tasks.gymnasium.spaces"):
-        "config.systems ↔ tasks: no Gymnasium env made by the config layer",
-    ("senmp.config.systems", "senmp.tasks.double_pole.task"):
-        "config.systems names task classes: built-ins registered by their packages",
-    ("senmp.config.systems", "senmp.tasks.navigation.task"):
-        "config.systems names task classes: built-ins registered by their packages",
-    ("senmp.config.systems", "senmp.tasks.gymnasium.task"):
-        "config.systems names task classes: built-ins registered by their packages",
-    ("senmp.config.systems", "senmp.tasks.function"):
-        "config.systems names task classes: built-ins registered by their packages",
-    ("senmp.config.systems", "senmp.viz.runs"):
-        "config.systems names viz functions by string: figures through the registry",
-    ("senmp.config.systems", "senmp.viz.navigation"):
-        "config.systems names viz functions by string: figures through the registry",
     ("senmp.analysis.adaptation", "senmp.viz.navigation"):
         "analysis ↔ viz cycle: figures through the registry",
     ("senmp.analysis.study", "senmp.viz._mpl"):

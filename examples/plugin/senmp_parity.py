@@ -13,29 +13,23 @@ from itertools import product
 
 import numpy as np
 
-from senmp.config.schema import Attr
+from senmp.config.schema import attribute, attrs_of
 from senmp.model.networks import Networks
 from senmp.tasks import Evaluation, SystemSpec, Task, TaskFigure
 from senmp.tasks.base import finite_networks
 
 EPSILON = 0.001
 
-PARITY_ATTRS = (
-    Attr("bits", "int", 2, low=1, high=12, doc="inputs, and 2**bits patterns"),
-    Attr("stopifoptimal", "bool", True),
-    Attr("enabletau", "bool", True),
-    Attr("enablefeedback", "bool", True),
-)
-
 
 @dataclass(frozen=True)
 class ParitySystemConfig:
-    """``<paritysystem>``: one field per attribute, and the element's tag."""
+    """``<paritysystem>``: one field per XML attribute (its type, default and range declared
+    once, with ``attribute``), and the element's tag."""
 
-    bits: int
-    stopifoptimal: bool
-    enabletau: bool
-    enablefeedback: bool
+    bits: int = attribute("int", 2, low=1, high=12, doc="inputs, and 2**bits patterns")
+    stopifoptimal: bool = attribute("bool", True)
+    enabletau: bool = attribute("bool", True)
+    enablefeedback: bool = attribute("bool", True)
     tag = "paritysystem"
 
 
@@ -97,7 +91,7 @@ def parity_figure(record):
 SYSTEM = SystemSpec(
     tag="paritysystem",
     config=ParitySystemConfig,
-    attrs=PARITY_ATTRS,
+    attrs=attrs_of(ParitySystemConfig),  # the attribute table, read from the dataclass
     task=ParityTask,
     io=lambda system, network: (system.bits, (1,)),  # feeds `bits` inputs, reads one output
     figures=(TaskFigure("parity_outputs", "Outputs of the best network for every pattern",

@@ -9,8 +9,9 @@ from pathlib import Path
 import pytest
 
 from senmp.config import config_to_xml, load_config, loads_config
-from senmp.config.types import DoublePoleSystemConfig, RobotServerConfig
 from senmp.errors import ConfigError
+from senmp.tasks.double_pole.spec import DoublePoleSystemConfig
+from senmp.tasks.navigation.spec import RobotServerConfig
 from senmp.tasks.xor import XorSystemConfig
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -104,7 +104,8 @@ def test_a_task_from_another_package_runs_resumes_plots_and_reports(plugin, tmp_
 
 
 def test_the_example_solves_its_own_task(monkeypatch):
-    """The documented example is a working one: its file, unchanged, solves in a short run."""
+    """The documented example is a working one: its file, unchanged, solves in a short run,
+    with the module importable and one registration line (``SYSTEMS.register``)."""
     import importlib.util
 
     from senmp.config import load_config
@@ -115,7 +116,7 @@ def test_the_example_solves_its_own_task(monkeypatch):
     module = importlib.util.module_from_spec(found)
     monkeypatch.setitem(sys.modules, "senmp_parity", module)
     found.loader.exec_module(module)
-    SYSTEMS.register("paritysystem", module.SYSTEM)
+    SYSTEMS.register("paritysystem", "senmp_parity:SYSTEM")
     try:
         config = load_config(EXAMPLE / "parity.xml")
         summary = Run(config, seed=2).run()

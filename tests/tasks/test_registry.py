@@ -238,7 +238,11 @@ def test_the_thesis_systems_keep_their_sizes_and_tasks(thesis_file):
         assert n_in == net.n_sensory and net.n_outputs in outs
 
 
-OWNED = {"xorsystem": ("senmp.tasks.xor", "XorSystemConfig")}
+OWNED = {"xorsystem": ("senmp.tasks.xor", "XorSystemConfig"),
+         "doublepolesystem": ("senmp.tasks.double_pole.spec", "DoublePoleSystemConfig"),
+         "robotserver": ("senmp.tasks.navigation.spec", "RobotServerConfig"),
+         "gymnasiumsystem": ("senmp.tasks.gymnasium.spec", "GymnasiumSystemConfig"),
+         "functionsystem": ("senmp.tasks.function", "FunctionSystemConfig")}
 
 
 @pytest.mark.parametrize("tag", sorted(OWNED))

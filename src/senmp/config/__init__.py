@@ -7,12 +7,9 @@ from senmp.config.loader import config_to_xml, load_config, loads_config
 from senmp.config.types import (
     Config,
     Connection,
-    DoublePoleSystemConfig,
-    FunctionSystemConfig,
     Interval,
     Layer,
     NetworkConfig,
-    RobotServerConfig,
     SenmpConfig,
     SystemConfig,
 )

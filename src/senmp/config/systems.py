@@ -15,22 +15,11 @@ group ``senmp.tasks``: the entry point's name is the element's tag and it names 
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable
 from dataclasses import dataclass, fields, is_dataclass
 from typing import TYPE_CHECKING, Any, NamedTuple
 
-from senmp.config.schema import SYSTEMS_LISTED, Attr, listing, quoted
-from senmp.config.types import (
-    DOUBLE_POLE_ATTRS,
-    FUNCTION_ATTRS,
-    GYMNASIUM_ATTRS,
-    ROBOT_ATTRS,
-    DoublePoleSystemConfig,
-    FunctionSystemConfig,
-    GymnasiumSystemConfig,
-    RobotServerConfig,
-)
+from senmp.config.schema import SYSTEMS_LISTED, Attr, listing
 from senmp.errors import ConfigError, SenmpError
 from senmp.registry import (  # noqa: F401 - MESSAGE_CHARS: its old home
     MESSAGE_CHARS,
@@ -41,8 +30,6 @@ from senmp.registry import (  # noqa: F401 - MESSAGE_CHARS: its old home
 
 if TYPE_CHECKING:
     from senmp.config.types import Config, NetworkConfig
-    from senmp.model.network import NetworkSpec
-    from senmp.tasks.base import Task
 
 ENTRY_POINT_GROUP = "senmp.tasks"
 """The entry-point group third-party packages declare their systems in."""
@@ -126,10 +113,12 @@ class SystemSpec:
         if problem:
             raise SenmpError(f"system <{self.tag}>: {problem}")
 
-    def make_task(self, config: Config, spec: NetworkSpec) -> Task:
-        """The task of this system for ``config``."""
+    def make_task(self, config: Config, spec: Any) -> Any:
+        """The task of this system for ``config`` and its network ``spec`` (a
+        ``senmp.model.network.NetworkSpec``; the task is a ``senmp.tasks.base.Task``: this
+        layer knows neither)."""
         factory = resolve(self.task, f"the task of <{self.tag}>")
-        return factory(config, spec)  # type: ignore[no-any-return]
+        return factory(config, spec)
 
     @property
     def title(self) -> str:
@@ -156,141 +145,6 @@ def spec_problem(spec: SystemSpec) -> str | None:
     return None
 
 
-# -- the built-in systems (thesis ch. 7) ------------------------------------------------------
-def _double_pole_io(system: DoublePoleSystemConfig, network: NetworkConfig) -> Sizes:
-    if system.protocol == "thesis":
-        for name, default in (("starttheta1", None), ("solutiontest", "generalisation")):
-            if getattr(system, name) != default:
-                raise SystemProblem(name, "protocol='thesis' draws its own start and tests "
-                                    "every network", "allowed: with protocol='gruau' or "
-                                    "'literature'")
-    if system.minforce > 0 and system.force != "continuous":
-        raise SystemProblem("minforce", "a bang-bang force is always 10 N",
-                            "allowed: with force='continuous'")
-    if system.forcegain != 1.0 and system.force != "continuous":
-        raise SystemProblem("forcegain", "a bang-bang force has no gain",
-                            "allowed: with force='continuous'")
-    return Sizes(3 if system.nonmarkov else 6, (1, 2))
-
-
-def _robot_io(system: RobotServerConfig, network: NetworkConfig) -> Sizes:
-    if system.bumpers not in (0, 2, 4):
-        raise SystemProblem("bumpers", f"{system.bumpers} bumpers", "allowed: 0, 2 or 4")
-    if bool(system.nextworld) != (system.changeafter > 0):
-        raise SystemProblem("changeafter" if system.nextworld else "nextworld",
-                            "a world change needs both nextworld and changeafter",
-                            "allowed: both, or neither")
-    if system.nextworld and system.connect:
-        raise SystemProblem("nextworld", "the robot server's world cannot be changed from here",
-                            "allowed: with the embedded simulator (connect='false')")
-    if system.infrared and system.connect:
-        raise SystemProblem("infrared", "the robot server reports no infrared readings",
-                            "allowed: with the embedded simulator (connect='false')")
-    feeds = (f"{system.sonarcount} sonars, {system.infrared} infrared, {system.bumpers} "
-             f"bumpers" if system.infrared else "")
-    return Sizes(system.sonarcount + system.infrared + system.bumpers, (2, 4), feeds)
-
-
-MODULE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*\Z")
-"""A dotted Python module name (no relative import, nothing else)."""
-
-
-def gymnasium_env(system: GymnasiumSystemConfig) -> tuple[str | None, str]:
-    """The module to import before making the env (``import``), and the env's registry id.
-
-    Gymnasium reads ``env='M:Id'`` as "import module M, then make Id": code that the file
-    names. senmp imports M only when the file also says ``import='M'`` (an explicit opt-in,
-    shown by ``senmp validate``), and nothing is imported while a file is read. Raises
-    :class:`SystemProblem` for a malformed id or module, or a module without its opt-in.
-    """
-    env, imports = system.env, system.imports
-    module, colon, env_id = env.partition(":")
-    if not colon:
-        module, env_id = "", env
-    elif not MODULE_NAME.match(module) or not env_id or ":" in env_id:
-        raise SystemProblem("env", f"{quoted(env)} is neither an id nor module:id",
-                            "allowed: a registered id such as CartPole-v1, or module:Id with "
-                            "import='module'")
-    if imports is not None and not MODULE_NAME.match(imports):
-        raise SystemProblem("import", f"{quoted(imports)} is not a module name",
-                            "allowed: a dotted Python module name, e.g. mypackage.envs")
-    if module and imports is None:
-        raise SystemProblem("import", f"env {quoted(env)} would make Gymnasium import module "
-                            f"'{module}', which senmp does only when the file says so",
-                            f"allowed: import='{module}', which imports module {module} when "
-                            "the run makes the env")
-    if module and imports != module:
-        raise SystemProblem("import", f"env {quoted(env)} names module '{module}', not "
-                            f"{quoted(str(imports))}", f"allowed: import='{module}'")
-    return imports, env_id
-
-
-def _gymnasium_io(system: GymnasiumSystemConfig, network: NetworkConfig) -> Sizes:
-    """The sizes of the environment's spaces (the env is made once, gymnasium imported here).
-
-    An env that needs a module imported (``import``) is not made: reading a file imports
-    nothing it names, so its spaces are checked when the run makes it (the task's own size
-    check), and the layers are taken as they are.
-    """
-    from senmp.tasks.gymnasium.spaces import EnvError, network_sizes
-
-    output = next(la for la in network.layers if la.type == "output")
-    if gymnasium_env(system)[0] is not None:
-        inputs = next(la for la in network.layers if la.type == "input")
-        return Sizes(inputs.size, (output.size,))
-    try:
-        n_in, n_out, feeds, reads = network_sizes(system, output.function)
-    except EnvError as exc:
-        raise SystemProblem(exc.attribute, str(exc), exc.allowed) from None
-    return Sizes(n_in, (n_out,), feeds, reads)
-
-
-def _gymnasium_unchecked(system: GymnasiumSystemConfig) -> str | None:
-    module = gymnasium_env(system)[0]
-    if module is None:
-        return None
-    return (f"running it imports module {module} (import='{module}'), which validation did not "
-            f"do: the spaces of {system.env}, its episode limit and return bound are checked "
-            "when the run makes it")
-
-
-def _function_io(system: FunctionSystemConfig, network: NetworkConfig) -> Sizes:
-    return Sizes(system.inputs, (system.outputs,))
-
-
-_BUILTINS: dict[str, SystemSpec] = {s.tag: s for s in (
-    SystemSpec(
-        "doublepolesystem", DoublePoleSystemConfig, DOUBLE_POLE_ATTRS,
-        "senmp.tasks.double_pole.task:DoublePoleTask", _double_pole_io,
-        figures=(TaskFigure("double_pole_trajectory",
-                            "Cart position and pole angles of the solution",
-                            "senmp.viz.runs:double_pole_of_run"),),
-        name="double pole", fitness_label="fitness: balanced steps (0.02 s each)",
-        generations=(100, 300, 600, 1000)),
-    SystemSpec(
-        "robotserver", RobotServerConfig, ROBOT_ATTRS,
-        "senmp.tasks.navigation.task:NavigationTask", _robot_io,
-        figures=(TaskFigure("navigation_trace", "Trace of the robot at chosen generations",
-                            "senmp.viz.navigation:navigation_of_run", takes_generations=True),),
-        name="navigation", generations=(10, 50, 100, 200),  # Figs. 32, 34
-        show_sigma=False,  # dozens of clusters; the thesis leaves them out of Fig. 36
-        fitness_figure="senmp.viz.navigation:navigation_fitness_figure",
-        log_steps=lambda system: int(system.time)),
-    SystemSpec(
-        "gymnasiumsystem", GymnasiumSystemConfig, GYMNASIUM_ATTRS,
-        "senmp.tasks.gymnasium.task:GymnasiumTask", _gymnasium_io,
-        name="gymnasium", fitness_label="fitness: mean return above minreturn",
-        unchecked=_gymnasium_unchecked),
-    SystemSpec(
-        "functionsystem", FunctionSystemConfig, FUNCTION_ATTRS,
-        "senmp.tasks.function:function_task_from_config", _function_io,
-        name="fitness function"),
-)}
-"""The systems of the thesis, ``<gymnasiumsystem>`` for any Gymnasium environment and
-``<functionsystem>`` for a Python fitness function."""
-
-
-
 def _system_spec(name: str, obj: Any) -> SystemSpec:
     """``obj``, or what calling it returns, if that is the :class:`SystemSpec` of ``<name>``
     (else ``TypeError``/``ValueError`` saying what it is instead)."""
@@ -312,7 +166,10 @@ def _system_spec(name: str, obj: Any) -> SystemSpec:
 SYSTEMS: Registry[SystemSpec] = Registry(
     "system", ENTRY_POINT_GROUP, {
         "xorsystem": "senmp.tasks.xor:SYSTEM",
-        **_BUILTINS,
+        "doublepolesystem": "senmp.tasks.double_pole.spec:SYSTEM",
+        "robotserver": "senmp.tasks.navigation.spec:SYSTEM",
+        "gymnasiumsystem": "senmp.tasks.gymnasium.spec:SYSTEM",
+        "functionsystem": "senmp.tasks.function:SYSTEM",
     }, check=_system_spec, reserved=("senmp",))
 """The system elements by tag: the built-in ones, those registered in this process
 (``SYSTEMS.register(tag, spec)``, or :func:`register_system`) and those declared under the

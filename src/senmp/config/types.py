@@ -61,72 +61,6 @@ SENMP_ATTRS = (
 ``senmp.config.searches``), and the ``method`` choices are the registered methods, read when a
 file is loaded."""
 
-DOUBLE_POLE_ATTRS = (
-    Attr("time", "int", 100_000, low=1, high=10_000_000, doc="steps to balance"),
-    Attr("polelength", "float", 1.0, low=0.05, high=10, doc="full length of pole 1 (m)"),
-    Attr("nonmarkov", "bool", False),
-    Attr("stopifoptimal", "bool", True),
-    Attr("tracklimit", "float", 2.4, low=0.1, high=100, doc="half-length of the track (m)"),
-    Attr("protocol", "choice", "thesis", choices=("thesis", "gruau", "literature")),
-    Attr("norecurrent", "bool", False, doc="recurrent weights forced to 0 (DPNV variant, §6.2)"),
-    Attr("force", "choice", "bangbang", choices=("bangbang", "continuous"),
-         doc="+-10 N from the more active output (thesis), or 10 N times their difference"),
-    Attr("minforce", "float", 0.0, low=0, high=10,
-         doc="force='continuous': smallest force magnitude (N)"),
-    Attr("forcegain", "float", 1.0, low=0.001, high=1000,
-         doc="force='continuous': F = 10 N * clip(gain * drive, -1, 1)"),
-    Attr("starttheta1", "float", None, low=-0.628329, high=0.628329,
-         doc="gruau/literature: start angle of pole 1 (rad); default 0.07"),
-    Attr("solutiontest", "choice", "generalisation", choices=("generalisation", "long"),
-         doc="damping fitness: the champion's test, long run and 625 starts, or long run only"),
-)
-ROBOT_ATTRS = (
-    Attr("host", "str", "localhost"),
-    Attr("port", "int", 7020, low=1, high=65535),
-    Attr("time", "int", 200, low=1, high=100_000, doc="control steps per network"),
-    Attr("bumpers", "int", 2, low=0, high=4),
-    Attr("maxspeed", "float", 200.0, low=0, low_open=True, high=1000,
-         doc="Nomad units, 0.1 inch/s"),
-    Attr("sonarrange", "float", 100.0, low=0, low_open=True, high=100),
-    Attr("closehighmeasurements", "bool", False),
-    Attr("enablelog", "bool", False),
-    Attr("collideanddie", "bool", False),
-    Attr("sonarcount", "int", 7, low=1, high=16),
-    Attr("world", "str", None),
-    Attr("collisionpenalty", "float", 0.2, low=0, high=1e6),
-    Attr("connect", "bool", False, doc="drive the robot server at host:port, not the simulator"),
-    Attr("nextworld", "str", None, doc="the world the run moves to after changeafter generations"),
-    Attr("changeafter", "int", 0, low=0, high=10_000_000,
-         doc="generations in world before the change to nextworld (0: no change)"),
-    Attr("infrared", "int", 0, low=0, high=16,
-         doc="front infrared proximity sensors (0.5 m), inputs after the sonars"),
-)
-FUNCTION_ATTRS = (
-    Attr("inputs", "int", low=1, high=100_000, doc="sensory inputs the function feeds"),
-    Attr("outputs", "int", low=1, high=100_000, doc="output neurons the function reads"),
-    Attr("target", "float", None, low=0, doc="fitness at which a network counts as solved"),
-    Attr("stopifoptimal", "bool", True),
-    Attr("enabletau", "bool", True),
-    Attr("enablefeedback", "bool", True),
-)
-
-GYMNASIUM_ATTRS = (
-    Attr("env", "str", doc="Gymnasium environment id, e.g. CartPole-v1"),
-    Attr("envargs", "str", None, doc="keyword arguments of gymnasium.make: key=value,..."),
-    Attr("import", "str", None, field="imports",
-         doc="module imported to make env (required for env='module:Id'); none by default"),
-    Attr("episodes", "int", 5, low=1, high=10_000, doc="episodes per network and generation"),
-    Attr("maxsteps", "int", None, low=1, high=10_000_000,
-         doc="steps per episode (default: the env's limit)"),
-    Attr("minreturn", "float", None, low=-1e15, high=1e15,
-         doc="return of fitness 0 (default: the env's floor)"),
-    Attr("threshold", "float", None, low=-1e15, high=1e15,
-         doc="solving mean return (default: the env's)"),
-    Attr("testepisodes", "int", 100, low=1, high=100_000,
-         doc="episodes of the champion's solution test"),
-    Attr("stopifoptimal", "bool", True),
-)
-
 
 @dataclass(frozen=True)
 class Layer:
@@ -229,67 +163,6 @@ class SenmpConfig:
         return asdict(self.settings)
 
 
-@dataclass(frozen=True)
-class DoublePoleSystemConfig:
-    """``<doublepolesystem>`` (thesis §7.2)."""
-
-    time: int
-    polelength: float
-    nonmarkov: bool
-    stopifoptimal: bool
-    tracklimit: float
-    protocol: str
-    norecurrent: bool = False
-    force: str = "bangbang"
-    minforce: float = 0.0
-    forcegain: float = 1.0
-    starttheta1: float | None = None
-    solutiontest: str = "generalisation"
-    enabletau = True
-    enablefeedback = True
-    tag = "doublepolesystem"
-
-
-@dataclass(frozen=True)
-class RobotServerConfig:
-    """``<robotserver>``: the navigation system (thesis §7.3); embedded simulator by default."""
-
-    host: str
-    port: int
-    time: int
-    bumpers: int
-    maxspeed: float
-    sonarrange: float
-    closehighmeasurements: bool
-    enablelog: bool
-    collideanddie: bool
-    sonarcount: int
-    world: str | None
-    collisionpenalty: float
-    connect: bool = False
-    nextworld: str | None = None
-    changeafter: int = 0
-    infrared: int = 0
-    enabletau = True
-    enablefeedback = True
-    stopifoptimal = False
-    tag = "robotserver"
-
-
-@dataclass(frozen=True)
-class FunctionSystemConfig:
-    """``<functionsystem>``: a Python fitness function ``f(networks) -> (N,)`` (not a thesis
-    system); the file states the network's sizes, the run gives the function."""
-
-    inputs: int
-    outputs: int
-    target: float | None
-    stopifoptimal: bool
-    enabletau: bool
-    enablefeedback: bool
-    tag = "functionsystem"
-
-
 class SystemConfig(Protocol):
     """What every system configuration declares (see ``senmp.config.systems``)."""
 
@@ -297,24 +170,6 @@ class SystemConfig(Protocol):
     enabletau: bool
     enablefeedback: bool
     stopifoptimal: bool
-
-
-@dataclass(frozen=True)
-class GymnasiumSystemConfig:
-    """``<gymnasiumsystem>``: any Gymnasium environment (docs/gymnasium.md)."""
-
-    env: str
-    envargs: str | None
-    imports: str | None
-    episodes: int
-    maxsteps: int | None
-    minreturn: float | None
-    threshold: float | None
-    testepisodes: int
-    stopifoptimal: bool
-    enabletau = True
-    enablefeedback = True
-    tag = "gymnasiumsystem"
 
 
 @dataclass(frozen=True)
@@ -344,9 +199,12 @@ class Config:
         return replace(self, system=replace(system, **changes))
 
 
-SYSTEM_CONFIGS = {"XorSystemConfig": "xorsystem"}
+SYSTEM_CONFIGS = {"XorSystemConfig": "xorsystem", "DoublePoleSystemConfig": "doublepolesystem",
+                  "RobotServerConfig": "robotserver", "GymnasiumSystemConfig": "gymnasiumsystem",
+                  "FunctionSystemConfig": "functionsystem"}
 """The configuration classes of the built-in systems, each declared in its task package
-(``senmp.tasks.xor.XorSystemConfig``), by the tag of the system that owns it."""
+(``senmp.tasks.xor.XorSystemConfig``, ``senmp.tasks.navigation.spec.RobotServerConfig``, …),
+by the tag of the system that owns it."""
 
 
 def __getattr__(name: str) -> Any:

@@ -1,8 +1,8 @@
 """What every task (system) provides to the run loop.
 
 A task turns an ensemble ``(N, n, 6)`` into fitness. It never imports the search: the run loop
-connects the two. Each system is registered once, as a ``SystemSpec`` in
-:mod:`senmp.config.systems`, which names its task. All randomness a task needs arrives through
+connects the two. Each system is one ``SystemSpec`` in its task package, which names its task,
+registered in ``senmp.config.systems.SYSTEMS``. All randomness a task needs arrives through
 :meth:`Task.draw`, from a generator that the run derives from the seed and the generation, so
 that evaluation is the same in one process or many.
 """

@@ -11,17 +11,35 @@ file (it has no function to call).
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
-from senmp.config.systems import failure
-from senmp.config.types import Config, FunctionSystemConfig
+from senmp.config.schema import attribute, attrs_of
+from senmp.config.systems import Sizes, SystemSpec, failure
+from senmp.config.types import Config, NetworkConfig
 from senmp.errors import RunError, SenmpError
 from senmp.model.network import NetworkSpec
 from senmp.model.networks import Networks
 from senmp.tasks.base import Evaluation, Task, finite_networks
 
 Fitness = Callable[[Networks], np.ndarray]
+
+
+@dataclass(frozen=True)
+class FunctionSystemConfig:
+    """``<functionsystem>``: a Python fitness function ``f(networks) -> (N,)`` (not a thesis
+    system); the file states the network's sizes, the run gives the function."""
+
+    inputs: int = attribute("int", low=1, high=100_000, doc="sensory inputs the function feeds")
+    outputs: int = attribute("int", low=1, high=100_000,
+                             doc="output neurons the function reads")
+    target: float | None = attribute("float", None, low=0,
+                                     doc="fitness at which a network counts as solved")
+    stopifoptimal: bool = attribute("bool", True)
+    enabletau: bool = attribute("bool", True)
+    enablefeedback: bool = attribute("bool", True)
+    tag = "functionsystem"
 
 
 class FunctionTask(Task):
@@ -75,3 +93,14 @@ def function_task_from_config(config: Config, spec: NetworkSpec) -> Task:
     raise RunError("<functionsystem> takes its fitness function from Python: "
                    "Run(config, fitness=f), or Run.resume(path, fitness=f) to continue; "
                    "'senmp run' and 'senmp resume' cannot run it")
+
+
+def _io(system: FunctionSystemConfig, network: NetworkConfig) -> Sizes:
+    """The sizes the file states."""
+    return Sizes(system.inputs, (system.outputs,))
+
+
+SYSTEM = SystemSpec(
+    "functionsystem", FunctionSystemConfig, attrs_of(FunctionSystemConfig),
+    function_task_from_config, _io, name="fitness function")
+"""``<functionsystem>``: what senmp knows about a fitness function as a system."""

@@ -18,10 +18,11 @@ from typing import Any
 
 import numpy as np
 
+from senmp.config.systems import TaskFigure
 from senmp.run.records import RunRecord
 from senmp.viz._mpl import Figure
 from senmp.viz.curves import Series, curves_figure
-from senmp.viz.runs import choose_generations, ensemble
+from senmp.viz.runs import SystemFigures, choose_generations, ensemble
 from senmp.viz.trajectories import Trace, WorldOutline, navigation_trace_figure
 
 TAKE_OVER_LOGS = ("start_v", "start_y", "start_robot")  # NavigationTask.recorded_extras
@@ -175,3 +176,11 @@ def mark_world_changes(ax: Any, runs: Sequence[RunRecord]) -> None:
             changes.add(int(np.asarray(run.generations["generation"])[np.argmax(world)]))
     for g in sorted(changes):
         ax.axvline(g, color="0.4", linestyle="--", linewidth=1.0, label=f"world change ({g})")
+
+
+NAVIGATION_FIGURES = SystemFigures(
+    (TaskFigure("navigation_trace", "Trace of the robot at chosen generations",
+                navigation_of_run, takes_generations=True),),
+    fitness_figure=navigation_fitness_figure)
+"""The figures of ``<robotserver>`` runs: the robot's trace, and the fitness curve with the
+world changes marked."""

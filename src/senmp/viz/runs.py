@@ -4,9 +4,10 @@
 Each figure kind is one function taking loaded runs and returning a Matplotlib figure, listed
 in ``FIGURES`` so that the command, the report and the tests go through the same table.
 Behaviour figures (double pole trajectory, robot trace, any registered task's) are the
-``figures`` of the system's ``SystemSpec`` (``senmp.config.systems``): they replay one genome
-of the run with the task's own public functions. The labels of a system's curves come from its
-spec too; nothing here names a system.
+``figures`` of the system's ``SystemSpec`` (``senmp.config.systems``) and those registered for
+its tag in :data:`SYSTEM_FIGURES` (where the built-in systems' are: a task package does not
+know the figures drawn of it); they replay one genome of the run with the task's own public
+functions. The labels of a system's curves come from its spec.
 """
 
 from __future__ import annotations
@@ -17,9 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from senmp.config.systems import SystemSpec, TaskFigure, system_spec
+from senmp.config.systems import Ref, SystemSpec, TaskFigure, system_spec
 from senmp.errors import RunError, SenmpError
 from senmp.model.genome import diameters
+from senmp.registry import Registry, resolve
 from senmp.run.records import ENSEMBLES, RunRecord, load_run
 from senmp.viz._mpl import Figure, save_figure
 from senmp.viz.animation import write_animation
@@ -54,6 +56,45 @@ def system_tag(record: RunRecord) -> str:
 def system_of(record: RunRecord) -> SystemSpec:
     """The registration of the run's system: its figures and how its curves are labelled."""
     return system_spec(system_tag(record))
+
+
+@dataclass(frozen=True)
+class SystemFigures:
+    """What is drawn for the runs of one system besides the figures of every run: behaviour
+    figures, and ``fitness_figure`` (``(series, runs) -> Figure``) replacing the fitness
+    curve."""
+
+    figures: tuple[TaskFigure, ...] = ()
+    fitness_figure: Ref | None = None
+
+
+def _system_figures(name: str, obj: object) -> SystemFigures:
+    if not isinstance(obj, SystemFigures):
+        raise TypeError(f"gives {type(obj).__name__}, not senmp.viz.runs.SystemFigures")
+    return obj
+
+
+SYSTEM_FIGURES: Registry[SystemFigures] = Registry(
+    "figures of system", "senmp.task_figures", {
+        "doublepolesystem": "senmp.viz.runs:DOUBLE_POLE_FIGURES",
+        "robotserver": "senmp.viz.navigation:NAVIGATION_FIGURES",
+    }, check=_system_figures)
+"""The figures of a system by its tag, beside those of its ``SystemSpec`` (entry points
+``senmp.task_figures``, or ``SYSTEM_FIGURES.register(tag, SystemFigures(...))``)."""
+
+
+def task_figures(record: RunRecord) -> tuple[TaskFigure, ...]:
+    """The behaviour figures of the run's system: its spec's, then those registered here."""
+    spec = system_of(record)
+    extra = SYSTEM_FIGURES.find(spec.tag)
+    return spec.figures + (extra.figures if extra is not None else ())
+
+
+def _fitness_figure(spec: SystemSpec) -> Ref | None:
+    if spec.fitness_figure is not None:
+        return spec.fitness_figure
+    extra = SYSTEM_FIGURES.find(spec.tag)
+    return extra.fitness_figure if extra is not None else None
 
 
 def available(record: RunRecord) -> int:
@@ -111,10 +152,9 @@ def fitness_of_runs(runs: Sequence[RunRecord]) -> Figure:
     spec = system_of(runs[0])
     series = [_series(r, lb, "mean_fitness", "best_fitness")
               for r, lb in zip(runs, _labels(runs), strict=True)]
-    if spec.fitness_figure is not None:
-        from senmp.config.systems import resolve
-
-        draw = resolve(spec.fitness_figure, f"the fitness figure of <{spec.tag}>")
+    ref = _fitness_figure(spec)
+    if ref is not None:
+        draw = resolve(ref, f"the fitness figure of <{spec.tag}>")
         return draw(series, runs)  # type: ignore[no-any-return]
     return fitness_figure(series, ylabel=spec.fitness_label, log=spec.fitness_log)
 
@@ -217,8 +257,8 @@ def double_pole_of_run(record: RunRecord, steps: int = 500) -> Figure | None:
     The network starts from rest and the cart with the long pole at 1° (the edge of the thesis
     start range); under the Gruau protocol, from its fixed start.
     """
-    from senmp.config.types import DoublePoleSystemConfig
     from senmp.tasks.double_pole import physics
+    from senmp.tasks.double_pole.spec import DoublePoleSystemConfig
     from senmp.tasks.double_pole.task import DoublePoleTask
     from senmp.viz.trajectories import double_pole_figure
 
@@ -235,6 +275,12 @@ def double_pole_of_run(record: RunRecord, steps: int = 500) -> Figure | None:
         angle_limit=physics.FAILURE_ANGLE,
         title=f"{variant}: network {i} of generation {g}, {len(states) - 1} steps balanced",
     )
+
+
+DOUBLE_POLE_FIGURES = SystemFigures((TaskFigure(
+    "double_pole_trajectory", "Cart position and pole angles of the solution",
+    double_pole_of_run),))
+"""The figures of ``<doublepolesystem>`` runs."""
 
 
 # -- the table of figure kinds ------------------------------------------------------------------
@@ -268,7 +314,7 @@ def figure_kinds(runs: Sequence[RunRecord] = ()) -> tuple[FigureKind, ...]:
     drawn for the runs of its system)."""
     extra: dict[str, FigureKind] = {}
     for record in runs:
-        for figure in system_of(record).figures:
+        for figure in task_figures(record):
             extra.setdefault(figure.stem, _task_kind(figure))
     return FIGURES + tuple(extra.values())
 
@@ -277,7 +323,7 @@ def _figure_applies(kind: FigureKind, record: RunRecord) -> bool:
     """A task figure is drawn for the runs of the systems registering it."""
     if kind in FIGURES:
         return True
-    return any(f.stem == kind.stem for f in system_of(record).figures)
+    return any(f.stem == kind.stem for f in task_figures(record))
 
 
 def draw_figures(

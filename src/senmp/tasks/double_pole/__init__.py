@@ -1,7 +1,7 @@
 """Double pole balancing (thesis §7.2): physics, the task and a Gymnasium env.
 
-The task of ``<doublepolesystem>`` is registered in ``senmp.config.systems``; importing this
-package registers the Gymnasium environment ``senmp/DoublePole-v0``.
+The system ``<doublepolesystem>`` is :data:`.spec.SYSTEM`, named by ``senmp.tasks.SYSTEMS``;
+importing this package registers the Gymnasium environment ``senmp/DoublePole-v0``.
 """
 
 from senmp.tasks.double_pole.env import ENV_ID, DoublePoleEnv, DoublePoleError, register_env

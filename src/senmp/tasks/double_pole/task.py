@@ -24,13 +24,14 @@ from types import ModuleType
 
 import numpy as np
 
-from senmp.config.types import Config, DoublePoleSystemConfig
+from senmp.config.types import Config
 from senmp.model.codegen import Step, announce_compiling, kernel_module
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
 from senmp.tasks.base import Evaluation, Task, finite_networks
 from senmp.tasks.double_pole import gruau, physics
+from senmp.tasks.double_pole.spec import DoublePoleSystemConfig
 
 EPISODE = "senmp.tasks.double_pole.episode"
 """The template module of the episode kernels."""

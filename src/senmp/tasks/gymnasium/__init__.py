@@ -1,6 +1,6 @@
 """Any Gymnasium environment as an SENMP system (``<gymnasiumsystem>``).
 
-Its registration is the ``gymnasiumsystem`` entry of ``senmp.config.systems.BUILTIN_SYSTEMS``.
+Its system is :data:`.spec.SYSTEM`, the ``gymnasiumsystem`` entry of ``senmp.tasks.SYSTEMS``.
 """
 
 from senmp.tasks.gymnasium.task import GymnasiumTask

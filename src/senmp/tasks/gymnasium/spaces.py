@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from senmp.config.systems import SystemProblem, failure, gymnasium_env
-from senmp.config.types import GymnasiumSystemConfig
+from senmp.config.systems import SystemProblem, failure
+from senmp.tasks.gymnasium.spec import GymnasiumSystemConfig, gymnasium_env
 
 UNBOUNDED = 1e9
 """An observation bound beyond ±1e9 counts as none (CartPole's velocities: ±inf)."""
@@ -94,7 +94,7 @@ def _value(text: str) -> Any:
 
 def registry_id(system: GymnasiumSystemConfig) -> str:
     """The env's id in Gymnasium's registry, after importing the module the file allows
-    (``import``, see :func:`senmp.config.systems.gymnasium_env`); :class:`EnvError` if the
+    (``import``, see :func:`senmp.tasks.gymnasium.spec.gymnasium_env`); :class:`EnvError` if the
     id names a module without that opt-in or the module cannot be imported."""
     try:
         module, env_id = gymnasium_env(system)

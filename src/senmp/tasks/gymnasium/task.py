@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from senmp.config.types import Config, GymnasiumSystemConfig
+from senmp.config.types import Config
 from senmp.errors import ConfigError
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
@@ -30,6 +30,7 @@ from senmp.tasks.gymnasium.episodes import (
     draw_episodes,
     evaluate_networks,
 )
+from senmp.tasks.gymnasium.spec import GymnasiumSystemConfig
 
 
 def build(system: GymnasiumSystemConfig, output_function: str, reset: bool,

@@ -1,10 +1,10 @@
 """Robot navigation (thesis §7.3): a simulated Nomad Super Scout in office worlds.
 
-The task of ``<robotserver>`` is registered in ``senmp.config.systems``; importing this package
-registers the Gymnasium environment ``senmp/Navigation-v0``. The simulator (:class:`Simulator`)
-is compiled with Numba; worlds come from small text files or ROS ``map_server`` maps
-(:func:`load_world`); the robot server and its client (:mod:`.server`, :mod:`.client`) put the
-simulator, or a real robot, behind a TCP protocol.
+The system ``<robotserver>`` is :data:`.spec.SYSTEM`, named by ``senmp.tasks.SYSTEMS``;
+importing this package registers the Gymnasium environment ``senmp/Navigation-v0``. The
+simulator (:class:`Simulator`) is compiled with Numba; worlds come from small text files or
+ROS ``map_server`` maps (:func:`load_world`); the robot server and its client (:mod:`.server`,
+:mod:`.client`) put the simulator, or a real robot, behind a TCP protocol.
 """
 
 from senmp.tasks.navigation.env import ENV_ID, NavigationEnv, register_env

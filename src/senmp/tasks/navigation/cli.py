@@ -10,8 +10,9 @@ import sys
 from pathlib import Path
 
 from senmp import interrupts
-from senmp.config.types import Config, RobotServerConfig
+from senmp.config.types import Config
 from senmp.errors import SenmpError
+from senmp.tasks.navigation.spec import RobotServerConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from senmp.config.types import RobotServerConfig
 from senmp.errors import SenmpError
+from senmp.tasks.navigation.spec import RobotServerConfig
 
 DIAMETER = 0.40
 RADIUS = DIAMETER / 2

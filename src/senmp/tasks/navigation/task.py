@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from senmp.config.types import Config, RobotServerConfig
+from senmp.config.types import Config
 from senmp.errors import ConfigError, RunError, SenmpError
 from senmp.model.codegen import announce_compiling
 from senmp.model.genome import TAU
@@ -25,6 +25,7 @@ from senmp.tasks.base import Evaluation, Task, finite_networks
 from senmp.tasks.navigation.robot import NOMAD_UNIT, RobotSpec
 from senmp.tasks.navigation.rosmap import MapError
 from senmp.tasks.navigation.simulator import Simulator
+from senmp.tasks.navigation.spec import RobotServerConfig
 from senmp.tasks.navigation.turns import turn_fitness, wheel_commands
 from senmp.tasks.navigation.world import World, WorldError, load_world
 
