@@ -7,10 +7,12 @@ check, ``senmp validate``, the run loop, the mutation switches and ``senmp plot`
 read this record, and nothing else, about a system.
 
 The systems are the :class:`~senmp.registry.Registry` :data:`SYSTEMS`, by tag: the built-in
-ones, those registered in this process (``SYSTEMS.register(tag, spec)`` or
-:func:`register_system`) and those that third-party packages declare under the entry-point
-group ``senmp.tasks``: the entry point's name is the element's tag and it names a
-:class:`SystemSpec` (or a callable returning one), loaded the first time a file uses that tag.
+ones (each spec owned by its task package and named here by a ``module:object`` string, so
+that this layer imports no task), those registered in this process
+(``SYSTEMS.register(tag, spec)`` or :func:`register_system`) and those that third-party
+packages declare under the entry-point group ``senmp.tasks``: the entry point's name is the
+element's tag and it names a :class:`SystemSpec` (or a callable returning one), loaded the
+first time a file uses that tag.
 """
 
 from __future__ import annotations
@@ -80,12 +82,15 @@ class SystemSpec:
 
     - ``tag``: the XML element, also ``config.tag`` of its configuration class;
     - ``config``: a frozen dataclass built from the attributes, declaring
-      :data:`REQUIRED_PROPERTIES`; ``attrs``: one :class:`Attr` per XML attribute;
+      :data:`REQUIRED_PROPERTIES`; ``attrs``: one :class:`Attr` per XML attribute, read from
+      the dataclass when its fields are declared with
+      :func:`~senmp.config.schema.attribute` (``attrs_of(config)``: declared once);
     - ``task``: ``(config, spec) -> Task``, usually the :class:`~senmp.tasks.base.Task` class;
     - ``io``: ``(system config, network config) -> Sizes`` (or ``(n_inputs, allowed output
       sizes)``): what the system feeds the input layer and reads from the output layer
       (may raise :class:`SystemProblem`);
-    - ``figures``: behaviour figures for ``senmp plot``/``report``;
+    - ``figures``: behaviour figures for ``senmp plot``/``report`` (the built-in systems'
+      are registered by ``senmp.viz`` for their tags instead: this layer names no viz);
     - ``name``, ``fitness_label``, ``fitness_log``, ``generations`` (the generations the thesis
       draws), ``show_sigma``, ``fitness_figure`` (``(series, runs) -> Figure`` replacing the
       default curve), ``log_steps`` (steps per network of the node logs): how figures read;
