@@ -6,41 +6,32 @@ network sizes it feeds and reads, and the figures that show its behaviour. The l
 check, ``senmp validate``, the run loop, the mutation switches and ``senmp plot``/``report`` all
 read this record, and nothing else, about a system.
 
-Built-in systems are listed in :data:`BUILTIN_SYSTEMS` with ``module:object`` strings for the
-task and the figures, so that reading a configuration imports no task code. Third-party
-packages add systems through the entry-point group ``senmp.tasks``: the entry point's name is
-the element's tag and it names a :class:`SystemSpec` (or a callable returning one), loaded the
-first time a file uses that tag. :func:`register_system` adds one from Python.
+The systems are the :class:`~senmp.registry.Registry` :data:`SYSTEMS`, by tag: the built-in
+ones (each spec owned by its task package and named here by a ``module:object`` string, so
+that this layer imports no task), those registered in this process
+(``SYSTEMS.register(tag, spec)`` or :func:`register_system`) and those that third-party
+packages declare under the entry-point group ``senmp.tasks``: the entry point's name is the
+element's tag and it names a :class:`SystemSpec` (or a callable returning one), loaded the
+first time a file uses that tag.
 """
 
 from __future__ import annotations
 
-import importlib
-import re
 from collections.abc import Callable
 from dataclasses import dataclass, fields, is_dataclass
 from typing import TYPE_CHECKING, Any, NamedTuple
 
-from senmp.config.schema import SYSTEMS_LISTED, Attr, listing, quoted
-from senmp.config.types import (
-    DOUBLE_POLE_ATTRS,
-    FUNCTION_ATTRS,
-    GYMNASIUM_ATTRS,
-    ROBOT_ATTRS,
-    XOR_ATTRS,
-    DoublePoleSystemConfig,
-    FunctionSystemConfig,
-    GymnasiumSystemConfig,
-    RobotServerConfig,
-    XorSystemConfig,
-)
+from senmp.config.schema import SYSTEMS_LISTED, Attr, listing
 from senmp.errors import ConfigError, SenmpError
-from senmp.registry import MESSAGE_CHARS, failure  # noqa: F401 - MESSAGE_CHARS: its old home
+from senmp.registry import (  # noqa: F401 - MESSAGE_CHARS: its old home
+    MESSAGE_CHARS,
+    Registry,
+    failure,
+    resolve,
+)
 
 if TYPE_CHECKING:
     from senmp.config.types import Config, NetworkConfig
-    from senmp.model.network import NetworkSpec
-    from senmp.tasks.base import Task
 
 ENTRY_POINT_GROUP = "senmp.tasks"
 """The entry-point group third-party packages declare their systems in."""
@@ -91,12 +82,15 @@ class SystemSpec:
 
     - ``tag``: the XML element, also ``config.tag`` of its configuration class;
     - ``config``: a frozen dataclass built from the attributes, declaring
-      :data:`REQUIRED_PROPERTIES`; ``attrs``: one :class:`Attr` per XML attribute;
+      :data:`REQUIRED_PROPERTIES`; ``attrs``: one :class:`Attr` per XML attribute, read from
+      the dataclass when its fields are declared with
+      :func:`~senmp.config.schema.attribute` (``attrs_of(config)``: declared once);
     - ``task``: ``(config, spec) -> Task``, usually the :class:`~senmp.tasks.base.Task` class;
     - ``io``: ``(system config, network config) -> Sizes`` (or ``(n_inputs, allowed output
       sizes)``): what the system feeds the input layer and reads from the output layer
       (may raise :class:`SystemProblem`);
-    - ``figures``: behaviour figures for ``senmp plot``/``report``;
+    - ``figures``: behaviour figures for ``senmp plot``/``report`` (the built-in systems'
+      are registered by ``senmp.viz`` for their tags instead: this layer names no viz);
     - ``name``, ``fitness_label``, ``fitness_log``, ``generations`` (the generations the thesis
       draws), ``show_sigma``, ``fitness_figure`` (``(series, runs) -> Figure`` replacing the
       default curve), ``log_steps`` (steps per network of the node logs): how figures read;
@@ -124,10 +118,12 @@ class SystemSpec:
         if problem:
             raise SenmpError(f"system <{self.tag}>: {problem}")
 
-    def make_task(self, config: Config, spec: NetworkSpec) -> Task:
-        """The task of this system for ``config``."""
+    def make_task(self, config: Config, spec: Any) -> Any:
+        """The task of this system for ``config`` and its network ``spec`` (a
+        ``senmp.model.network.NetworkSpec``; the task is a ``senmp.tasks.base.Task``: this
+        layer knows neither)."""
         factory = resolve(self.task, f"the task of <{self.tag}>")
-        return factory(config, spec)  # type: ignore[no-any-return]
+        return factory(config, spec)
 
     @property
     def title(self) -> str:
@@ -154,218 +150,57 @@ def spec_problem(spec: SystemSpec) -> str | None:
     return None
 
 
-def resolve(ref: Ref, what: str) -> Callable[..., Any]:
-    """The callable ``ref`` names (``module:object``), or ``ref`` itself."""
-    if not isinstance(ref, str):
-        return ref
-    module, _, name = ref.partition(":")
-    try:
-        return getattr(importlib.import_module(module), name)  # type: ignore[no-any-return]
-    except KeyboardInterrupt:
-        raise
-    except BaseException as exc:  # a third-party module that fails (or exits) on import
-        raise SenmpError(f"{what}: cannot load {ref!r} ({failure(exc)})") from None
+def _system_spec(name: str, obj: Any) -> SystemSpec:
+    """``obj``, or what calling it returns, if that is the :class:`SystemSpec` of ``<name>``
+    (else ``TypeError``/``ValueError`` saying what it is instead)."""
+    spec = obj
+    if not isinstance(obj, SystemSpec) and callable(obj):
+        try:
+            spec = obj()
+        except (SenmpError, KeyboardInterrupt):
+            raise
+        except BaseException as exc:  # a factory of the plugin's that fails (or exits)
+            raise TypeError(f"failed to load ({failure(exc)})") from None
+    if not isinstance(spec, SystemSpec):
+        raise TypeError(f"gives {type(spec).__name__}, not a senmp SystemSpec")
+    if spec.tag != name:
+        raise ValueError(f"registers <{spec.tag}>, not <{name}>")
+    return spec
 
 
-# -- the built-in systems (thesis ch. 7) ------------------------------------------------------
-def _xor_io(system: XorSystemConfig, network: NetworkConfig) -> Sizes:
-    return Sizes(2, (1,))
-
-
-def _double_pole_io(system: DoublePoleSystemConfig, network: NetworkConfig) -> Sizes:
-    if system.protocol == "thesis":
-        for name, default in (("starttheta1", None), ("solutiontest", "generalisation")):
-            if getattr(system, name) != default:
-                raise SystemProblem(name, "protocol='thesis' draws its own start and tests "
-                                    "every network", "allowed: with protocol='gruau' or "
-                                    "'literature'")
-    if system.minforce > 0 and system.force != "continuous":
-        raise SystemProblem("minforce", "a bang-bang force is always 10 N",
-                            "allowed: with force='continuous'")
-    if system.forcegain != 1.0 and system.force != "continuous":
-        raise SystemProblem("forcegain", "a bang-bang force has no gain",
-                            "allowed: with force='continuous'")
-    return Sizes(3 if system.nonmarkov else 6, (1, 2))
-
-
-def _robot_io(system: RobotServerConfig, network: NetworkConfig) -> Sizes:
-    if system.bumpers not in (0, 2, 4):
-        raise SystemProblem("bumpers", f"{system.bumpers} bumpers", "allowed: 0, 2 or 4")
-    if bool(system.nextworld) != (system.changeafter > 0):
-        raise SystemProblem("changeafter" if system.nextworld else "nextworld",
-                            "a world change needs both nextworld and changeafter",
-                            "allowed: both, or neither")
-    if system.nextworld and system.connect:
-        raise SystemProblem("nextworld", "the robot server's world cannot be changed from here",
-                            "allowed: with the embedded simulator (connect='false')")
-    if system.infrared and system.connect:
-        raise SystemProblem("infrared", "the robot server reports no infrared readings",
-                            "allowed: with the embedded simulator (connect='false')")
-    feeds = (f"{system.sonarcount} sonars, {system.infrared} infrared, {system.bumpers} "
-             f"bumpers" if system.infrared else "")
-    return Sizes(system.sonarcount + system.infrared + system.bumpers, (2, 4), feeds)
-
-
-MODULE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*)*\Z")
-"""A dotted Python module name (no relative import, nothing else)."""
-
-
-def gymnasium_env(system: GymnasiumSystemConfig) -> tuple[str | None, str]:
-    """The module to import before making the env (``import``), and the env's registry id.
-
-    Gymnasium reads ``env='M:Id'`` as "import module M, then make Id": code that the file
-    names. senmp imports M only when the file also says ``import='M'`` (an explicit opt-in,
-    shown by ``senmp validate``), and nothing is imported while a file is read. Raises
-    :class:`SystemProblem` for a malformed id or module, or a module without its opt-in.
-    """
-    env, imports = system.env, system.imports
-    module, colon, env_id = env.partition(":")
-    if not colon:
-        module, env_id = "", env
-    elif not MODULE_NAME.match(module) or not env_id or ":" in env_id:
-        raise SystemProblem("env", f"{quoted(env)} is neither an id nor module:id",
-                            "allowed: a registered id such as CartPole-v1, or module:Id with "
-                            "import='module'")
-    if imports is not None and not MODULE_NAME.match(imports):
-        raise SystemProblem("import", f"{quoted(imports)} is not a module name",
-                            "allowed: a dotted Python module name, e.g. mypackage.envs")
-    if module and imports is None:
-        raise SystemProblem("import", f"env {quoted(env)} would make Gymnasium import module "
-                            f"'{module}', which senmp does only when the file says so",
-                            f"allowed: import='{module}', which imports module {module} when "
-                            "the run makes the env")
-    if module and imports != module:
-        raise SystemProblem("import", f"env {quoted(env)} names module '{module}', not "
-                            f"{quoted(str(imports))}", f"allowed: import='{module}'")
-    return imports, env_id
-
-
-def _gymnasium_io(system: GymnasiumSystemConfig, network: NetworkConfig) -> Sizes:
-    """The sizes of the environment's spaces (the env is made once, gymnasium imported here).
-
-    An env that needs a module imported (``import``) is not made: reading a file imports
-    nothing it names, so its spaces are checked when the run makes it (the task's own size
-    check), and the layers are taken as they are.
-    """
-    from senmp.tasks.gymnasium.spaces import EnvError, network_sizes
-
-    output = next(la for la in network.layers if la.type == "output")
-    if gymnasium_env(system)[0] is not None:
-        inputs = next(la for la in network.layers if la.type == "input")
-        return Sizes(inputs.size, (output.size,))
-    try:
-        n_in, n_out, feeds, reads = network_sizes(system, output.function)
-    except EnvError as exc:
-        raise SystemProblem(exc.attribute, str(exc), exc.allowed) from None
-    return Sizes(n_in, (n_out,), feeds, reads)
-
-
-def _gymnasium_unchecked(system: GymnasiumSystemConfig) -> str | None:
-    module = gymnasium_env(system)[0]
-    if module is None:
-        return None
-    return (f"running it imports module {module} (import='{module}'), which validation did not "
-            f"do: the spaces of {system.env}, its episode limit and return bound are checked "
-            "when the run makes it")
-
-
-def _function_io(system: FunctionSystemConfig, network: NetworkConfig) -> Sizes:
-    return Sizes(system.inputs, (system.outputs,))
-
-
-BUILTIN_SYSTEMS: dict[str, SystemSpec] = {s.tag: s for s in (
-    SystemSpec(
-        "xorsystem", XorSystemConfig, XOR_ATTRS, "senmp.tasks.xor:XorTask", _xor_io,
-        name="XOR", fitness_label="fitness 1/(MSE + 0.001)", fitness_log=True,
-        generations=(100, 300, 600, 1000)),  # Fig. 16
-    SystemSpec(
-        "doublepolesystem", DoublePoleSystemConfig, DOUBLE_POLE_ATTRS,
-        "senmp.tasks.double_pole.task:DoublePoleTask", _double_pole_io,
-        figures=(TaskFigure("double_pole_trajectory",
-                            "Cart position and pole angles of the solution",
-                            "senmp.viz.runs:double_pole_of_run"),),
-        name="double pole", fitness_label="fitness: balanced steps (0.02 s each)",
-        generations=(100, 300, 600, 1000)),
-    SystemSpec(
-        "robotserver", RobotServerConfig, ROBOT_ATTRS,
-        "senmp.tasks.navigation.task:NavigationTask", _robot_io,
-        figures=(TaskFigure("navigation_trace", "Trace of the robot at chosen generations",
-                            "senmp.viz.navigation:navigation_of_run", takes_generations=True),),
-        name="navigation", generations=(10, 50, 100, 200),  # Figs. 32, 34
-        show_sigma=False,  # dozens of clusters; the thesis leaves them out of Fig. 36
-        fitness_figure="senmp.viz.navigation:navigation_fitness_figure",
-        log_steps=lambda system: int(system.time)),
-    SystemSpec(
-        "gymnasiumsystem", GymnasiumSystemConfig, GYMNASIUM_ATTRS,
-        "senmp.tasks.gymnasium.task:GymnasiumTask", _gymnasium_io,
-        name="gymnasium", fitness_label="fitness: mean return above minreturn",
-        unchecked=_gymnasium_unchecked),
-    SystemSpec(
-        "functionsystem", FunctionSystemConfig, FUNCTION_ATTRS,
-        "senmp.tasks.function:function_task_from_config", _function_io,
-        name="fitness function"),
-)}
-"""The systems of the thesis, ``<gymnasiumsystem>`` for any Gymnasium environment and
-``<functionsystem>`` for a Python fitness function."""
-
-_REGISTERED: dict[str, SystemSpec] = {}
-_FAILED: dict[str, str] = {}
+SYSTEMS: Registry[SystemSpec] = Registry(
+    "system", ENTRY_POINT_GROUP, {
+        "xorsystem": "senmp.tasks.xor:SYSTEM",
+        "doublepolesystem": "senmp.tasks.double_pole.spec:SYSTEM",
+        "robotserver": "senmp.tasks.navigation.spec:SYSTEM",
+        "gymnasiumsystem": "senmp.tasks.gymnasium.spec:SYSTEM",
+        "functionsystem": "senmp.tasks.function:SYSTEM",
+    }, check=_system_spec, reserved=("senmp",))
+"""The system elements by tag: the built-in ones, those registered in this process
+(``SYSTEMS.register(tag, spec)``, or :func:`register_system`) and those declared under the
+entry-point group ``senmp.tasks`` (a :class:`SystemSpec`, or a callable returning one)."""
 
 
 def register_system(spec: SystemSpec) -> SystemSpec:
     """Make ``spec`` known in this process (what an entry point does for every process)."""
-    if spec.tag in BUILTIN_SYSTEMS or spec.tag == "senmp":
+    if not isinstance(spec, SystemSpec):
+        raise SenmpError(f"register_system() takes a senmp SystemSpec, not "
+                         f"{type(spec).__name__}")
+    if SYSTEMS.is_builtin(spec.tag) or spec.tag == "senmp":
         raise SenmpError(f"<{spec.tag}> is a built-in element of senmp and cannot be replaced")
-    _REGISTERED[spec.tag] = spec
+    SYSTEMS.register(spec.tag, spec)
     return spec
-
-
-def _entry_points() -> dict[str, Any]:
-    from importlib.metadata import entry_points
-
-    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
 
 
 def system_tags() -> tuple[str, ...]:
     """Every known system tag: built-in, registered, and declared by an entry point."""
-    return tuple(dict.fromkeys((*BUILTIN_SYSTEMS, *_REGISTERED, *_entry_points())))
-
-
-def _load_entry_point(ep: Any) -> SystemSpec:
-    """The spec an entry point names; a failure is one :class:`SenmpError` naming it."""
-    where = f"entry point {ep.name!r} = {ep.value!r} of group {ENTRY_POINT_GROUP!r}"
-    try:
-        obj = ep.load()
-        spec = obj if isinstance(obj, SystemSpec) else obj() if callable(obj) else obj
-    except SenmpError as exc:
-        raise SenmpError(f"{where}: {exc}") from None
-    except KeyboardInterrupt:
-        raise
-    except BaseException as exc:  # a broken third-party package (sys.exit too): one clear line
-        raise SenmpError(f"{where} failed to load ({failure(exc)})") from None
-    if not isinstance(spec, SystemSpec):
-        raise SenmpError(f"{where} gives {type(spec).__name__}, not a senmp SystemSpec")
-    if spec.tag != ep.name:
-        raise SenmpError(f"{where} registers <{spec.tag}>, not <{ep.name}>")
-    return spec
+    return SYSTEMS.names()
 
 
 def find_system(tag: str) -> SystemSpec | None:
-    """The spec of ``tag``, loading its entry point the first time; ``None`` if unknown."""
-    spec = BUILTIN_SYSTEMS.get(tag) or _REGISTERED.get(tag)
-    if spec is not None:
-        return spec
-    if tag in _FAILED:
-        raise SenmpError(_FAILED[tag])
-    ep = _entry_points().get(tag)
-    if ep is None:
-        return None
-    try:
-        spec = _REGISTERED[tag] = _load_entry_point(ep)
-    except SenmpError as exc:
-        _FAILED[tag] = str(exc)
-        raise
-    return spec
+    """The spec of ``tag``, loading its entry point the first time; ``None`` if unknown (a
+    broken plugin is one :class:`~senmp.registry.PluginError`)."""
+    return SYSTEMS.find(tag)
 
 
 def system_spec(tag: str) -> SystemSpec:

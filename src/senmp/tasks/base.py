@@ -1,8 +1,8 @@
 """What every task (system) provides to the run loop.
 
 A task turns an ensemble ``(N, n, 6)`` into fitness. It never imports the search: the run loop
-connects the two. Each system is registered once, as a ``SystemSpec`` in
-:mod:`senmp.config.systems`, which names its task. All randomness a task needs arrives through
+connects the two. Each system is one ``SystemSpec`` in its task package, which names its task,
+registered in ``senmp.config.systems.SYSTEMS``. All randomness a task needs arrives through
 :meth:`Task.draw`, from a generator that the run derives from the seed and the generation, so
 that evaluation is the same in one process or many.
 """
@@ -135,11 +135,11 @@ HOOKS = ("prepare", "draw", "evaluate", "solution_index", "milestones", "metrics
 def make_task(config: Config, spec: NetworkSpec | None = None) -> Task:
     """The task of ``config``'s system element, as its :class:`~senmp.config.systems.SystemSpec`
     makes it; a third-party system's task is :func:`guarded`."""
-    from senmp.config.systems import BUILTIN_SYSTEMS, spec_of
+    from senmp.config.systems import SYSTEMS, spec_of
 
     system = spec_of(config)
     spec = spec or NetworkSpec.from_config(config.network)
-    if system.tag in BUILTIN_SYSTEMS:
+    if SYSTEMS.is_builtin(system.tag):
         return system.make_task(config, spec)
     who = f"<{system.tag}>"
     task = _called(who, "making its task", system.make_task, config, spec)
