@@ -51,8 +51,8 @@ from senmp.bench.peer import (
 )
 from senmp.config import Config, load_config
 from senmp.config.schema import comma_items
-from senmp.config.types import GymnasiumSystemConfig
 from senmp.errors import SenmpError
+from senmp.tasks.gymnasium.spec import GymnasiumSystemConfig
 
 EXAMPLES = {"CartPole-v1": "cartpole.xml", "Acrobot-v1": "acrobot.xml",
             "MountainCarContinuous-v0": "mountain-car-continuous.xml",
