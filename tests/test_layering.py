@@ -91,8 +91,10 @@ KNOWN_VIOLATIONS: dict[tuple[str, str], str] = {
         "analysis ↔ viz cycle: figures through the registry",
     ("senmp.analysis.study", "senmp.viz.chapter8"):
         "analysis ↔ viz cycle: figures through the registry (no study._write branches)",
-    ("senmp.viz.analysis_report", "senmp.analysis.plasticity"):
-        "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
+    ("senmp.analysis.builtin", "senmp.viz.chapter8"):
+        "analysis ↔ viz cycle: the registered analyses' figures looked up by the cli layer",
+    ("senmp.viz.analysis_report", "senmp.analysis.base"):
+        "analysis ↔ viz cycle: the report told the analysis by the cli layer",
     ("senmp.viz.chapter8", "senmp.analysis.chapter8"):
         "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
     ("senmp.viz.chapter8", "senmp.analysis.clusters"):
@@ -102,8 +104,6 @@ KNOWN_VIOLATIONS: dict[tuple[str, str], str] = {
     ("senmp.viz.chapter8", "senmp.analysis.symmetry"):
         "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
     ("senmp.viz.chapter8", "senmp.analysis.tables"):
-        "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
-    ("senmp.viz.cli", "senmp.analysis.study"):
         "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
     ("senmp.viz.distribution", "senmp.analysis.clusters"):
         "analysis ↔ viz cycle: analyses registered, their tables and figures with them",

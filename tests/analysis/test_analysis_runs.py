@@ -242,5 +242,7 @@ def test_the_default_design_is_the_thesiss() -> None:
     eight = design("sigma")
     assert sorted(c.config.senmp.offsetsigma for c in eight.cases if c.system == "dpv") == [
         2 * s for s in sorted(tt.TABLE8)]
-    with pytest.raises(SenmpError, match="plasticity_design"):
-        design("plasticity")  # a design of its own: senmp.analysis.adaptation
+    plasticity = design("plasticity")  # the registered builder: a design of its own
+    assert plasticity.experiments == list(range(1, 24)) and len(plasticity.sources) == 3
+    with pytest.raises(SenmpError, match="unknown analysis 'table12'"):
+        design("table12")

@@ -247,15 +247,17 @@ def test_a_damaged_table_is_one_line_naming_it(analysis_dir, capsys, damage) -> 
 
 
 def test_the_report_knows_the_table_of_every_analysis() -> None:
+    """The table each registered analysis names is the one its design writes."""
     from senmp.analysis.adaptation import PlasticityDesign
-    from senmp.analysis.chapter8 import ANALYSES, Options, design
-    from senmp.viz.analysis_report import TABLES
+    from senmp.analysis.base import ANALYSES
+    from senmp.analysis.chapter8 import Options, design
 
-    assert set(TABLES) == set(ANALYSES)
-    for name in ANALYSES:
+    assert set(ANALYSES.local_names()) >= {"population", "radius", "normalisation", "sigma",
+                                           "symmetry", "plasticity"}
+    for name in ANALYSES.local_names():
         if name != "plasticity":
-            assert design(name, Options(runs=1, epochs=1)).table == TABLES[name]
-    assert PlasticityDesign.table == TABLES["plasticity"]
+            assert design(name, Options(runs=1, epochs=1)).table == ANALYSES.get(name).table
+    assert PlasticityDesign.table == ANALYSES.get("plasticity").table
 
 
 def test_a_report_html_link_out_of_the_directory_is_replaced_not_followed(

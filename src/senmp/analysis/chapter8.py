@@ -11,7 +11,7 @@ solution (thesis protocol: ``time`` steps) within the generations.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,13 +19,13 @@ from typing import Any
 import numpy as np
 
 from senmp.analysis import thesis_tables as tt
-from senmp.analysis.runner import Case
+from senmp.analysis.runner import Case, case_directory
 from senmp.config import Config, config_to_xml, load_config, loads_config
 from senmp.errors import ConfigError, SenmpError
+from senmp.run.records import RunRecord, load_run
 from senmp.run.sweep import MAX_SEEDS
 
 THESIS_EPOCHS = 1000
-ANALYSES = ("population", "radius", "normalisation", "sigma", "symmetry", "plasticity")
 FILES = {"dpv": "dpv.xml", "dpnv": "dpnv.xml", "navigation": "navigation.xml",
          "navigation-real": "navigation-real.xml"}
 """The thesis files by system; Fig. 46's network (13 inputs, 4 outputs) is Table 1's
@@ -52,6 +52,9 @@ class Options:
     epochs: int | None = None
     configs: int | None = None
     examples: Path | None = None
+    experiments: str | None = None  # the plasticity study's own three
+    source_generations: int | None = None
+    adapt_generations: int | None = None
 
 
 @dataclass(frozen=True)
@@ -141,28 +144,56 @@ def _systems(options: Options, allowed: Sequence[str], name: str) -> list[str]:
 
 
 def design(name: str, options: Options | None = None) -> Design:
-    """The runs of analysis ``name`` under ``options``."""
-    options = options or Options()
-    if name == "plasticity":
-        raise SenmpError("the plasticity analysis is designed by "
-                         "senmp.analysis.adaptation.plasticity_design")
-    builders = {"population": _population, "radius": _radius, "normalisation": _normalisation,
-                "sigma": _sigma, "symmetry": _symmetry}
-    if name not in builders:
-        raise SenmpError(f"unknown analysis '{name}' (known: {', '.join(ANALYSES)})")
-    d = builders[name](options)
-    if not d.cases:
-        raise SenmpError(f"--values: the {name} analysis has no value to run")
-    labels = [case.label for case in d.cases]
-    twice = next((label for label in labels if labels.count(label) > 1), None)
-    if twice is not None:  # two values that are one row (0.3 and 0.30): one directory
-        raise SenmpError(f"--values: two values give the row {twice} (give each value once)")
-    for case in d.cases:  # every case a valid configuration before any run
-        try:
-            loads_config(config_to_xml(case.config), f"{FILES[case.system]} with {case.label}")
-        except ConfigError as exc:
-            raise SenmpError(f"{case.label}: {exc.message}") from None
-    return d
+    """The runs of analysis ``name`` under ``options`` (its design builder in the registry)."""
+    from senmp.analysis.base import ANALYSES
+
+    analysis = ANALYSES.find(name)
+    if analysis is None:
+        raise SenmpError(f"unknown analysis '{name}' (known: {', '.join(ANALYSES.names())})")
+    return analysis.design(options or Options())  # type: ignore[no-any-return]
+
+
+def checked(name: str, build: Callable[[Options], Design]) -> Callable[[Options], Design]:
+    """The design builder of a cases × seeds analysis: ``build`` and the checks every such
+    design passes (no plasticity flag, a value to run, one directory per row, each case a
+    valid configuration before any run)."""
+    def builder(options: Options) -> Design:
+        own = {"--experiments": options.experiments,
+               "--source-generations": options.source_generations,
+               "--adapt-generations": options.adapt_generations}
+        given = [k for k, v in own.items() if v is not None]
+        if given:
+            raise SenmpError(f"{given[0]}: only for the plasticity analysis")
+        d = build(options)
+        if not d.cases:
+            raise SenmpError(f"--values: the {name} analysis has no value to run")
+        labels = [case.label for case in d.cases]
+        twice = next((label for label in labels if labels.count(label) > 1), None)
+        if twice is not None:  # two values that are one row (0.3 and 0.30): one directory
+            raise SenmpError(f"--values: two values give the row {twice} (give each value once)")
+        for case in d.cases:  # every case a valid configuration before any run
+            try:
+                loads_config(config_to_xml(case.config),
+                             f"{FILES.get(case.system, case.system)} with {case.label}")
+            except ConfigError as exc:
+                raise SenmpError(f"{case.label}: {exc.message}") from None
+        return d
+    return builder
+
+
+def case_records(design: Design, base: Path, row: str, system: str) -> list[RunRecord]:
+    """The finished-or-not runs of one case that recorded at least one generation."""
+    case = design.cases_of(row).get(system)
+    if case is None:
+        return []
+    out = []
+    for seed in design.seeds:
+        d = case_directory(base, case) / f"seed-{seed}"
+        if d.is_dir():
+            record = load_run(d)
+            if len(record.fitness) and len(record.ensembles):
+                out.append(record)
+    return out
 
 
 def _runs(options: Options, thesis: int) -> list[int]:
@@ -193,7 +224,7 @@ def _single(name: str, table: str, options: Options, thesis_runs: int, system: s
                   [r for r, _, _ in rows], systems)
 
 
-def _population(options: Options) -> Design:
+def population(options: Options) -> Design:
     if options.configs is not None:
         raise SenmpError("--configs: the population analysis varies the population itself "
                          "(use --values)")
@@ -204,7 +235,7 @@ def _population(options: Options) -> Design:
                    vary_population=True)
 
 
-def _radius(options: Options) -> Design:
+def radius(options: Options) -> Design:
     texts = list(options.values) if options.values else [
         *(row_number(v) for v in tt.TABLE6_SOLVED), F2]
     rows: list[tuple[str, str, dict[str, Any]]] = []
@@ -231,7 +262,7 @@ def _two_systems(name: str, table: str, options: Options, thesis_runs: int,
                   [r for r, _, _ in rows], systems)
 
 
-def _normalisation(options: Options) -> Design:
+def normalisation(options: Options) -> Design:
     sets = ([parse_set(v) for v in options.values] if options.values else list(tt.TABLE7))
     rows = [(set_key(s), f"normalise={set_label(s)}",
              {"normalizephase": "phase" in s, "normalizefeedback": "feedback" in s,
@@ -239,7 +270,7 @@ def _normalisation(options: Options) -> Design:
     return _two_systems("normalisation", "Table 7", options, tt.TABLE7_RUNS, rows)
 
 
-def _sigma(options: Options) -> Design:
+def sigma(options: Options) -> Design:
     values = ([_number(v, "initial σ²", 0) for v in options.values] if options.values
               else list(tt.TABLE8))
     bad = [v for v in values if v <= 0]
@@ -250,7 +281,7 @@ def _sigma(options: Options) -> Design:
     return _two_systems("sigma", "Table 8", options, tt.TABLE8_RUNS, rows)
 
 
-def _symmetry(options: Options) -> Design:
+def symmetry(options: Options) -> Design:
     if options.values:
         raise SenmpError("--values: the symmetry analysis has no values (it draws generation 1 "
                          "and the last of each run)")

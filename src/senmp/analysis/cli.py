@@ -10,12 +10,14 @@ import sys
 from pathlib import Path
 
 from senmp._optional import require
-from senmp.analysis.chapter8 import ANALYSES
+from senmp.analysis.base import ANALYSES
 from senmp.arguments import at_least
 
-HELP = {"population": "Table 5", "radius": "Table 6, Figs. 45 and 47",
-        "normalisation": "Table 7, Figs. 48 and 49", "sigma": "Table 8",
-        "symmetry": "Fig. 46", "plasticity": "Tables 9-11"}
+
+def _help(name: str) -> str:
+    """``NAME: help`` of a built-in analysis; a plugin's name alone (building the parser
+    imports no plugin: ``senmp analysis NAME`` loads it, and names a broken one)."""
+    return f"{name}: {ANALYSES.get(name).help}" if ANALYSES.is_builtin(name) else name
 
 
 def _list(text: str) -> list[str]:
@@ -38,36 +40,16 @@ def _systems(text: str) -> list[str]:
 
 def cmd_analysis(args: argparse.Namespace) -> int:
     from senmp import interrupts
-    from senmp.analysis.chapter8 import Options, design
-    from senmp.errors import SenmpError
+    from senmp.analysis.chapter8 import Options
     from senmp.run.evaluators import default_workers, usable_workers
 
-    plasticity = args.name == "plasticity"
-    own = {"--experiments": args.experiments, "--source-generations": args.source_generations,
-           "--adapt-generations": args.adapt_generations}
-    if not plasticity:
-        given = [k for k, v in own.items() if v is not None]
-        if given:
-            raise SenmpError(f"{given[0]}: only for the plasticity analysis")
-        d = design(args.name, Options(runs=args.runs, seed0=args.seed0, values=args.values,
-                                      systems=args.systems, epochs=args.epochs,
-                                      configs=args.configs, examples=args.examples))
-        total = len(d.cases) * len(d.seeds)
-    else:
-        from senmp.analysis.adaptation import parse_experiments, plasticity_design
-
-        for flag, value in (("--runs", args.runs), ("--values", args.values),
-                            ("--systems", args.systems), ("--epochs", args.epochs)):
-            if value is not None:
-                raise SenmpError(f"{flag}: not for the plasticity analysis (it runs one source "
-                                 f"run per ensemble and one run per experiment: use "
-                                 f"--experiments, --source-generations, --adapt-generations)")
-        pd = plasticity_design(
-            parse_experiments(args.experiments) if args.experiments is not None else None,
-            source_generations=args.source_generations,
-            adapt_generations=args.adapt_generations, seed0=args.seed0,
-            configs=args.configs, examples=args.examples)
-        total = len(pd.sources) + len(pd.experiments)
+    analysis = ANALYSES.get(args.name)
+    d = analysis.design(Options(
+        runs=args.runs, seed0=args.seed0, values=args.values, systems=args.systems,
+        epochs=args.epochs, configs=args.configs, examples=args.examples,
+        experiments=args.experiments, source_generations=args.source_generations,
+        adapt_generations=args.adapt_generations))
+    total = analysis.runs(d)
     out = Path(args.out) if args.out else Path("analyses") / args.name
     workers = (usable_workers(args.workers, total, f"the analysis has {total} run"
                               f"{'s' if total != 1 else ''}",
@@ -76,15 +58,11 @@ def cmd_analysis(args: argparse.Namespace) -> int:
     for module, what in (("matplotlib", "the analysis figures"), ("PIL", "the analysis figures"),
                          *((("ray", "the Ray backend"),) if args.backend == "ray" else ())):
         require(module, what)
-    from senmp.analysis.study import run_analysis, run_plasticity_analysis
+    from senmp.analysis.study import run_analysis
 
+    write = analysis.writer or run_analysis
     try:
-        if plasticity:
-            result = run_plasticity_analysis(pd, out, workers=workers,
-                                             backend=args.backend, quiet=args.quiet)
-        else:
-            result = run_analysis(d, out, workers=workers,
-                                  backend=args.backend, quiet=args.quiet)
+        result = write(d, out, workers=workers, backend=args.backend, quiet=args.quiet)
     except KeyboardInterrupt as exc:  # every run directory stays resumable
         verb = "terminated" if isinstance(exc, interrupts.Terminated) else "interrupted"
         print(f"senmp: {verb} during the {args.name} analysis ({total} runs); continue it "
@@ -98,13 +76,14 @@ def cmd_analysis(args: argparse.Namespace) -> int:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    names = ANALYSES.names()
     p = sub.add_parser(
         "analysis", help="an analysis of thesis chapter 8 (Tables 5-11, Figs. 45-49)",
         description="Run an analysis of thesis chapter 8 and write its table beside the "
                     "thesis's (table.csv, table.md), its figures (PNG, SVG) and every run's "
                     "directory into --out. Rerunning into the same --out continues it. "
-                    + "; ".join(f"{k}: {v}" for k, v in HELP.items()) + ".")
-    p.add_argument("name", choices=ANALYSES, metavar="NAME", help=", ".join(ANALYSES))
+                    + "; ".join(_help(n) for n in names) + ".")
+    p.add_argument("name", choices=names, metavar="NAME", help=", ".join(names))
     p.add_argument("--runs", type=at_least(1),
                    help="runs per value (default: the thesis's, 10 or 20; symmetry 1)")
     p.add_argument("--seed0", type=at_least(0), default=1,

@@ -16,7 +16,7 @@ from typing import Any
 from senmp.analysis.adaptation import PlasticityDesign, PlasticityTables
 from senmp.analysis.chapter8 import Design
 from senmp.analysis.runner import RUNS, AnalysisProgress, run_cases
-from senmp.analysis.tables import Table, build_table, symmetry_table
+from senmp.analysis.tables import Table
 from senmp.errors import RunError
 from senmp.run.lock import LOCK_FILE
 from senmp.run.sweep import owned_directory
@@ -85,43 +85,18 @@ def run_analysis(design: Design, out: str | Path, *, workers: int = 1, backend: 
 
 def _write(design: Design, base: Path, rows: dict[str, list[dict[str, Any]]]
            ) -> AnalysisResult:
+    """The table and figures of the registered analysis ``design.name``, then the manifest."""
     from senmp._atomic import atomic_write_text
-    from senmp.viz import chapter8 as f
+    from senmp.analysis.base import ANALYSES
 
-    drawn: list[tuple[str, str, Any]] = []
-    if design.name == "symmetry":
-        runs = f.records(design, base, "navigation", "navigation")
-        fig, entries = f.symmetry_figure(runs)
-        last = {e["seed"]: e["generation"] for e in entries}
-        for e in entries:
-            e["thesis"] = ("approximately symmetric" if e["generation"] == last[e["seed"]]
-                           else "—")
-            e["runs"], e["seeds"] = len(design.seeds), ",".join(map(str, design.seeds))
-        table = symmetry_table(entries, design)
-        drawn.append(("fig46", "Fig. 46: neuron distribution of generation 1 and the last, "
-                               "with the mirror axis of the input and output clusters", fig))
-    else:
-        table = build_table(design, rows)
-        key, xlabel = {"population": ("N", "population size N"),
-                       "radius": ("ro", "radius offset ro"),
-                       "normalisation": ("normalized", "normalised parameters"),
-                       "sigma": ("sigma2", "initial σ²")}[design.name]
-        drawn.append((design.table.lower().replace(" ", ""),
-                      f"{design.table}: solved %, ours and the thesis's",
-                      f.solved_figure(design, table, key, xlabel)))
-        if design.name == "radius":
-            drawn += [("fig45", "Fig. 45: initial neuron distributions D1… for each ro",
-                       f.initial_distributions(design, base)),
-                      ("fig47", "Fig. 47: average fitness of F1 (ro = 0.3) and F2 (ro = 0, "
-                                "normalizationradius = 0.3)", f.fig47(design, base))]
-        if design.name == "normalisation":
-            drawn += [(f"fig{48 if s == 'dpv' else 49}",
-                       f"Fig. {48 if s == 'dpv' else 49}: average fitness per normalisation "
-                       f"set, {s.upper()}", f.fig48_49(design, base, s))
-                      for s in design.systems]
+    analysis = ANALYSES.get(design.name)
+    if analysis.build_table is None:
+        raise RunError(f"the {design.name} analysis has no table builder (it has a writer of "
+                       f"its own)")
+    table = analysis.build_table(design, base, rows)
     atomic_write_text(base / "table.csv", table.csv())
     atomic_write_text(base / "table.md", table.markdown())
-    written, kept = _save_figures(drawn, base)
+    written, kept = _save_figures(analysis.figures(design, base, table), base)
     atomic_write_text(base / MANIFEST, _manifest(design, kept, True))
     return AnalysisResult(base, table, rows, written)
 
@@ -139,11 +114,6 @@ def _save_figures(drawn: list[tuple[str, str, Any]], base: Path
             written += save_figure(fig, base, stem)
             kept.append((stem, caption))
     return written, kept
-
-
-def is_analysis(path: str | Path) -> bool:
-    """Whether ``path`` is an analysis directory (for ``senmp report``)."""
-    return (Path(path) / MANIFEST).is_file()
 
 
 def run_plasticity_analysis(design: PlasticityDesign, out: str | Path, *, workers: int = 1,

@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -246,3 +247,22 @@ def symmetry_by_generation(ensembles: np.ndarray, pairs: np.ndarray,
         raise SenmpError(f"generation {bad[0]} is outside the run's 1..{count}")
     return {g: ensemble_symmetry(np.asarray(ensembles[g - 1]), pairs)
             for g in dict.fromkeys(wanted)}
+
+
+def symmetry_entries(runs: Sequence[Any]) -> list[dict[str, Any]]:
+    """Fig. 46's figures of merit of each run (a :class:`~senmp.run.records.RunRecord`):
+    the mirror axis of generation 1 and of the last, one entry each."""
+    entries = []
+    for record in runs:
+        pairs = config_pairs(record.config, record.spec)
+        last = min(len(record.ensembles), len(record.fitness))
+        for gen in dict.fromkeys([1, last]):
+            pop = np.asarray(record.ensembles[gen - 1], dtype=np.float64)
+            axis = ensemble_symmetry(pop, pairs)
+            s = axis.summary()
+            entries.append({"seed": record.summary.get("seed", record.path.name),
+                            "generation": gen, "pairs": len(pairs),
+                            "angle_deg": s["angle_deg"], "mean_residual": axis.mean_residual,
+                            "relative_residual": s["relative_residual"],
+                            "axis_determined": axis.determined})
+    return entries

@@ -7,6 +7,7 @@ import html
 import json
 from pathlib import Path
 
+from senmp.analysis.base import ANALYSES
 from senmp.errors import RunError, SenmpError
 
 
@@ -42,9 +43,12 @@ def table_html(cells: list[list[str]]) -> str:
     return f"<table><tr>{head}</tr>{body}</table>"
 
 
-TABLES = {"population": "Table 5", "radius": "Table 6", "normalisation": "Table 7",
-          "sigma": "Table 8", "symmetry": "Fig. 46", "plasticity": "Tables 9-11"}
-"""The table each analysis writes, as its ``analysis.json`` names it."""
+MANIFEST = "analysis.json"
+
+
+def is_analysis(path: str | Path) -> bool:
+    """Whether ``path`` is an analysis directory (it holds an ``analysis.json``)."""
+    return (Path(path) / MANIFEST).is_file()
 
 _LISTS = {"seeds": int, "systems": str, "rows": str}
 _ENTRIES = {"cases": ("row", "system", "directory"), "figures": ("stem", "caption")}
@@ -89,12 +93,13 @@ def read_manifest(directory: Path) -> dict:
         raise RunError(f"{path}: not an analysis manifest (a JSON object), found "
                        f"{_kind(manifest)}")
     name = manifest.get("analysis")
-    if name not in TABLES:
+    analysis = ANALYSES.find(name) if isinstance(name, str) and name else None
+    if analysis is None:
         shown = repr(name[:40]) if isinstance(name, str) else _kind(name)
-        raise RunError(f"{path}: 'analysis' is {shown}, not one of {', '.join(TABLES)}")
-    if manifest.get("table") != TABLES[name]:
+        raise RunError(f"{path}: 'analysis' is {shown}, not one of {', '.join(ANALYSES.names())}")
+    if manifest.get("table") != analysis.table:
         raise RunError(f"{path}: 'table' is {json.dumps(manifest.get('table'))[:40]}, but "
-                       f"the {name} analysis writes {TABLES[name]}")
+                       f"the {name} analysis writes {analysis.table}")
     numbers = ["epochs"] + (["source_generations", "adapt_generations"]
                             if name == "plasticity" else [])
     for key in numbers:
@@ -168,15 +173,9 @@ def _check_kind(path: Path, manifest: dict,
                 sections: list[tuple[str, list[list[str]], list[str]]]) -> None:
     """The table is the one the manifest names, with a row for each of its values once the
     analysis has finished (a rerun with more values rewrites the table when it ends)."""
-    from senmp.analysis.plasticity import WINDOWS
-
     name, table = manifest["analysis"], manifest["table"]
     titles = [title for title, _, _ in sections]
-    if name == "plasticity":
-        wanted = [f"Table {w.table}" for w in WINDOWS.values()
-                  if w.generation <= manifest["adapt_generations"]]
-    else:
-        wanted = [table]
+    wanted = ANALYSES.get(name).expected_tables(manifest)
     found = [t for t in titles if any(t.startswith(f"{w}:") or t.startswith(f"{w} (")
                                       for w in wanted)]
     first = titles[0][:60] if titles and titles[0] else "no title"

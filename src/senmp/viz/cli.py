@@ -105,7 +105,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 def cmd_report(args: argparse.Namespace) -> int:
     needs_viz("the HTML report")
-    from senmp.analysis.study import is_analysis
+    from senmp.viz.analysis_report import is_analysis
     from senmp.viz.report import build_report
 
     if len(args.run_dirs) == 1 and is_analysis(args.run_dirs[0]):  # an analysis directory

@@ -1,0 +1,119 @@
+"""The analyses of thesis chapter 8, each one :class:`~senmp.analysis.base.Analysis`:
+Tables 5–8 (§8.1–8.4), Fig. 46 (§8.2) and the plasticity study (Tables 9–11, §8.5).
+
+Registered in :data:`senmp.analysis.base.ANALYSES` by name; their figures are drawn by
+:mod:`senmp.viz.chapter8`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from senmp.analysis import chapter8 as c8
+from senmp.analysis.base import Analysis, Figures
+from senmp.analysis.tables import Table, build_table, symmetry_table
+from senmp.errors import SenmpError
+
+Rows = dict[str, list[dict[str, Any]]]
+
+
+def _table(design: c8.Design, base: Path, rows: Rows) -> Table:
+    return build_table(design, rows)
+
+
+def _solved(key: str, xlabel: str) -> Any:
+    """The figure of every table: solved %, ours beside the thesis's."""
+    def figures(design: c8.Design, base: Path, table: Table) -> Figures:
+        from senmp.viz import chapter8 as f
+
+        return [(design.table.lower().replace(" ", ""),
+                 f"{design.table}: solved %, ours and the thesis's",
+                 f.solved_figure(design, table, key, xlabel))]
+    return figures
+
+
+def _radius_figures(design: c8.Design, base: Path, table: Table) -> Figures:
+    from senmp.viz import chapter8 as f
+
+    return [*_solved("ro", "radius offset ro")(design, base, table),
+            ("fig45", "Fig. 45: initial neuron distributions D1… for each ro",
+             f.initial_distributions(design, base)),
+            ("fig47", "Fig. 47: average fitness of F1 (ro = 0.3) and F2 (ro = 0, "
+                      "normalizationradius = 0.3)", f.fig47(design, base))]
+
+
+def _normalisation_figures(design: c8.Design, base: Path, table: Table) -> Figures:
+    from senmp.viz import chapter8 as f
+
+    return [*_solved("normalized", "normalised parameters")(design, base, table),
+            *((f"fig{48 if s == 'dpv' else 49}",
+               f"Fig. {48 if s == 'dpv' else 49}: average fitness per normalisation "
+               f"set, {s.upper()}", f.fig48_49(design, base, s)) for s in design.systems)]
+
+
+def _symmetry_table(design: c8.Design, base: Path, rows: Rows) -> Table:
+    from senmp.analysis.symmetry import symmetry_entries
+
+    entries = symmetry_entries(c8.case_records(design, base, "navigation", "navigation"))
+    last = {e["seed"]: e["generation"] for e in entries}
+    for e in entries:
+        e["thesis"] = ("approximately symmetric" if e["generation"] == last[e["seed"]]
+                       else "—")
+        e["runs"], e["seeds"] = len(design.seeds), ",".join(map(str, design.seeds))
+    return symmetry_table(entries, design)
+
+
+def _symmetry_figures(design: c8.Design, base: Path, table: Table) -> Figures:
+    from senmp.viz import chapter8 as f
+
+    fig, _ = f.symmetry_figure(c8.case_records(design, base, "navigation", "navigation"))
+    return [("fig46", "Fig. 46: neuron distribution of generation 1 and the last, with the "
+                      "mirror axis of the input and output clusters", fig)]
+
+
+def _plasticity_design(options: c8.Options) -> Any:
+    from senmp.analysis.adaptation import parse_experiments, plasticity_design
+
+    for flag, value in (("--runs", options.runs), ("--values", options.values),
+                        ("--systems", options.systems), ("--epochs", options.epochs)):
+        if value is not None:
+            raise SenmpError(f"{flag}: not for the plasticity analysis (it runs one source "
+                             f"run per ensemble and one run per experiment: use "
+                             f"--experiments, --source-generations, --adapt-generations)")
+    return plasticity_design(
+        parse_experiments(options.experiments) if options.experiments is not None else None,
+        source_generations=options.source_generations,
+        adapt_generations=options.adapt_generations, seed0=options.seed0,
+        configs=options.configs, examples=options.examples)
+
+
+def _plasticity_writer(design: Any, out: Path, **kwargs: Any) -> Any:
+    from senmp.analysis.study import run_plasticity_analysis
+
+    return run_plasticity_analysis(design, out, **kwargs)
+
+
+def _plasticity_tables(manifest: dict[str, Any]) -> list[str]:
+    """Tables 9–11 whose weight-change window the experiments' generations reach."""
+    from senmp.analysis.plasticity import WINDOWS
+
+    return [f"Table {w.table}" for w in WINDOWS.values()
+            if w.generation <= manifest["adapt_generations"]]
+
+
+POPULATION = Analysis("population", "Table 5", "Table 5", c8.checked("population", c8.population),
+                      _table, _solved("N", "population size N"))
+RADIUS = Analysis("radius", "Table 6, Figs. 45 and 47", "Table 6",
+                  c8.checked("radius", c8.radius), _table, _radius_figures)
+NORMALISATION = Analysis("normalisation", "Table 7, Figs. 48 and 49", "Table 7",
+                         c8.checked("normalisation", c8.normalisation), _table,
+                         _normalisation_figures)
+SIGMA = Analysis("sigma", "Table 8", "Table 8", c8.checked("sigma", c8.sigma), _table,
+                 _solved("sigma2", "initial σ²"))
+SYMMETRY = Analysis("symmetry", "Fig. 46", "Fig. 46", c8.checked("symmetry", c8.symmetry),
+                    _symmetry_table, _symmetry_figures)
+PLASTICITY = Analysis("plasticity", "Tables 9-11", "Tables 9-11", _plasticity_design,
+                      writer=_plasticity_writer,
+                      runs=lambda d: len(d.sources) + len(d.experiments),
+                      report_tables=_plasticity_tables)
