@@ -107,8 +107,6 @@ KNOWN_VIOLATIONS: dict[tuple[str, str], str] = {
         "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
     ("senmp.viz.distribution", "senmp.analysis.clusters"):
         "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
-    ("senmp.analysis.chapter8", "senmp.bench.double_pole"):
-        "analysis → bench: bench peers and their examples registered",
 }
 
 

@@ -7,7 +7,13 @@ from pathlib import Path, PurePath
 
 from senmp.errors import RunError
 
-__all__ = ["inside"]
+__all__ = ["default_examples", "inside"]
+
+
+def default_examples() -> Path:
+    """``examples/thesis`` of the source tree, else of the working directory."""
+    here = Path(__file__).resolve().parents[2] / "examples" / "thesis"
+    return here if here.is_dir() else Path("examples") / "thesis"
 
 
 def inside(base: str | Path, relative: str, what: str) -> Path:

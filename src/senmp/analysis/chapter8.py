@@ -82,7 +82,7 @@ def examples_dir(given: Path | None) -> Path:
     working directory."""
     if given is not None:
         return given
-    from senmp.bench.double_pole import default_examples
+    from senmp._paths import default_examples
 
     return default_examples()
 

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from senmp._atomic import atomic_write_text
+from senmp._paths import default_examples
 from senmp.arguments import between
 from senmp.config import Config, load_config
 from senmp.errors import SenmpError
@@ -141,12 +142,6 @@ def add_output_arguments(parser: Any, default: Path, per: str) -> None:
                         help=f"results directory; one subdirectory per {per}")
     parser.add_argument("--no-save", action="store_true", help="print only, write no files")
     parser.add_argument("--quiet", action="store_true", help="no line per run")
-
-
-def default_examples() -> Path:
-    """``examples/thesis`` of the source tree, else of the working directory."""
-    here = Path(__file__).resolve().parents[3] / "examples" / "thesis"
-    return here if here.is_dir() else Path("examples") / "thesis"
 
 
 @dataclass
