@@ -97,15 +97,11 @@ KNOWN_VIOLATIONS: dict[tuple[str, str], str] = {
         "analysis ↔ viz cycle: the report told the analysis by the cli layer",
     ("senmp.viz.chapter8", "senmp.analysis.chapter8"):
         "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
-    ("senmp.viz.chapter8", "senmp.analysis.clusters"):
-        "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
     ("senmp.viz.chapter8", "senmp.analysis.runner"):
         "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
     ("senmp.viz.chapter8", "senmp.analysis.symmetry"):
         "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
     ("senmp.viz.chapter8", "senmp.analysis.tables"):
-        "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
-    ("senmp.viz.distribution", "senmp.analysis.clusters"):
         "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
 }
 

@@ -11,8 +11,8 @@ from matplotlib.collections import LineCollection, PatchCollection
 from matplotlib.colors import to_rgb
 from viz_checks import assert_sensible_image, assert_valid_svg
 
-from senmp.analysis.clusters import cluster_stats
 from senmp.errors import SenmpError
+from senmp.model.clusters import cluster_stats
 from senmp.model.genome import FEEDBACK, PHASE, SIGMA, X, Y
 from senmp.model.network import KIND_BIAS, KIND_HIDDEN, KIND_INPUT, KIND_OUTPUT
 from senmp.viz._mpl import new_figure, png_bytes, save_figure

@@ -21,7 +21,7 @@ def run_python(code: str) -> subprocess.CompletedProcess:
 def test_core_and_cli_do_not_import_matplotlib() -> None:
     done = run_python("""
         import sys
-        import senmp, senmp.run, senmp.tasks, senmp.analysis.clusters
+        import senmp, senmp.run, senmp.tasks, senmp.model.clusters
         from senmp.cli import build_parser
         build_parser().parse_args(["plot", "somewhere", "--generations", "1,5"])
         print(sorted(m for m in ("matplotlib", "PIL", "imageio") if m in sys.modules))

@@ -11,10 +11,10 @@ from matplotlib.collections import LineCollection
 from PIL import Image
 from viz_checks import assert_sensible_image, assert_valid_svg, image_pixels, load_in_chromium
 
-from senmp.analysis.clusters import centre_of_gravity
 from senmp.cli import main
 from senmp.config import load_config
 from senmp.errors import SenmpError
+from senmp.model.clusters import centre_of_gravity
 from senmp.model.genome import diameters
 from senmp.run import Run, load_run
 from senmp.viz import runs as vr

@@ -1,6 +1,5 @@
 """Statistics computed from ensembles and run directories (pure NumPy, no plotting).
 
-- :mod:`senmp.analysis.clusters` — per-cluster statistics behind the neuron-distribution figures;
 - :mod:`senmp.analysis.plasticity` — the synaptic-plasticity study of §8.5 (eq. 8.1,
   Tables 9–11);
 - :mod:`senmp.analysis.symmetry` — the mirror axis of a navigation ensemble (§8.2, Fig. 46);

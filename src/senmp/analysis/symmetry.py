@@ -37,9 +37,9 @@ from typing import Any
 
 import numpy as np
 
-from senmp.analysis.clusters import centre_of_gravity
 from senmp.config.types import Config, RobotServerConfig
 from senmp.errors import SenmpError
+from senmp.model.clusters import centre_of_gravity
 from senmp.model.network import NetworkSpec
 
 _DETERMINED = 1e-12  # |S| below this fraction of the points' spread: the direction is arbitrary

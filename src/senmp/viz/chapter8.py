@@ -144,8 +144,8 @@ def symmetry_figure(runs: Sequence[RunRecord]) -> tuple[Figure, list[dict]]:
     """Fig. 46: each run's distribution in generation 1 and the last with the least-squares
     mirror axis of its input and output cluster means; returns the figure and, per panel, the
     axis's figures of merit."""
-    from senmp.analysis.clusters import centre_of_gravity
     from senmp.analysis.symmetry import axis_segment, config_pairs, ensemble_symmetry
+    from senmp.model.clusters import centre_of_gravity
 
     fig = new_figure(2 * 3.6 + 0.6, 3.6 * len(runs) + 0.9)
     axes = fig.subplots(len(runs), 2, squeeze=False)

@@ -18,8 +18,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 from matplotlib.ticker import MaxNLocator
 
-from senmp.analysis.clusters import ClusterStats, cluster_stats
 from senmp.errors import SenmpError
+from senmp.model.clusters import ClusterStats, cluster_stats
 from senmp.model.genome import X, Y
 from senmp.viz._mpl import Figure, new_figure
 from senmp.viz.style import (

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from senmp.analysis.clusters import (
+from senmp.errors import SenmpError
+from senmp.model.clusters import (
     centre_of_gravity,
     circular_mean_phase,
     cluster_stats,
@@ -18,7 +19,6 @@ from senmp.analysis.clusters import (
     sigma_of,
     spatial_spread,
 )
-from senmp.errors import SenmpError
 from senmp.model.genome import FEEDBACK, PHASE, SIGMA, TAU, X, Y
 
 
