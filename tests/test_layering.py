@@ -46,8 +46,10 @@ LAYERS: Layers = (
     # progress display (a run hook) and the options made from attribute tables
     ("run", ("senmp.run", "senmp.progress", "senmp.arguments"), False),
     ("analysis, viz, bench", ("senmp.analysis", "senmp.viz", "senmp.bench"), True),
-    # the command and the library's front: `senmp` (the package's __init__) and `senmp.api`
-    ("cli", ("senmp.cli", "senmp.__main__", "senmp.api", "senmp"), False),
+    # the command and the library's front: `senmp` (the package's __init__) and `senmp.api`;
+    # `senmp.commands` joins what the independent layer below keeps apart (the registered
+    # analyses with their figures: `senmp analysis`, the report of an analysis directory)
+    ("cli", ("senmp.cli", "senmp.__main__", "senmp.api", "senmp", "senmp.commands"), False),
 )
 
 # Edges the layers allow that the target still rules out: (importer prefix, imported prefix).
@@ -87,22 +89,6 @@ KNOWN_VIOLATIONS: dict[tuple[str, str], str] = {
         "config.systems names viz functions by string: figures through the registry",
     ("senmp.analysis.adaptation", "senmp.viz.navigation"):
         "analysis ↔ viz cycle: figures through the registry",
-    ("senmp.analysis.study", "senmp.viz._mpl"):
-        "analysis ↔ viz cycle: figures through the registry",
-    ("senmp.analysis.study", "senmp.viz.chapter8"):
-        "analysis ↔ viz cycle: figures through the registry (no study._write branches)",
-    ("senmp.analysis.builtin", "senmp.viz.chapter8"):
-        "analysis ↔ viz cycle: the registered analyses' figures looked up by the cli layer",
-    ("senmp.viz.analysis_report", "senmp.analysis.base"):
-        "analysis ↔ viz cycle: the report told the analysis by the cli layer",
-    ("senmp.viz.chapter8", "senmp.analysis.chapter8"):
-        "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
-    ("senmp.viz.chapter8", "senmp.analysis.runner"):
-        "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
-    ("senmp.viz.chapter8", "senmp.analysis.symmetry"):
-        "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
-    ("senmp.viz.chapter8", "senmp.analysis.tables"):
-        "analysis ↔ viz cycle: analyses registered, their tables and figures with them",
 }
 
 

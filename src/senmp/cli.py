@@ -37,7 +37,7 @@ EXTENSIONS = (
     "senmp.tasks.navigation.cli",
     "senmp.bench.cli",
     "senmp.viz.cli",
-    "senmp.analysis.cli",
+    "senmp.commands.analysis",
 )
 DEBUG_ENV = "SENMP_DEBUG"
 EXIT_CODES = f"""\

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from senmp.analysis.chapter8 import Options, design
-from senmp.analysis.study import run_analysis
+from senmp.commands.analysis import run_analysis
 
 ray = pytest.importorskip("ray")
 

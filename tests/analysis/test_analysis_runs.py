@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 from senmp.analysis import thesis_tables as tt
+from senmp.analysis.base import ANALYSES
 from senmp.analysis.chapter8 import Options, case_result, design
 from senmp.analysis.runner import case_directory, plan
-from senmp.analysis.study import run_analysis
 from senmp.cli import main
+from senmp.commands.analysis import run_analysis
 from senmp.errors import RunError, SenmpError
 from senmp.run import Hook
 from senmp.run.records import load_run
@@ -37,7 +38,7 @@ def _reported(directory: Path) -> None:
     from senmp.viz.analysis_report import render_analysis
 
     figures = json.loads((directory / "analysis.json").read_text())["figures"]
-    assert render_analysis(directory).count("<img") == len(figures) > 0
+    assert render_analysis(directory, ANALYSES).count("<img") == len(figures) > 0
 
 
 def _summaries(directory: Path, label: str) -> list[dict]:

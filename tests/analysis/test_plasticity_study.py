@@ -17,6 +17,7 @@ import pytest
 
 from senmp.analysis import adaptation as ad
 from senmp.analysis import plasticity as pl
+from senmp.analysis.base import ANALYSES
 from senmp.analysis.thesis_tables import TABLE9, TABLE11, TABLE11_MEAN, PlasticityRow
 from senmp.cli import main
 from senmp.config import load_config
@@ -158,7 +159,7 @@ def test_other_generations_into_the_same_directory_are_refused(study: Path, tmp_
 def test_the_report_renders_every_table(study: Path, tmp_path) -> None:
     from senmp.viz.analysis_report import render_analysis
 
-    page = render_analysis(study)
+    page = render_analysis(study, ANALYSES)
     assert "Table 11: ΔW over generations 2–10" in page and "The runs" in page
     assert "2 adaptation experiments" in page and page.count("<img") == 2
 

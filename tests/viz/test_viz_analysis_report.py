@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from viz_checks import assert_sensible_image, load_in_chromium
 
+from senmp.analysis.base import ANALYSES
 from senmp.analysis.tables import Column, Table
 from senmp.cli import main
 from senmp.viz._mpl import new_figure, png_bytes
@@ -88,7 +89,7 @@ def test_an_analysis_without_its_table_is_one_line(analysis_dir, capsys) -> None
 def test_analysis_page_renders_in_chromium(chromium, analysis_dir) -> None:
     from senmp.viz.analysis_report import build_analysis_report
 
-    path = build_analysis_report(analysis_dir)
+    path = build_analysis_report(analysis_dir, analyses=ANALYSES)
     load = load_in_chromium(chromium, path)
     assert load.console_errors == [] and load.page_errors == []
     assert load.outside_requests == []

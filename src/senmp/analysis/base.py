@@ -72,11 +72,11 @@ def _analysis(name: str, obj: Any) -> Analysis:
 
 ANALYSES: Registry[Analysis] = Registry(
     "analysis", ENTRY_POINT_GROUP, {
-        "population": "senmp.analysis.builtin:POPULATION",
-        "radius": "senmp.analysis.builtin:RADIUS",
-        "normalisation": "senmp.analysis.builtin:NORMALISATION",
-        "sigma": "senmp.analysis.builtin:SIGMA",
-        "symmetry": "senmp.analysis.builtin:SYMMETRY",
-        "plasticity": "senmp.analysis.builtin:PLASTICITY",
+        "population": "senmp.commands.analyses:POPULATION",
+        "radius": "senmp.commands.analyses:RADIUS",
+        "normalisation": "senmp.commands.analyses:NORMALISATION",
+        "sigma": "senmp.commands.analyses:SIGMA",
+        "symmetry": "senmp.commands.analyses:SYMMETRY",
+        "plasticity": "senmp.commands.analyses:PLASTICITY",
     }, check=_analysis)
 """The analyses by name: ``senmp analysis`` and ``senmp report`` read only this registry."""

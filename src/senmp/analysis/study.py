@@ -9,6 +9,7 @@ again continues it: finished runs are reused, interrupted ones resumed
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -62,9 +63,19 @@ def _manifest(design: Design, figures: list[tuple[str, str]], finished: bool) ->
     }, indent=2, ensure_ascii=False) + "\n"
 
 
+Saved = list[tuple[str, str, list[Path]]]
+"""Figures drawn and saved: (stem, caption, the files written; none when nothing was drawn)."""
+
+Drawer = Callable[[Any, Path, Any], Saved]
+"""What draws and saves an analysis's figures from its design, directory and table (the
+command layer's: this package draws nothing)."""
+
+
 def run_analysis(design: Design, out: str | Path, *, workers: int = 1, backend: str = "local",
-                 quiet: bool = False, rich: bool | None = None) -> AnalysisResult:
-    """Run (or continue) ``design`` in ``out`` and write its table and figures."""
+                 quiet: bool = False, rich: bool | None = None,
+                 figures: Drawer | None = None) -> AnalysisResult:
+    """Run (or continue) ``design`` in ``out`` and write its table and, with ``figures``, its
+    figures."""
     from senmp._atomic import atomic_write_text
 
     base = Path(out)
@@ -79,12 +90,12 @@ def run_analysis(design: Design, out: str | Path, *, workers: int = 1, backend: 
         finally:
             if progress is not None:
                 progress.stop()
-        result = _write(design, base, rows)
+        result = _write(design, base, rows, figures)
     return result
 
 
-def _write(design: Design, base: Path, rows: dict[str, list[dict[str, Any]]]
-           ) -> AnalysisResult:
+def _write(design: Design, base: Path, rows: dict[str, list[dict[str, Any]]],
+           figures: Drawer | None) -> AnalysisResult:
     """The table and figures of the registered analysis ``design.name``, then the manifest."""
     from senmp._atomic import atomic_write_text
     from senmp.analysis.base import ANALYSES
@@ -96,36 +107,30 @@ def _write(design: Design, base: Path, rows: dict[str, list[dict[str, Any]]]
     table = analysis.build_table(design, base, rows)
     atomic_write_text(base / "table.csv", table.csv())
     atomic_write_text(base / "table.md", table.markdown())
-    written, kept = _save_figures(analysis.figures(design, base, table), base)
+    written, kept = _kept(figures(design, base, table) if figures else [])
     atomic_write_text(base / MANIFEST, _manifest(design, kept, True))
     return AnalysisResult(base, table, rows, written)
 
 
-def _save_figures(drawn: list[tuple[str, str, Any]], base: Path
-                  ) -> tuple[list[Path], list[tuple[str, str]]]:
-    """Save each drawn figure (``None``: nothing to draw) as PNG and SVG into ``base``; the
-    files written and the (stem, caption) of each figure kept, for the manifest."""
-    from senmp.viz._mpl import save_figure
-
+def _kept(saved: Saved) -> tuple[list[Path], list[tuple[str, str]]]:
+    """The files written and the (stem, caption) of each figure kept, for the manifest."""
     written: list[Path] = []
     kept = []
-    for stem, caption, fig in drawn:
-        if fig is not None:
-            written += save_figure(fig, base, stem)
+    for stem, caption, paths in saved:
+        if paths:
+            written += paths
             kept.append((stem, caption))
     return written, kept
 
 
 def run_plasticity_analysis(design: PlasticityDesign, out: str | Path, *, workers: int = 1,
                             backend: str = "local", quiet: bool = False,
-                            rich: bool | None = None) -> AnalysisResult:
+                            rich: bool | None = None,
+                            figures: Drawer | None = None) -> AnalysisResult:
     """Run (or continue) the plasticity study (:mod:`senmp.analysis.adaptation`) in ``out``:
     the source runs, the experiments, the recordings, Tables 9–11 and the figures."""
     from senmp._atomic import atomic_write_text
     from senmp.analysis import adaptation as ad
-    from senmp.analysis.thesis_tables import PLASTICITY_TABLES
-    from senmp.run.records import load_run
-    from senmp.viz import chapter8 as f
 
     base = Path(out)
     with owned_directory(base):
@@ -147,23 +152,6 @@ def run_plasticity_analysis(design: PlasticityDesign, out: str | Path, *, worker
                                      tuple(experiments))
         atomic_write_text(base / "table.md", result.text)
         atomic_write_text(base / "table.csv", result.csv_text)
-        sources = {k: load_run(ad.source_dir(base, design, k)) for k in design.sources}
-        order = list(sources)
-        drawn = [
-            ("fig-adaptation", "Mean fitness of the source ensembles in corridor-turns "
-                               "(Fig. 32) and of each experiment in its new world",
-             f.adaptation_fitness(
-                 [(f"source {k} ({ad.SOURCE_FILES[k]})", r) for k, r in sources.items()],
-                 [(str(e), order.index(ad.source_of(e)),
-                   load_run(ad.experiment_dir(base, design, e))) for e in design.experiments])),
-            ("fig-plasticity", "pp and nn of every experiment, ours (o) and the thesis's (x), "
-                               "with our mean and the Hebbian boundary 0.5",
-             f.plasticity_figure(
-                 design.experiments,
-                 {t: [(x.rows[t].pp, x.rows[t].nn) for x in experiments] for t in tables},
-                 {t: [(PLASTICITY_TABLES[t][0][e - 1].pp, PLASTICITY_TABLES[t][0][e - 1].nn)
-                      for e in design.experiments] for t in tables})),
-        ]
-        written, kept = _save_figures(drawn, base)
+        written, kept = _kept(figures(design, base, result) if figures else [])
         atomic_write_text(base / MANIFEST, ad.manifest(design, kept, True))
     return AnalysisResult(base, result, rows, written)

@@ -1,13 +1,19 @@
 """``senmp report DIR`` for an analysis directory: its table and figures on one self-contained
-page, in the style of the run report (``senmp.viz.report``)."""
+page, in the style of the run report (``senmp.viz.report``).
+
+What each analysis writes comes from the caller's registry of analyses (``analyses``: anything
+with ``find(name)`` and ``names()``, whose entries have ``table`` and
+``expected_tables(manifest)``; ``senmp.analysis.base.ANALYSES`` for the command), so this
+module imports no analysis.
+"""
 
 from __future__ import annotations
 
 import html
 import json
 from pathlib import Path
+from typing import Any
 
-from senmp.analysis.base import ANALYSES
 from senmp.errors import RunError, SenmpError
 
 
@@ -66,7 +72,7 @@ def _whole(value: object) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
 
 
-def read_manifest(directory: Path) -> dict:
+def read_manifest(directory: Path, analyses: Any) -> dict:
     """``DIR/analysis.json`` checked as ``senmp analysis`` writes it: a one-line
     :class:`RunError` naming the file and the first field that is wrong, and every path in it
     (``cases[].directory``, ``figures[].stem``) inside ``DIR``."""
@@ -93,10 +99,11 @@ def read_manifest(directory: Path) -> dict:
         raise RunError(f"{path}: not an analysis manifest (a JSON object), found "
                        f"{_kind(manifest)}")
     name = manifest.get("analysis")
-    analysis = ANALYSES.find(name) if isinstance(name, str) and name else None
+    analysis = analyses.find(name) if isinstance(name, str) and name else None
     if analysis is None:
         shown = repr(name[:40]) if isinstance(name, str) else _kind(name)
-        raise RunError(f"{path}: 'analysis' is {shown}, not one of {', '.join(ANALYSES.names())}")
+        raise RunError(f"{path}: 'analysis' is {shown}, not one of "
+                       f"{', '.join(analyses.names())}")
     if manifest.get("table") != analysis.table:
         raise RunError(f"{path}: 'table' is {json.dumps(manifest.get('table'))[:40]}, but "
                        f"the {name} analysis writes {analysis.table}")
@@ -131,7 +138,7 @@ def read_manifest(directory: Path) -> dict:
     return manifest
 
 
-def read_table(directory: Path, manifest: dict
+def read_table(directory: Path, manifest: dict, analyses: Any
                ) -> list[tuple[str, list[list[str]], list[str]]]:
     """The sections of ``DIR/table.md``, checked to be whole (every row complete, the file's
     last line ended, as many rows as the manifest has values) and the table the manifest
@@ -165,17 +172,17 @@ def read_table(directory: Path, manifest: dict
                            f"{width}")
         width = width or cells
     sections = markdown_sections(text)
-    _check_kind(path, manifest, sections)
+    _check_kind(path, manifest, sections, analyses)
     return sections
 
 
 def _check_kind(path: Path, manifest: dict,
-                sections: list[tuple[str, list[list[str]], list[str]]]) -> None:
+                sections: list[tuple[str, list[list[str]], list[str]]], analyses: Any) -> None:
     """The table is the one the manifest names, with a row for each of its values once the
     analysis has finished (a rerun with more values rewrites the table when it ends)."""
     name, table = manifest["analysis"], manifest["table"]
     titles = [title for title, _, _ in sections]
-    wanted = ANALYSES.get(name).expected_tables(manifest)
+    wanted = analyses.get(name).expected_tables(manifest)
     found = [t for t in titles if any(t.startswith(f"{w}:") or t.startswith(f"{w} (")
                                       for w in wanted)]
     first = titles[0][:60] if titles and titles[0] else "no title"
@@ -230,13 +237,13 @@ def _images(directory: Path, manifest: dict) -> list:
     return images
 
 
-def render_analysis(directory: Path) -> str:
+def render_analysis(directory: Path, analyses: Any) -> str:
     """The page of analysis ``directory`` as one string (every image embedded); a damaged
     directory is a one-line :class:`RunError` naming the file."""
     from senmp.viz.report import CSP, STYLE, _figures
 
-    manifest = read_manifest(directory)
-    sections = read_table(directory, manifest)
+    manifest = read_manifest(directory, analyses)
+    sections = read_table(directory, manifest, analyses)
     images = _images(directory, manifest)
     name = f"senmp analysis {manifest['analysis']}"
     runs = "".join(f"<li><code>{html.escape(c['directory'])}</code> ({html.escape(c['system'])}"
@@ -271,9 +278,10 @@ def _subtitle(manifest: dict) -> str:
             f"{manifest['epochs']:,} generations")
 
 
-def build_analysis_report(directory: str | Path, out: str | Path | None = None) -> Path:
+def build_analysis_report(directory: str | Path, out: str | Path | None = None, *,
+                          analyses: Any) -> Path:
     """Write the page to ``out`` (default ``DIR/report.html``) and return its path."""
     from senmp.viz.report import write_html
 
     d = Path(directory)
-    return write_html(Path(out) if out else d / "report.html", render_analysis(d))
+    return write_html(Path(out) if out else d / "report.html", render_analysis(d, analyses))

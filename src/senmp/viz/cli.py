@@ -104,16 +104,11 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    """``senmp report`` of run directories (an analysis directory's is the command layer's,
+    ``senmp.commands.analysis``, which knows the registered analyses)."""
     needs_viz("the HTML report")
-    from senmp.viz.analysis_report import is_analysis
     from senmp.viz.report import build_report
 
-    if len(args.run_dirs) == 1 and is_analysis(args.run_dirs[0]):  # an analysis directory
-        from senmp.viz.analysis_report import build_analysis_report
-
-        with _one_line():
-            print(build_analysis_report(args.run_dirs[0], out=args.out))
-        return 0
     notes: list[str] = []
     with _one_line():
         page = build_report(args.run_dirs, out=args.out, generations=args.generations,

@@ -1,4 +1,5 @@
-"""The figures of the chapter 8 analyses (`senmp analysis`), drawn from their run directories.
+"""The figures of the chapter 8 analyses (`senmp analysis`), drawn from their run directories
+(the designs and statistics of ``senmp.analysis``, drawn with ``senmp.viz``).
 
 Fig. 45 (initial neuron distributions D1–D6 for ro = 0…0.5), Fig. 47 (average fitness of the
 F1 and F2 runs), Figs. 48 and 49 (average fitness per normalisation set, DPV and DPNV), Fig. 46
@@ -13,10 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from senmp.analysis.chapter8 import F2, SYSTEM_NAMES, Design
-from senmp.analysis.runner import case_directory
+from senmp.analysis.chapter8 import F2, SYSTEM_NAMES, Design, case_records
 from senmp.analysis.tables import Table
-from senmp.run.records import RunRecord, load_run
+from senmp.run.records import RunRecord
 from senmp.viz._mpl import Figure, new_figure
 from senmp.viz.curves import Series, average_over_runs
 from senmp.viz.distribution import draw_neuron_distribution, legend_handles, plane_limits
@@ -27,17 +27,7 @@ FIG48_SETS = ("()", "(θ)", "(θ;φ)", "(θ;φ;τ)")
 
 def records(design: Design, base: Path, row: str, system: str) -> list[RunRecord]:
     """The finished-or-not runs of one case that recorded at least one generation."""
-    case = design.cases_of(row).get(system)
-    if case is None:
-        return []
-    out = []
-    for seed in design.seeds:
-        d = case_directory(base, case) / f"seed-{seed}"
-        if d.is_dir():
-            record = load_run(d)
-            if len(record.fitness) and len(record.ensembles):
-                out.append(record)
-    return out
+    return case_records(design, base, row, system)
 
 
 def solved_figure(design: Design, table: Table, key: str, xlabel: str) -> Figure:

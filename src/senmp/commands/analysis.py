@@ -1,6 +1,8 @@
-"""``senmp analysis NAME``: an analysis of thesis chapter 8, its table beside the thesis's.
+"""``senmp analysis NAME``: a registered analysis (those of thesis chapter 8 built in), its
+table beside the thesis's, its figures; and ``senmp report`` of an analysis directory.
 
-Registered by ``senmp.cli`` through ``register(subparsers)``.
+Registered by ``senmp.cli`` through ``register(subparsers)``. The one place that joins an
+analysis (``senmp.analysis``) to its figures (``senmp.viz``).
 """
 
 from __future__ import annotations
@@ -8,10 +10,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from senmp._optional import require
-from senmp.analysis.base import ANALYSES
+from senmp.analysis.base import ANALYSES, Analysis
 from senmp.arguments import at_least
+
+if TYPE_CHECKING:
+    from senmp.analysis.study import AnalysisResult, Drawer, Saved
 
 
 def _help(name: str) -> str:
@@ -58,11 +64,8 @@ def cmd_analysis(args: argparse.Namespace) -> int:
     for module, what in (("matplotlib", "the analysis figures"), ("PIL", "the analysis figures"),
                          *((("ray", "the Ray backend"),) if args.backend == "ray" else ())):
         require(module, what)
-    from senmp.analysis.study import run_analysis
-
-    write = analysis.writer or run_analysis
     try:
-        result = write(d, out, workers=workers, backend=args.backend, quiet=args.quiet)
+        result = run(analysis, d, out, workers=workers, backend=args.backend, quiet=args.quiet)
     except KeyboardInterrupt as exc:  # every run directory stays resumable
         verb = "terminated" if isinstance(exc, interrupts.Terminated) else "interrupted"
         print(f"senmp: {verb} during the {args.name} analysis ({total} runs); continue it "
@@ -72,6 +75,45 @@ def cmd_analysis(args: argparse.Namespace) -> int:
         print(result.table.markdown(), end="")
         for path in [out / "table.csv", out / "table.md", *result.figures]:
             print(path, file=sys.stderr)
+    return 0
+
+
+def drawer(analysis: Analysis) -> Drawer:
+    """Draws ``analysis``'s figures and saves each as PNG and SVG into the analysis directory
+    (a figure of ``None``, nothing to draw, is left out)."""
+    def draw(design: Any, base: Path, table: Any) -> Saved:
+        from senmp.viz._mpl import save_figure
+
+        return [(stem, caption, save_figure(fig, base, stem) if fig is not None else [])
+                for stem, caption, fig in analysis.figures(design, base, table)]
+    return draw
+
+
+def run(analysis: Analysis, design: Any, out: str | Path, **kwargs: Any) -> AnalysisResult:
+    """Run (or continue) ``design`` of ``analysis`` in ``out`` with its writer (the generic
+    one by default), its table and figures."""
+    from senmp.analysis.study import run_analysis
+
+    write = analysis.writer or run_analysis
+    return write(design, out, figures=drawer(analysis), **kwargs)  # type: ignore[no-any-return]
+
+
+def run_analysis(design: Any, out: str | Path, **kwargs: Any) -> AnalysisResult:
+    """Run (or continue) ``design`` of the registered analysis ``design.name`` in ``out``."""
+    return run(ANALYSES.get(design.name), design, out, **kwargs)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """``senmp report``: an analysis directory told its analysis by the registry, anything
+    else the run report of ``senmp.viz.cli``."""
+    from senmp.viz import cli as viz_cli
+    from senmp.viz.analysis_report import build_analysis_report, is_analysis
+
+    if len(args.run_dirs) != 1 or not is_analysis(args.run_dirs[0]):
+        return viz_cli.cmd_report(args)
+    viz_cli.needs_viz("the HTML report")
+    with viz_cli._one_line():
+        print(build_analysis_report(args.run_dirs[0], out=args.out, analyses=ANALYSES))
     return 0
 
 
@@ -117,3 +159,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="DIR", help="analysis directory (default analyses/NAME)")
     p.add_argument("--quiet", action="store_true", help="no progress and no table printed")
     p.set_defaults(func=cmd_analysis)
+    report = sub.choices.get("report")  # senmp.viz.cli's, registered before this module
+    if report is not None:
+        report.set_defaults(func=cmd_report)

@@ -1,8 +1,9 @@
 """The analyses of thesis chapter 8, each one :class:`~senmp.analysis.base.Analysis`:
 Tables 5–8 (§8.1–8.4), Fig. 46 (§8.2) and the plasticity study (Tables 9–11, §8.5).
 
-Registered in :data:`senmp.analysis.base.ANALYSES` by name; their figures are drawn by
-:mod:`senmp.viz.chapter8`.
+Registered in :data:`senmp.analysis.base.ANALYSES` by name: their designs and tables are
+``senmp.analysis``'s, their figures :mod:`senmp.commands.chapter8`'s (imported when drawn, so
+that listing the analyses imports no Matplotlib).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ def _table(design: c8.Design, base: Path, rows: Rows) -> Table:
 def _solved(key: str, xlabel: str) -> Any:
     """The figure of every table: solved %, ours beside the thesis's."""
     def figures(design: c8.Design, base: Path, table: Table) -> Figures:
-        from senmp.viz import chapter8 as f
+        from senmp.commands import chapter8 as f
 
         return [(design.table.lower().replace(" ", ""),
                  f"{design.table}: solved %, ours and the thesis's",
@@ -34,7 +35,7 @@ def _solved(key: str, xlabel: str) -> Any:
 
 
 def _radius_figures(design: c8.Design, base: Path, table: Table) -> Figures:
-    from senmp.viz import chapter8 as f
+    from senmp.commands import chapter8 as f
 
     return [*_solved("ro", "radius offset ro")(design, base, table),
             ("fig45", "Fig. 45: initial neuron distributions D1… for each ro",
@@ -44,7 +45,7 @@ def _radius_figures(design: c8.Design, base: Path, table: Table) -> Figures:
 
 
 def _normalisation_figures(design: c8.Design, base: Path, table: Table) -> Figures:
-    from senmp.viz import chapter8 as f
+    from senmp.commands import chapter8 as f
 
     return [*_solved("normalized", "normalised parameters")(design, base, table),
             *((f"fig{48 if s == 'dpv' else 49}",
@@ -65,7 +66,7 @@ def _symmetry_table(design: c8.Design, base: Path, rows: Rows) -> Table:
 
 
 def _symmetry_figures(design: c8.Design, base: Path, table: Table) -> Figures:
-    from senmp.viz import chapter8 as f
+    from senmp.commands import chapter8 as f
 
     fig, _ = f.symmetry_figure(c8.case_records(design, base, "navigation", "navigation"))
     return [("fig46", "Fig. 46: neuron distribution of generation 1 and the last, with the "
@@ -94,6 +95,33 @@ def _plasticity_writer(design: Any, out: Path, **kwargs: Any) -> Any:
     return run_plasticity_analysis(design, out, **kwargs)
 
 
+def _plasticity_figures(design: Any, base: Path, result: Any) -> Figures:
+    """The source runs and experiments' mean fitness, and pp and nn beside the thesis's."""
+    from senmp.analysis import adaptation as ad
+    from senmp.analysis.thesis_tables import PLASTICITY_TABLES
+    from senmp.commands import chapter8 as f
+    from senmp.run.records import load_run
+
+    sources = {k: load_run(ad.source_dir(base, design, k)) for k in design.sources}
+    order = list(sources)
+    experiments, tables = result.experiments, result.tables
+    return [
+        ("fig-adaptation", "Mean fitness of the source ensembles in corridor-turns "
+                           "(Fig. 32) and of each experiment in its new world",
+         f.adaptation_fitness(
+             [(f"source {k} ({ad.SOURCE_FILES[k]})", r) for k, r in sources.items()],
+             [(str(e), order.index(ad.source_of(e)),
+               load_run(ad.experiment_dir(base, design, e))) for e in design.experiments])),
+        ("fig-plasticity", "pp and nn of every experiment, ours (o) and the thesis's (x), "
+                           "with our mean and the Hebbian boundary 0.5",
+         f.plasticity_figure(
+             design.experiments,
+             {t: [(x.rows[t].pp, x.rows[t].nn) for x in experiments] for t in tables},
+             {t: [(PLASTICITY_TABLES[t][0][e - 1].pp, PLASTICITY_TABLES[t][0][e - 1].nn)
+                  for e in design.experiments] for t in tables})),
+    ]
+
+
 def _plasticity_tables(manifest: dict[str, Any]) -> list[str]:
     """Tables 9–11 whose weight-change window the experiments' generations reach."""
     from senmp.analysis.plasticity import WINDOWS
@@ -114,6 +142,6 @@ SIGMA = Analysis("sigma", "Table 8", "Table 8", c8.checked("sigma", c8.sigma), _
 SYMMETRY = Analysis("symmetry", "Fig. 46", "Fig. 46", c8.checked("symmetry", c8.symmetry),
                     _symmetry_table, _symmetry_figures)
 PLASTICITY = Analysis("plasticity", "Tables 9-11", "Tables 9-11", _plasticity_design,
-                      writer=_plasticity_writer,
+                      figures=_plasticity_figures, writer=_plasticity_writer,
                       runs=lambda d: len(d.sources) + len(d.experiments),
                       report_tables=_plasticity_tables)
