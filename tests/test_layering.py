@@ -87,8 +87,6 @@ KNOWN_VIOLATIONS: dict[tuple[str, str], str] = {
         "config.systems names viz functions by string: figures through the registry",
     ("senmp.config.systems", "senmp.viz.navigation"):
         "config.systems names viz functions by string: figures through the registry",
-    ("senmp.analysis.adaptation", "senmp.viz.navigation"):
-        "analysis ↔ viz cycle: figures through the registry",
 }
 
 

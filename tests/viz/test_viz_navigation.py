@@ -12,12 +12,8 @@ import pytest
 
 from senmp.config import load_config
 from senmp.run import Run, load_run
-from senmp.viz.navigation import (
-    TAKE_OVER_LOGS,
-    navigation_of_run,
-    replay_generation,
-    replay_is_exact,
-)
+from senmp.run.replay import TAKE_OVER_LOGS, replay_is_exact
+from senmp.viz.navigation import navigation_of_run, replay_generation
 
 THESIS = Path(__file__).resolve().parents[2] / "examples" / "thesis" / "navigation.xml"
 GENERATIONS = 5

@@ -13,7 +13,7 @@ The thesis's design (§8.5, read in docs/decisions.md "Chapter 8 analyses"):
   of the experiment (new world). Generation 1 of an experiment evaluates exactly the source's
   ensemble of generation 200 (checked bit for bit), so the ensemble is fixed between the two
   recordings. Both are driven again from the run directories with the state each generation
-  took over (:func:`senmp.viz.navigation.replay_generation`, checked to give the recorded
+  took over (:func:`senmp.run.replay.replay_turns`, checked to give the recorded
   fitness bit for bit) and saved under ``recordings/``;
 - ΔW of the prototype network over the experiment's generations 2…g and the statistics of
   :mod:`senmp.analysis.plasticity` give one row per experiment of Tables 9 (g = 100), 10 (50)
@@ -195,7 +195,7 @@ def record_outputs(run_dir: Path, generation: int, save: Path | None = None) -> 
             raise RunError(f"{save}: unreadable recording ({exc}); delete it to record it "
                            f"again") from None
     from senmp.run.records import load_run
-    from senmp.viz.navigation import replay_generation, replay_is_exact
+    from senmp.run.replay import replay_is_exact, replay_turns
 
     record = load_run(run_dir)
     if len(record.fitness) < generation:
@@ -207,7 +207,8 @@ def record_outputs(run_dir: Path, generation: int, save: Path | None = None) -> 
     if not record.finite_networks()[generation - 1].all():
         raise RunError(f"{run_dir}: generation {generation} has networks with non-finite genes "
                        f"or fitness; their outputs mean nothing")
-    _, turns, _ = replay_generation(record, generation, outputs=True)
+    population = np.array(record.ensembles[generation - 1], dtype=np.float64)
+    turns, _ = replay_turns(record, generation, population, outputs=True)
     recorded = np.asarray(record.fitness[generation - 1])
     if not np.array_equal(turns.fitness, recorded):
         raise RunError(f"{run_dir}: generation {generation} driven again does not give the "

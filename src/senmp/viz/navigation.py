@@ -1,5 +1,5 @@
 """The robot's trace over its world at chosen generations (thesis Figs. 32–34), replayed from a
-run directory with the navigation task's own simulator.
+run directory with the navigation task's own simulator (``senmp.run.replay``).
 
 For generation g the ensemble recorded for g drives again, network after network, from the state
 the run recorded at the start of that generation: the neuron state handed over between
@@ -19,12 +19,11 @@ from typing import Any
 import numpy as np
 
 from senmp.run.records import RunRecord
+from senmp.run.replay import replay_is_exact, replay_turns
 from senmp.viz._mpl import Figure
 from senmp.viz.curves import Series, curves_figure
 from senmp.viz.runs import choose_generations, ensemble
 from senmp.viz.trajectories import Trace, WorldOutline, navigation_trace_figure
-
-TAKE_OVER_LOGS = ("start_v", "start_y", "start_robot")  # NavigationTask.recorded_extras
 
 
 def world_outline(world) -> WorldOutline:  # world: senmp.tasks.navigation.World
@@ -63,57 +62,11 @@ def join_turns(paths: np.ndarray, steps: np.ndarray) -> tuple[np.ndarray, np.nda
 
 def replay_generation(record: RunRecord, generation: int, task=None,
                       outputs: bool = False):  # -> (Trace, Turns, task)
-    """Drive the ensemble of ``generation`` again from the state recorded at its start: exactly
-    when the run recorded the take-over state, else from the recorded pose with the neurons at
-    rest (:func:`replay_is_exact` tells which). ``outputs`` logs every node's output of every
-    step (``Turns.node_outputs``, ``(N, time, n)``) whatever the run's
-    ``enablenodeoutputlog``."""
-    from senmp.tasks.navigation import NavigationTask, Simulator, load_world
-    from senmp.tasks.navigation.task import robot_of
-
-    i = generation - 1
-    name = world_of(record, generation)
-    if task is None or getattr(task, "replay_world", None) != name:
-        robot = Simulator(load_world(name), robot_of(record.config, record.spec))
-        task = NavigationTask(record.config, record.spec, robot=robot)
-        task.replay_world = name  # type: ignore[attr-defined]
-    task.log_outputs = outputs or record.config.senmp.enablenodeoutputlog
-    if replay_is_exact(record, generation):
-        task.take_over(*(np.array(_log(record, k)[i]) for k in TAKE_OVER_LOGS))
-    else:
-        cols = record.generations
-        if all(k in cols for k in ("start_x", "start_y", "start_heading")):
-            pose = (float(cols["start_x"][i]), float(cols["start_y"][i]),
-                    float(cols["start_heading"][i]))
-        else:
-            pose = None
-        task.robot.reset(pose)
-        task.v[:] = 0.0
-        task.y[:] = 0.0
-    turns = task.drive(ensemble(record, generation), trace=True)
+    """Drive the ensemble of ``generation`` again from the state recorded at its start
+    (:func:`senmp.run.replay.replay_turns`); the robot's trace as one polyline."""
+    turns, task = replay_turns(record, generation, ensemble(record, generation), task, outputs)
     positions, handovers = join_turns(turns.trace, turns.steps)
     return Trace(positions=positions, handovers=handovers), turns, task
-
-
-def world_of(record: RunRecord, generation: int) -> str | None:
-    """The world ``generation`` drove in: ``nextworld`` once the run's ``world`` column says so."""
-    system = record.config.system
-    column = record.generations.get("world")
-    if column is not None and len(column) >= generation and column[generation - 1] > 0:
-        return str(getattr(system, "nextworld", None))
-    return getattr(system, "world", None)
-
-
-def _log(record: RunRecord, key: str) -> np.ndarray:
-    log = record.log(key)
-    assert log is not None, key
-    return log
-
-
-def replay_is_exact(record: RunRecord, generation: int) -> bool:
-    """Whether the run recorded the state ``generation`` took over (so its replay is exact)."""
-    logs = [record.log(k) for k in TAKE_OVER_LOGS]
-    return all(log is not None and log.shape[0] >= generation for log in logs)
 
 
 def navigation_of_run(
