@@ -43,7 +43,8 @@ def _limited(limit: int, body: str, preload: str = "") -> subprocess.CompletedPr
 
 def _cli_limited(limit: int, argv: list[str]) -> subprocess.CompletedProcess[str]:
     return _limited(limit, f"sys.exit(main({argv!r}))",
-                    preload="import senmp.viz.runs, senmp.viz.report, senmp.analysis.study")
+                    preload="import senmp.viz.runs, senmp.viz.report, senmp.analysis.study, "
+                            "senmp.commands.analyses, senmp.commands.chapter8")
 
 
 def _files(d: Path) -> dict[str, bytes]:
