@@ -98,9 +98,7 @@ def site(tmp_path, monkeypatch):
                         else real(**kw))
     yield site
     for name in ("xorspread", "brokenspread"):
-        ANALYSES.unregister(name)
-        ANALYSES._loaded.pop(name, None)
-        ANALYSES._failed.pop(name, None)
+        ANALYSES.unregister(name)  # forgets what the entry point loaded or failed to load
     sys.modules.pop("senmp_spread", None)
     sys.modules.pop("senmp_spread_broken", None)
 
