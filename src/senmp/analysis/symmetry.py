@@ -37,10 +37,11 @@ from typing import Any
 
 import numpy as np
 
-from senmp.config.types import Config, RobotServerConfig
+from senmp.config.types import Config
 from senmp.errors import SenmpError
 from senmp.model.clusters import centre_of_gravity
 from senmp.model.network import NetworkSpec
+from senmp.tasks.navigation.spec import RobotServerConfig
 
 _DETERMINED = 1e-12  # |S| below this fraction of the points' spread: the direction is arbitrary
 _SAME_ANGLE = 1e-9
