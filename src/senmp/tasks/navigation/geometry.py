@@ -230,18 +230,6 @@ def drive(pose, left, right, dt, wheel_base, radius, reach, segs, cull, local, n
 
 
 @njit(cache=True)
-def sense(pose, radius, reach, segs, cull, local, nloc, angles, offsets, max_range,
-          sectors, distances, bumpers):
-    """Sonar distances and the bumpers pressed at ``pose`` (contacts now, not latched)."""
-    ensure_local(pose[0], pose[1], segs, reach, cull, local, nloc)
-    sonar_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], angles, offsets, radius,
-               max_range, distances)
-    bumpers[:] = 0.0
-    return contact_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], radius, sectors,
-                        bumpers)
-
-
-@njit(cache=True)
 def normalise(distances, saturation, close_high, out, offset):
     """Network inputs ``out[offset:offset+len]`` from sonar distances (docs/decisions.md)."""
     for i in range(distances.shape[0]):

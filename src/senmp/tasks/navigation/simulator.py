@@ -14,10 +14,11 @@ import numpy as np
 from senmp.tasks.navigation.geometry import (
     CONTACT_TOL,
     MAX_SUBSTEP,
+    contact_scan,
     drive,
+    ensure_local,
     normalise,
     proximity,
-    sense,
     sonar_scan,
 )
 from senmp.tasks.navigation.robot import (
@@ -84,9 +85,15 @@ class Simulator:
         self.flags[0] = 1 if touching else 0
 
     def _sense(self) -> bool:
-        touching = bool(sense(self.pose, RADIUS, self.reach, self.segs, self.cull, self.local,
-                              self.nloc, self.angles, self.offsets, self.max_range, self.sectors,
-                              self.distances, self.bumpers))
+        # the kernels run_turns compiles in, called one by one: a first run compiles no
+        # function of its own for this
+        pose = self.pose
+        ensure_local(pose[0], pose[1], self.segs, self.reach, self.cull, self.local, self.nloc)
+        sonar_scan(pose[0], pose[1], pose[2], self.segs, self.local, self.nloc[0], self.angles,
+                   self.offsets, RADIUS, self.max_range, self.distances)
+        self.bumpers[:] = 0.0
+        touching = bool(contact_scan(pose[0], pose[1], pose[2], self.segs, self.local,
+                                     self.nloc[0], RADIUS, self.sectors, self.bumpers))
         if self.robot.infrared:
             sonar_scan(self.pose[0], self.pose[1], self.pose[2], self.segs, self.local,
                        self.nloc[0], self.ir_angles, self.ir_offsets, RADIUS, self.ir_range,

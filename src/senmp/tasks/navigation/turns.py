@@ -66,20 +66,6 @@ def _finite(a):
     return True
 
 
-@njit(cache=True)
-def send_home(pose, start, flags, bumpers, cull, local, nloc, segs, reach, sectors):
-    """Put the robot back at the start pose (a turn ended in the goal region)."""
-    pose[0] = start[0]
-    pose[1] = start[1]
-    pose[2] = start[2]
-    cull[2] = 0.0
-    ensure_local(pose[0], pose[1], segs, reach, cull, local, nloc)
-    bumpers[:] = 0.0
-    touching = contact_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], RADIUS, sectors,
-                            bumpers)
-    flags[0] = 1 if touching else 0
-
-
 def step(wf, wr, tau, v, y, inputs):
     """The network's step, bound in the kernels compiled by :meth:`NetworkSpec.kernels`."""
     raise NotImplementedError("compile this module's kernels with NetworkSpec.kernels")
@@ -172,5 +158,14 @@ def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
         homed[i] = 0
         if goal.shape[0] == 4:
             if goal[0] <= pose[0] <= goal[2] and goal[1] <= pose[1] <= goal[3]:
-                send_home(pose, start, flags, bumpers, cull, local, nloc, segs, reach, sectors)
+                # back to the start pose (written out here: one function less to compile)
+                pose[0] = start[0]
+                pose[1] = start[1]
+                pose[2] = start[2]
+                cull[2] = 0.0
+                ensure_local(pose[0], pose[1], segs, reach, cull, local, nloc)
+                bumpers[:] = 0.0
+                touching = contact_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], RADIUS,
+                                        sectors, bumpers)
+                flags[0] = 1 if touching else 0
                 homed[i] = 1
