@@ -94,3 +94,44 @@ def _watch(parent: int) -> None:
     while not _parent_gone(parent):
         time.sleep(WATCH_SECONDS)
     os._exit(1)
+
+
+def aside(func: Callable[..., object], *args: Any) -> Callable[[], bool]:
+    """Start ``func(*args)`` in a forked child process and return ``wait()``, which waits for
+    it and says whether it succeeded.
+
+    For work whose only product is on disk and which the caller would otherwise do itself (the
+    parallel compilation of kernels into Numba's cache): the child is silent (its standard
+    streams go to ``/dev/null``), ignores Ctrl-C (the caller takes it), dies with its parent
+    (Linux) and leaves by ``os._exit``, never running the caller's exit handlers. Where
+    ``fork`` is not the start method (:func:`start_method`), or the fork fails, nothing is
+    started and ``wait()`` returns False at once: the caller then does the work itself.
+    """
+    if start_method() != "fork" or threading.current_thread() is not threading.main_thread():
+        return lambda: False
+    try:
+        pid = os.fork()
+    except OSError:
+        return lambda: False
+    if pid == 0:  # pragma: no cover - the child: its coverage is not collected
+        code = 1
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            _kill_on_parent_death()
+            null = os.open(os.devnull, os.O_RDWR)
+            for fd in (0, 1, 2):
+                os.dup2(null, fd)
+            sys.stdout = sys.stderr = open(os.devnull, "w")  # noqa: SIM115 - until os._exit
+            func(*args)
+            code = 0
+        finally:
+            os._exit(code)
+
+    def wait() -> bool:
+        try:
+            _, status = os.waitpid(pid, 0)
+        except ChildProcessError:
+            return False
+        return os.waitstatus_to_exitcode(status) == 0
+
+    return wait

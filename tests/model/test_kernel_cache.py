@@ -36,6 +36,9 @@ from senmp.search import Senmp
 from senmp.tasks.base import make_task
 
 stem = sys.argv[1]
+if len(sys.argv) > 3 and sys.argv[3] == "serial":  # no second process to compile in
+    import senmp._procs
+    senmp._procs.start_method = lambda: "spawn"
 config = senmp.load_config(f"{sys.argv[2]}/{stem}.xml")
 if stem == "dpv":
     config = config.with_system(time=300).with_senmp(configs=6)
@@ -80,8 +83,9 @@ def _env(cache: Path) -> dict[str, str]:
     return env
 
 
-def _start(stem: str, cache: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-c", CHILD, stem, str(ROOT / "examples/thesis")],
+def _start(stem: str, cache: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-c", CHILD, stem, str(ROOT / "examples/thesis"),
+                             *extra],
                             env=_env(cache), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
 
@@ -109,6 +113,24 @@ def test_second_process_loads_the_kernels_from_the_disk_cache(tmp_path, stem):
     assert warm["fitness"] == cold["fitness"]  # loaded code computes what compiled code did
     kernel_file = Path(warm["file"])
     assert kernel_file.parent == tmp_path / "senmp-kernels" and kernel_file.suffix == ".py"
+
+
+def test_a_first_navigation_run_compiles_the_motion_kernels_in_a_second_process(tmp_path):
+    """A first-ever navigation run compiles the robot's motion kernels in a second process
+    (bench/startup.py): this process then loads them — the types it calls them with are the
+    ones compiled — compiles nothing twice, and evaluates bit for bit as a run that compiled
+    everything itself."""
+    parallel, err = _result(_start("navigation", tmp_path / "parallel"))
+    serial, _ = _result(_start("navigation", tmp_path / "serial", "serial"))
+    assert COMPILING_NOTICE in err
+    motion = {"drive", "ensure_local", "refresh_local", "resolve", "contact_scan",
+              "min_distance", "closest_point"}
+    assert motion <= set(serial["compiled"])  # compiled here when no second process helps
+    assert not motion & set(parallel["compiled"]), parallel["compiled"]
+    senmp_compiled = [n for n in parallel["compiled"] if "<locals>" not in n]
+    assert len(senmp_compiled) == len(set(senmp_compiled)), parallel["compiled"]
+    assert "run_turns" in parallel["compiled"] and "step" in parallel["compiled"]
+    assert parallel["fitness"] == serial["fitness"]
 
 
 def test_processes_compiling_the_same_kernels_at_once_both_succeed(tmp_path):

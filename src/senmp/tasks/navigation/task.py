@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from senmp._procs import aside
 from senmp.config.types import Config
 from senmp.errors import ConfigError, RunError, SenmpError
 from senmp.model.codegen import announce_compiling
@@ -22,7 +23,17 @@ from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
 from senmp.tasks.base import Evaluation, Task, finite_networks
-from senmp.tasks.navigation.robot import NOMAD_UNIT, RobotSpec
+from senmp.tasks.navigation import geometry, turns
+from senmp.tasks.navigation.robot import (
+    CONTROL_PERIOD,
+    NOMAD_UNIT,
+    RADIUS,
+    WHEEL_BASE,
+    RobotSpec,
+    bumper_sectors,
+    ray_offsets,
+    sonar_angles,
+)
 from senmp.tasks.navigation.rosmap import MapError
 from senmp.tasks.navigation.simulator import Simulator
 from senmp.tasks.navigation.spec import RobotServerConfig
@@ -79,6 +90,58 @@ def configured_world(config: Config, attribute: str) -> World:
 TURNS = "senmp.tasks.navigation.turns"
 """The template module of the compiled turn loop."""
 
+MOTION = ("drive", "ensure_local", "contact_scan")
+"""The kernels of :mod:`.geometry` that move the robot (with those they call): the same for
+every network, compiled once per machine."""
+SENSING = ("sonar_scan", "proximity")
+"""The kernels of :mod:`.geometry` that read the sonars and infrared sensors."""
+
+
+def _one_wall() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A world of one wall, its local list and count, typed as the simulator's."""
+    return (np.array([[-1.0, 5.0, 1.0, 5.0]]), np.zeros(1, dtype=np.int64),
+            np.zeros(1, dtype=np.int64))
+
+
+def compile_motion(robot: RobotSpec) -> None:
+    """Compile (or load) :data:`MOTION` for the argument types :func:`~.turns.run_turns` and
+    the simulator pass them (a robot at rest before one wall)."""
+    segs, local, nloc = _one_wall()
+    geometry.drive(np.zeros(3), 0.0, 0.0, CONTROL_PERIOD, WHEEL_BASE, RADIUS, 1.0, segs,
+                   np.zeros(3), local, nloc, bumper_sectors(robot.bumpers),
+                   np.zeros(robot.bumpers), np.zeros(2, dtype=np.int64))
+
+
+def compile_sensing(robot: RobotSpec) -> None:
+    """Compile (or load) :data:`SENSING` for the argument types :func:`~.turns.run_turns` and
+    the simulator pass them."""
+    segs, local, _ = _one_wall()
+    dist = np.zeros(robot.sonarcount)
+    inputs = np.zeros(robot.sonarcount)
+    geometry.sonar_scan(0.0, 0.0, 0.0, segs, local, 0, sonar_angles(robot.sonarcount),
+                        ray_offsets(robot.rays), RADIUS, robot.saturation_range, dist)
+    # (normalise, called with a literal offset, compiles with the turn loop)
+    geometry.proximity(dist, robot.saturation_range, 0.5 * robot.saturation_range, inputs, 0)
+
+
+def _compile_first_run(task: NavigationTask) -> None:
+    """On a machine where the simulator's kernels are not compiled yet, compile
+    :data:`MOTION` in a second process while this one compiles :data:`SENSING`, the network's
+    step and the helpers of the turn loop, and wait for it: a first-ever run's compilation in
+    two halves side by side (bench/startup.py). The kernels then load from Numba's cache;
+    where no second process can be started, they compile here, as they would anyway."""
+    if announce_compiling(geometry, MOTION + SENSING):
+        return
+    robot = robot_of(task.config, task.spec)
+    wait = aside(compile_motion, robot)
+    compile_sensing(robot)
+    n = task.spec.n
+    weights = np.zeros((n, n))
+    task.kernels.step(weights, weights, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n))
+    wheel_commands(np.zeros(n), 0, 2, 1.0)
+    turns._finite(np.zeros(n))
+    wait()
+
 
 class NavigationTask(Task):
     """Robot navigation (thesis §7.3)."""
@@ -94,6 +157,9 @@ class NavigationTask(Task):
         system = config.system
         assert isinstance(system, RobotServerConfig)
         self.system = system
+        if robot is None and not system.connect:
+            self.kernels = spec.kernels(TURNS)
+            _compile_first_run(self)
         self.robot = robot if robot is not None else make_robot(config, spec)
         self.reset_potentials = config.senmp.resetactionpotential
         self.log_outputs = config.senmp.enablenodeoutputlog
