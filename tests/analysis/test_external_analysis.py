@@ -64,7 +64,8 @@ def figures(design, base, table):
 
 
 ANALYSIS = Analysis("xorspread", "the spread of XOR runs", "Spread",
-                    checked("xorspread", design), table, figures)
+                    checked("xorspread", design), table, figures,
+                    subtitle=lambda m: "the spread of %d runs per size" % len(m["seeds"]))
 '''
 
 BROKEN = "raise RuntimeError('needs a GPU')\n"
@@ -124,6 +125,7 @@ def _run_and_report(out: Path, capsys) -> None:
     page = (out / "report.html").read_text()
     assert "senmp analysis xorspread" in page and page.count("<img") == 1
     assert "Spread: best fitness of XOR runs by population size" in page
+    assert "the spread of 2 runs per size" in page  # the analysis's own subtitle
 
 
 def test_an_analysis_registered_in_this_process_runs_and_reports(tmp_path, monkeypatch,

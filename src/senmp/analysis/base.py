@@ -33,6 +33,19 @@ def _cases_times_seeds(design: Any) -> int:
     return len(design.cases) * len(design.seeds)
 
 
+def one_row_per_value(manifest: dict[str, Any], rows: list[list[str]]
+                      ) -> tuple[bool, int, int, str]:
+    """Whether a finished table is whole: one row per value of the manifest's ``rows``;
+    ``(complete, wanted, found, what is counted)``."""
+    want, have = len(manifest["rows"]), len(rows)
+    return have == want, want, have, "values"
+
+
+def _plain_subtitle(manifest: dict[str, Any]) -> str:
+    return (f"{manifest['table']}, {len(manifest['seeds'])} runs per value, at most "
+            f"{manifest['epochs']:,} generations")
+
+
 @dataclass(frozen=True)
 class Analysis:
     """One analysis of ``senmp analysis NAME``.
@@ -43,6 +56,12 @@ class Analysis:
     ``writer(design, out, workers=, backend=, quiet=)`` replaces the generic one
     (:func:`senmp.analysis.study.run_analysis`); ``runs(design)`` counts the runs of a design;
     ``report_tables(manifest)`` the table titles ``senmp report`` expects in ``table.md``.
+
+    What ``senmp report`` checks of the directory and shows: the manifest's whole numbers
+    beyond ``epochs`` (``manifest_numbers``) and lists beyond seeds, systems and rows
+    (``manifest_lists``: key → ``int`` or ``str``), ``complete(manifest, rows)`` for each
+    finished table (:func:`one_row_per_value` by default), the sections ``table.md`` must hold
+    after its tables (``closing_sections``) and the page's ``subtitle(manifest)``.
     """
 
     name: str
@@ -54,6 +73,12 @@ class Analysis:
     writer: Callable[..., Any] | None = None
     runs: Callable[[Any], int] = _cases_times_seeds
     report_tables: Callable[[dict[str, Any]], list[str]] | None = None
+    manifest_numbers: tuple[str, ...] = ()
+    manifest_lists: tuple[tuple[str, type], ...] = ()
+    complete: Callable[[dict[str, Any], list[list[str]]], tuple[bool, int, int, str]] = \
+        one_row_per_value
+    closing_sections: tuple[str, ...] = ()
+    subtitle: Callable[[dict[str, Any]], str] = _plain_subtitle
 
     def expected_tables(self, manifest: dict[str, Any]) -> list[str]:
         """The titles of the tables ``table.md`` holds (its manifest's ``table`` by default)."""

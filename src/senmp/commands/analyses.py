@@ -139,9 +139,33 @@ NORMALISATION = Analysis("normalisation", "Table 7, Figs. 48 and 49", "Table 7",
                          _normalisation_figures)
 SIGMA = Analysis("sigma", "Table 8", "Table 8", c8.checked("sigma", c8.sigma), _table,
                  _solved("sigma2", "initial σ²"))
+def _symmetry_complete(manifest: dict[str, Any], rows: list[list[str]]
+                       ) -> tuple[bool, int, int, str]:
+    """Generation 1 and the last of each run: between one and two rows per seed."""
+    want, have = len(manifest["seeds"]), len(rows)
+    return want <= have <= 2 * want, want, have, "values"
+
+
+def _plasticity_complete(manifest: dict[str, Any], rows: list[list[str]]
+                         ) -> tuple[bool, int, int, str]:
+    """A numbered row per adaptation experiment, and their mean."""
+    numbered = [r for r in rows if r and r[0].isdigit()]
+    want, have = len(manifest["experiments"]), len(numbered)
+    return have == want and any(r and r[0] == "Mean" for r in rows), want, have, "experiments"
+
+
+def _plasticity_subtitle(manifest: dict[str, Any]) -> str:
+    return (f"{manifest['table']}, {len(manifest['experiments'])} adaptation experiments: "
+            f"{manifest['source_generations']:,} generations in the old world, then "
+            f"{manifest['adapt_generations']:,} in the new one")
+
+
 SYMMETRY = Analysis("symmetry", "Fig. 46", "Fig. 46", c8.checked("symmetry", c8.symmetry),
-                    _symmetry_table, _symmetry_figures)
+                    _symmetry_table, _symmetry_figures, complete=_symmetry_complete)
 PLASTICITY = Analysis("plasticity", "Tables 9-11", "Tables 9-11", _plasticity_design,
                       figures=_plasticity_figures, writer=_plasticity_writer,
                       runs=lambda d: len(d.sources) + len(d.experiments),
-                      report_tables=_plasticity_tables)
+                      report_tables=_plasticity_tables,
+                      manifest_numbers=("source_generations", "adapt_generations"),
+                      manifest_lists=(("experiments", int),), complete=_plasticity_complete,
+                      closing_sections=("The runs",), subtitle=_plasticity_subtitle)

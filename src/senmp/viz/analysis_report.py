@@ -107,12 +107,10 @@ def read_manifest(directory: Path, analyses: Any) -> dict:
     if manifest.get("table") != analysis.table:
         raise RunError(f"{path}: 'table' is {json.dumps(manifest.get('table'))[:40]}, but "
                        f"the {name} analysis writes {analysis.table}")
-    numbers = ["epochs"] + (["source_generations", "adapt_generations"]
-                            if name == "plasticity" else [])
-    for key in numbers:
+    for key in ("epochs", *analysis.manifest_numbers):
         if not _whole(manifest.get(key)) or manifest[key] < 1:
             raise bad(key, "a whole number >= 1", manifest.get(key))
-    lists = {**_LISTS, **({"experiments": int} if name == "plasticity" else {})}
+    lists = {**_LISTS, **dict(analysis.manifest_lists)}
     for key, item in lists.items():
         value = manifest.get(key)
         ok = _whole if item is int else (lambda v: isinstance(v, str))
@@ -181,8 +179,9 @@ def _check_kind(path: Path, manifest: dict,
     """The table is the one the manifest names, with a row for each of its values once the
     analysis has finished (a rerun with more values rewrites the table when it ends)."""
     name, table = manifest["analysis"], manifest["table"]
+    analysis = analyses.get(name)
     titles = [title for title, _, _ in sections]
-    wanted = analyses.get(name).expected_tables(manifest)
+    wanted = analysis.expected_tables(manifest)
     found = [t for t in titles if any(t.startswith(f"{w}:") or t.startswith(f"{w} (")
                                       for w in wanted)]
     first = titles[0][:60] if titles and titles[0] else "no title"
@@ -192,27 +191,17 @@ def _check_kind(path: Path, manifest: dict,
     for title, cells, _ in sections:
         if title not in found or not manifest["finished"]:
             continue
-        rows = cells[1:]  # below the header
-        if name == "plasticity":
-            numbered = [r for r in rows if r and r[0].isdigit()]
-            want, have = len(manifest["experiments"]), len(numbered)
-            complete = have == want and any(r and r[0] == "Mean" for r in rows)
-        elif name == "symmetry":  # generation 1 and the last of each run
-            want, have = len(manifest["seeds"]), len(rows)
-            complete = want <= have <= 2 * want
-        else:
-            want, have = len(manifest["rows"]), len(rows)
-            complete = have == want
+        complete, want, have, what = analysis.complete(manifest, cells[1:])  # below the header
         if not complete:
-            what = "experiments" if name == "plasticity" else "values"
             raise RunError(f"{path}: '{title[:40]}' has {have} row{'s' * (have != 1)}, "
                            f"analysis.json lists {want} {what} (cut short or of another run?)")
     missing = [w for w in wanted if not any(t.startswith(f"{w}:") or t.startswith(f"{w} (")
                                             for t in found)]
     if missing:
         raise RunError(f"{path}: no {missing[0]} (cut short?)")
-    if name == "plasticity" and "The runs" not in titles:
-        raise RunError(f"{path}: cut short (no 'The runs' section after the tables)")
+    for closing in analysis.closing_sections:
+        if closing not in titles:
+            raise RunError(f"{path}: cut short (no '{closing}' section after the tables)")
 
 
 def _images(directory: Path, manifest: dict) -> list:
@@ -253,7 +242,8 @@ def render_analysis(directory: Path, analyses: Any) -> str:
         f'<meta http-equiv="Content-Security-Policy" content="{CSP}">',
         '<meta name="viewport" content="width=device-width, initial-scale=1">',
         f"<title>{html.escape(name)}</title><style>{STYLE}</style></head><body>",
-        f"<header><h1>{html.escape(name)}</h1><p>{html.escape(_subtitle(manifest))}"
+        f"<header><h1>{html.escape(name)}</h1><p>"
+        f"{html.escape(analyses.get(manifest['analysis']).subtitle(manifest))}"
         "</p></header><main>",
     ]
     for title, cells, notes in sections or [("", [], [])]:
@@ -267,15 +257,6 @@ def render_analysis(directory: Path, analyses: Any) -> str:
               f"<code>senmp report</code> work on any of them):</p><ul>{runs}</ul></section>",
               "</main></body></html>"]
     return "\n".join(parts)
-
-
-def _subtitle(manifest: dict) -> str:
-    if "experiments" in manifest:  # the plasticity study
-        return (f"{manifest['table']}, {len(manifest['experiments'])} adaptation experiments: "
-                f"{manifest['source_generations']:,} generations in the old world, then "
-                f"{manifest['adapt_generations']:,} in the new one")
-    return (f"{manifest['table']}, {len(manifest['seeds'])} runs per value, at most "
-            f"{manifest['epochs']:,} generations")
 
 
 def build_analysis_report(directory: str | Path, out: str | Path | None = None, *,
