@@ -18,7 +18,7 @@ import numpy as np
 from senmp._procs import aside
 from senmp.config.types import Config
 from senmp.errors import ConfigError, RunError, SenmpError
-from senmp.model.codegen import announce_compiling
+from senmp.model.codegen import announce_compiling, kernels_ready
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
@@ -90,38 +90,45 @@ def configured_world(config: Config, attribute: str) -> World:
 TURNS = "senmp.tasks.navigation.turns"
 """The template module of the compiled turn loop."""
 
-MOTION = ("drive", "ensure_local", "contact_scan")
-"""The kernels of :mod:`.geometry` that move the robot (with those they call): the same for
-every network, compiled once per machine."""
-SENSING = ("sonar_scan", "proximity")
-"""The kernels of :mod:`.geometry` that read the sonars and infrared sensors."""
+MOTION = ("drive", "send_home")
+"""The kernels of :mod:`.turns` that move the robot (with what they call of :mod:`.geometry`):
+the same for every network, compiled once per machine."""
+SENSING = ("sense",)
+"""The kernel of :mod:`.turns` that reads the sonars, infrared sensors and bumpers."""
+GEOMETRY = ("ensure_local", "sonar_scan", "contact_scan", "normalise", "proximity")
+"""What the simulator calls of :mod:`.geometry` itself."""
 
 
-def _one_wall() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A world of one wall, its local list and count, typed as the simulator's."""
-    return (np.array([[-1.0, 5.0, 1.0, 5.0]]), np.zeros(1, dtype=np.int64),
-            np.zeros(1, dtype=np.int64))
+def _one_wall(robot: RobotSpec) -> dict[str, Any]:
+    """A robot at rest before a world of one wall, in arrays typed as the simulator's."""
+    return {
+        "pose": np.zeros(3), "segs": np.array([[-1.0, 5.0, 1.0, 5.0]]), "reach": 1.0,
+        "cull": np.zeros(3), "local": np.zeros(1, dtype=np.int64),
+        "nloc": np.zeros(1, dtype=np.int64), "sectors": bumper_sectors(robot.bumpers),
+        "bumpers": np.zeros(robot.bumpers), "flags": np.zeros(2, dtype=np.int64),
+    }
 
 
 def compile_motion(robot: RobotSpec) -> None:
     """Compile (or load) :data:`MOTION` for the argument types :func:`~.turns.run_turns` and
-    the simulator pass them (a robot at rest before one wall)."""
-    segs, local, nloc = _one_wall()
-    geometry.drive(np.zeros(3), 0.0, 0.0, CONTROL_PERIOD, WHEEL_BASE, RADIUS, 1.0, segs,
-                   np.zeros(3), local, nloc, bumper_sectors(robot.bumpers),
-                   np.zeros(robot.bumpers), np.zeros(2, dtype=np.int64))
+    the simulator pass them."""
+    w = _one_wall(robot)
+    turns.drive(w["pose"], 0.0, 0.0, CONTROL_PERIOD, WHEEL_BASE, RADIUS, w["reach"], w["segs"],
+                w["cull"], w["local"], w["nloc"], w["sectors"], w["bumpers"], w["flags"])
+    turns.send_home(w["pose"], np.zeros(3), w["segs"], w["reach"], w["cull"], w["local"],
+                    w["nloc"], w["sectors"], w["bumpers"], w["flags"])
 
 
 def compile_sensing(robot: RobotSpec) -> None:
-    """Compile (or load) :data:`SENSING` for the argument types :func:`~.turns.run_turns` and
-    the simulator pass them."""
-    segs, local, _ = _one_wall()
-    dist = np.zeros(robot.sonarcount)
-    inputs = np.zeros(robot.sonarcount)
-    geometry.sonar_scan(0.0, 0.0, 0.0, segs, local, 0, sonar_angles(robot.sonarcount),
-                        ray_offsets(robot.rays), RADIUS, robot.saturation_range, dist)
-    # (normalise, called with a literal offset, compiles with the turn loop)
-    geometry.proximity(dist, robot.saturation_range, 0.5 * robot.saturation_range, inputs, 0)
+    """Compile (or load) :data:`SENSING` for the argument types :func:`~.turns.run_turns`
+    passes it."""
+    w = _one_wall(robot)
+    angles = sonar_angles(robot.sonarcount)
+    inputs = np.zeros(angles.shape[0] + robot.bumpers)
+    turns.sense(w["pose"], w["segs"], w["local"], w["nloc"], angles,
+                ray_offsets(robot.rays), float(robot.saturation_range),
+                bool(robot.closehighmeasurements), np.zeros(0), np.zeros(1), 0.0, w["bumpers"],
+                np.zeros(angles.shape[0]), np.zeros(0), inputs)
 
 
 def _compile_first_run(task: NavigationTask) -> None:
@@ -130,8 +137,10 @@ def _compile_first_run(task: NavigationTask) -> None:
     step and the helpers of the turn loop, and wait for it: a first-ever run's compilation in
     two halves side by side (bench/startup.py). The kernels then load from Numba's cache;
     where no second process can be started, they compile here, as they would anyway."""
-    if announce_compiling(geometry, MOTION + SENSING):
+    helpers = (*MOTION, *SENSING, "wheel_commands", "_finite")
+    if kernels_ready(geometry, GEOMETRY) and kernels_ready(turns, helpers):
         return
+    announce_compiling(turns, helpers)
     robot = robot_of(task.config, task.spec)
     wait = aside(compile_motion, robot)
     compile_sensing(robot)

@@ -66,6 +66,39 @@ def _finite(a):
     return True
 
 
+@njit(cache=True)
+def sense(pose, segs, local, nloc, angles, offsets, max_range, close_high, ir_angles, ir_ray,
+          ir_range, bumpers, dist, ir_dist, inputs):
+    """The network's inputs at ``pose`` into ``inputs``: the sonars (``dist`` their ranges),
+    the infrared sensors (``ir_dist``) and the bumpers' last reading (thesis §7.3.2), the
+    segments near the robot (``local``, :func:`~.geometry.ensure_local`) being current."""
+    n_s = angles.shape[0]
+    n_ir = ir_angles.shape[0]
+    sonar_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], angles, offsets, RADIUS,
+               max_range, dist)
+    normalise(dist, max_range, close_high, inputs, 0)
+    if n_ir > 0:
+        sonar_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], ir_angles, ir_ray,
+                   RADIUS, ir_range, ir_dist)
+        proximity(ir_dist, ir_range, IR_CONTACT, inputs, n_s)
+    for k in range(bumpers.shape[0]):
+        inputs[n_s + n_ir + k] = bumpers[k]
+
+
+@njit(cache=True)
+def send_home(pose, start, segs, reach, cull, local, nloc, sectors, bumpers, flags):
+    """The robot back at the ``start`` pose, its contact and bumpers sensed there."""
+    pose[0] = start[0]
+    pose[1] = start[1]
+    pose[2] = start[2]
+    cull[2] = 0.0
+    ensure_local(pose[0], pose[1], segs, reach, cull, local, nloc)
+    bumpers[:] = 0.0
+    touching = contact_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], RADIUS, sectors,
+                            bumpers)
+    flags[0] = 1 if touching else 0
+
+
 def step(wf, wr, tau, v, y, inputs):
     """The network's step, bound in the kernels compiled by :meth:`NetworkSpec.kernels`."""
     raise NotImplementedError("compile this module's kernels with NetworkSpec.kernels")
@@ -116,15 +149,8 @@ def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
         done = 0
         for t in range(steps):
             ensure_local(pose[0], pose[1], segs, reach, cull, local, nloc)
-            sonar_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], angles, offsets, RADIUS,
-                       max_range, dist)
-            normalise(dist, max_range, close_high, inputs, 0)
-            if n_ir > 0:
-                sonar_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], ir_angles, ir_ray,
-                           RADIUS, ir_range, ir_dist)
-                proximity(ir_dist, ir_range, IR_CONTACT, inputs, n_s)
-            for k in range(n_b):
-                inputs[n_s + n_ir + k] = bumpers[k]
+            sense(pose, segs, local, nloc, angles, offsets, max_range, close_high, ir_angles,
+                  ir_ray, ir_range, bumpers, dist, ir_dist, inputs)
             step(wf[i], wr[i], tau[i], v, y, inputs)
             if not _outputs_finite(y, out0, n_out):
                 nonfinite[i] = True
@@ -158,14 +184,5 @@ def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
         homed[i] = 0
         if goal.shape[0] == 4:
             if goal[0] <= pose[0] <= goal[2] and goal[1] <= pose[1] <= goal[3]:
-                # back to the start pose (written out here: one function less to compile)
-                pose[0] = start[0]
-                pose[1] = start[1]
-                pose[2] = start[2]
-                cull[2] = 0.0
-                ensure_local(pose[0], pose[1], segs, reach, cull, local, nloc)
-                bumpers[:] = 0.0
-                touching = contact_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], RADIUS,
-                                        sectors, bumpers)
-                flags[0] = 1 if touching else 0
+                send_home(pose, start, segs, reach, cull, local, nloc, sectors, bumpers, flags)
                 homed[i] = 1
