@@ -185,7 +185,7 @@ def test_a_wrong_command_is_caught(tmp_path: Path):
     found = sorted(p.removeprefix(str(tmp_path) + "/")
                    for c in commands(tmp_path / "doc.md", BROKEN) for p in problems(c))
     assert found == [
-        "doc.md:14: the synopsis of senmp resume leaves out --backend, --quiet",
+        "doc.md:14: the synopsis of senmp resume leaves out --backend, --log, --quiet",
         "doc.md:3: `senmp plot --formats png`: senmp plot has no option --formats",
         "doc.md:3: `senmp run --from-run`: senmp run has no option --from-run",
         "doc.md:7: `senmp run examples/thesis/xor.xml --from-run runs/a`: senmp run has no "

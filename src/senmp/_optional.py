@@ -17,6 +17,8 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "ray": ("ray", "the Ray backend"),
     "neat": ("bench", "the neat-python peer"),
     "playwright": ("browser", "the browser check of a report"),
+    "tensorboardX": ("tensorboard", "--log tensorboard:DIR"),
+    "mlflow": ("mlflow", "--log mlflow:URI"),
 }
 """Top-level module → (the extra that installs it, what needs it)."""
 

@@ -152,7 +152,7 @@ def cmd_run(args: argparse.Namespace) -> int:
                              f"made")
         task_state = RunDirectory(args.from_run).read_checkpoint()[2]
     run = _new_run(task_state, config=config, seed=seed, out=out, workers=args.workers,
-                   backend=args.backend, initial_population=initial)
+                   backend=args.backend, initial_population=initial, loggers=args.log)
     summary = _execute(run, args.quiet)
     if not args.quiet:
         from senmp.progress import print_summary, system_name
@@ -168,7 +168,8 @@ def cmd_resume(args: argparse.Namespace) -> int:
     run = None
     try:
         with interrupts.deferred():
-            run = Run.resume(args.dir, workers=args.workers, backend=args.backend)
+            run = Run.resume(args.dir, workers=args.workers, backend=args.backend,
+                             loggers=args.log)
     except KeyboardInterrupt as exc:  # held until the resume was set up
         if run is not None:
             run.close()
@@ -242,7 +243,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             done_cases = []
             for label, case in cases:
                 out = base / label if (base is not None and label) else base
-                result = sweep(case, seeds, out, workers=workers, progress=counter(label))
+                result = sweep(case, seeds, out, workers=workers, progress=counter(label),
+                               loggers=args.log)
                 _print_sweep(f"{args.file}{' with ' + label if label else ''}",
                              result["statistics"])
                 done_cases.append((label, result["statistics"]))
@@ -302,6 +304,14 @@ _workers = positive
 _seed = at_least(0)
 
 
+def add_log_argument(parser: argparse.ArgumentParser) -> None:
+    """``--log KIND:TARGET``, repeatable (:mod:`senmp.run.loggers`)."""
+    parser.add_argument("--log", action="append", default=[], metavar="KIND:TARGET",
+                        help="log every generation, e.g. tensorboard:DIR or mlflow:URI "
+                             "(pip install 'senmp[tensorboard]' / 'senmp[mlflow]'); may be "
+                             "repeated")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from senmp import __version__
 
@@ -324,6 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--from", dest="from_run", metavar="RUN_DIR",
                    help="start from the last ensemble (and system state) of an earlier run")
     p.add_argument("--quiet", action="store_true", help="no progress display or summary")
+    add_log_argument(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("resume", help="continue an interrupted run")
@@ -331,6 +342,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_workers, default=None)
     p.add_argument("--backend", choices=("local", "ray"), default="local")
     p.add_argument("--quiet", action="store_true")
+    add_log_argument(p)
     p.set_defaults(func=cmd_resume)
 
     p = sub.add_parser("sweep", help="many seeded runs of one file, with statistics")
@@ -347,6 +359,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_workers, default=None,
                    help="runs at once (default: all cores)")
     p.add_argument("--quiet", action="store_true")
+    add_log_argument(p)
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("validate", help="check a file and print its resolved configuration")

@@ -24,6 +24,7 @@ from senmp.model.genome import diameters, gene_problem, population_sha256
 from senmp.model.network import NetworkSpec
 from senmp.run.evaluators import Evaluator, check_backend, make_evaluator
 from senmp.run.hooks import GenerationResult, Hook, Recorder, as_hook
+from senmp.run.loggers import make_loggers
 from senmp.run.records import CHECKPOINT, CONFIG, SUMMARY, RunDirectory, first_change
 from senmp.run.state import RunState
 from senmp.run.state import bad_checkpoint as _bad_checkpoint
@@ -66,7 +67,9 @@ class Run:
     the last checkpoint exactly as if the run had never stopped. A run with a directory owns
     it (:class:`~senmp.run.lock.DirectoryLock`) from construction until ``run()`` returns or
     raises, or until :meth:`close` (also a context manager). ``hooks`` (a list that may be
-    added to until ``run()``) are :class:`~senmp.run.hooks.Hook` objects; ``state`` is the
+    added to until ``run()``) are :class:`~senmp.run.hooks.Hook` objects, ``loggers`` texts
+    ``KIND:TARGET`` such as ``'tensorboard:runs/tb'`` (:mod:`senmp.run.loggers`) or
+    loggers, called after ``hooks``; ``state`` is the
     run's :class:`~senmp.run.state.RunState`, ``resumed`` whether it continues a recorded run.
 
     ``exist_ok`` says what a run with ``out`` does when ``out`` already holds a run:
@@ -87,9 +90,11 @@ class Run:
         task: Task | None = None,
         fitness: Fitness | None = None,
         exist_ok: str = "error",
+        loggers: Sequence[str | Hook] = (),
         _directory: RunDirectory | None = None,
     ) -> None:
         check_backend(backend)  # before anything is built or written
+        hooks = [*hooks, *make_loggers(loggers)]  # each logger's package checked here too
         if exist_ok not in EXIST_OK:
             raise ValueError(f"exist_ok={exist_ok!r}: one of {', '.join(map(repr, EXIST_OK))}")
         if exist_ok == "resume" and out is not None and _directory is None and (
@@ -144,14 +149,16 @@ class Run:
     @classmethod
     def resume(cls, path: str | Path, *, workers: int | None = 1, backend: str = "local",
                hooks: Sequence[Hook] = (), task: Task | None = None,
-               fitness: Fitness | None = None) -> Run:
+               fitness: Fitness | None = None, loggers: Sequence[str | Hook] = ()) -> Run:
         """The run recorded in ``path``, positioned after its last checkpointed generation
-        (a run of a task or fitness function given in Python needs it again).
+        (a run of a task or fitness function given in Python needs it again); ``loggers``
+        continue their own record of it (:mod:`senmp.run.loggers`).
 
         Takes the directory's lock before reading or cutting anything; a directory whose run
         stopped before its first checkpoint starts again from generation 1 with its seed.
         """
         check_backend(backend)  # before the directory is locked or cut
+        hooks = [*hooks, *make_loggers(loggers)]
         directory = RunDirectory.open(path)
         given = {"task": task, "fitness": fitness}
         try:

@@ -38,6 +38,7 @@ from senmp.config import Config, config_to_xml, loads_config
 from senmp.config.schema import comma_items, listing, quoted
 from senmp.errors import ConfigError, RunError, SenmpError, advice
 from senmp.run.lock import LOCK_FILE, DirectoryLock
+from senmp.run.loggers import make_loggers
 
 CONFIG = "config.xml"
 SUMMARY = "summary.json"
@@ -175,11 +176,13 @@ _RUNS_IN_PROCESS = itertools.count()
 
 
 def _one(xml: str, seed: int, out: str | None, resume: bool,
-         source: tuple[str, int] | None = None) -> dict[str, Any]:
+         source: tuple[str, int] | None = None, loggers: tuple[str, ...] = ()
+         ) -> dict[str, Any]:
     """One run in a worker process (new, or resumed from ``out``). With ``source`` (a run
     directory and one of its generations) a new run starts from that generation's evaluated
     ensemble and the task state the source left, as ``senmp run --from`` does; a directory
-    of such a run that stopped before its first checkpoint is started again from the source."""
+    of such a run that stopped before its first checkpoint is started again from the source.
+    ``loggers`` are ``KIND:TARGET`` texts (:mod:`senmp.run.loggers`), each run logged apart."""
     import shutil
 
     from senmp.run.loop import Run
@@ -191,18 +194,18 @@ def _one(xml: str, seed: int, out: str | None, resume: bool,
         resume = False
     if resume:
         assert out is not None
-        summary = Run.resume(out, workers=1).run()
+        summary = Run.resume(out, workers=1, loggers=loggers).run()
         return {**summary, "first_run": first, "sweep_run": "resumed"}
     config = loads_config(xml, "<sweep config>")
     if source is None:
-        summary = Run(config, seed=seed, out=out, workers=1).run()
+        summary = Run(config, seed=seed, out=out, workers=1, loggers=loggers).run()
         return {**summary, "first_run": first, "sweep_run": "new"}
     where, generation = source
     record = load_run(where)
     if len(record.ensembles) < generation:
         raise SenmpError(f"{where}: the run has {len(record.ensembles)} evaluated generations, "
                          f"not {generation}")
-    run = Run(config, seed=seed, out=out, workers=1,
+    run = Run(config, seed=seed, out=out, workers=1, loggers=loggers,
               initial_population=np.array(record.ensembles[generation - 1]))
     if hasattr(run.task, "continue_from"):
         run.task.continue_from(RunDirectory(where).read_checkpoint()[2])
@@ -242,11 +245,14 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 def sweep(config: Config, seeds: list[int], out: str | Path | None = None, *,
           workers: int | None = 1, epochs: int | None = None,
-          progress: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+          progress: Callable[[dict[str, Any]], None] | None = None,
+          loggers: Sequence[str] = ()) -> dict[str, Any]:
     """Run ``config`` (with ``epochs``, if given) once per seed, ``workers`` runs at once
     (``None``: all cores; never more than the runs to do or the cores); with ``out``, each run
     in ``out/seed-S`` and the table in ``out/runs.csv`` and ``out/sweep.json``, continuing a
-    sweep found there. Returns the statistics and the per-run rows."""
+    sweep found there; ``loggers`` (``KIND:TARGET`` texts) log each run. Returns the
+    statistics and the per-run rows."""
+    make_loggers(loggers)  # a bad --log is refused before anything is written
     if epochs is not None:
         config = config.with_epochs(epochs)
     if len(set(seeds)) != len(seeds):
@@ -255,10 +261,10 @@ def sweep(config: Config, seeds: list[int], out: str | Path | None = None, *,
     xml = config_to_xml(config)
     base = Path(out) if out is not None else None
     if base is None:
-        return _sweep(xml, seeds, None, workers, progress)
+        return _sweep(xml, seeds, None, workers, progress, tuple(loggers))
     with owned_directory(base):
         _adopt(base, xml)
-        result = _sweep(xml, seeds, base, workers, progress)
+        result = _sweep(xml, seeds, base, workers, progress, tuple(loggers))
         _write_table(base / "runs.csv", result["runs"])
         atomic_write_text(base / TABLE, json.dumps(result, indent=2) + "\n")
     return result
@@ -447,7 +453,8 @@ def _summary(d: Path) -> dict[str, Any]:
 
 
 def _sweep(xml: str, seeds: list[int], base: Path | None, workers: int | None,
-           progress: Callable[[dict[str, Any]], None] | None) -> dict[str, Any]:
+           progress: Callable[[dict[str, Any]], None] | None, loggers: tuple[str, ...] = ()
+           ) -> dict[str, Any]:
     done, resume, start = _plan(base, seeds, xml)
     rows = list(done.values())
     if progress is not None:
@@ -458,7 +465,7 @@ def _sweep(xml: str, seeds: list[int], base: Path | None, workers: int | None,
         futures: dict[Future[dict[str, Any]], int] = {}
         for s in [*resume, *start]:
             out = str(base / f"seed-{s}") if base else None
-            futures[pool.submit(_one, xml, s, out, s in resume)] = s
+            futures[pool.submit(_one, xml, s, out, s in resume, None, loggers)] = s
         for fut in as_completed(futures):
             row = fut.result()
             rows.append(row)
