@@ -100,7 +100,7 @@ def test_the_feed_forward_cma_network_is_a_plain_one_hidden_layer_net() -> None:
     """The layered step gives tanh(v · tanh(W x)) in one step, no delay (NumPy reference,
     tolerance 1e-12: libm and NumPy's tanh may differ by an ulp)."""
     from senmp.bench.cma_peer import batch_from_vectors, feedforward_vectors
-    from senmp.bench.peers import tanh_layered_step
+    from senmp.model.dense import tanh_layered_step
 
     rng = np.random.default_rng(4)
     n_in, hidden = 6, 6

@@ -10,9 +10,12 @@ import numpy as np
 import pytest
 
 from senmp.bench import double_pole as bench
-from senmp.bench.peers import DenseBatch, PeerProblem, pad_networks, sigmoid_step, tanh_step
+from senmp.bench.peers import SeededTask
 from senmp.cli import main
 from senmp.config import load_config
+from senmp.model.dense import DenseBatch, pad_networks, sigmoid_step, tanh_step
+from senmp.search.streams import evaluation_generator
+from senmp.tasks import make_task
 from senmp.tasks.base import Evaluation
 from senmp.tasks.double_pole import physics
 
@@ -88,33 +91,27 @@ def test_padding_keeps_each_network():
 @pytest.mark.parametrize("theta1", [0.0, 0.015])
 def test_hand_made_network_solves_dpnv_through_the_peer_protocol(theta1):
     batch = hand_made_dpnv_network()
-    problem = PeerProblem(load_config(DPNV), "tanh")
-    setup = problem.setup
-    ev = bench_evaluate(problem, batch, np.array([theta1]))
+    task = make_task(load_config(DPNV))
+    setup = task.setup_of(batch)
+    ev = task.evaluate_networks(batch, np.array([theta1]))
     assert ev.fitness[0] == 100_000 and ev.solved[0]
+    # the papers' mapping: output unit 0 against its midpoint, no forcegain, reset per network
     assert setup.out0 == 0 and setup.n_out == 1 and not setup.markov
+    assert setup.midpoint == 0.0 and setup.force_gain == 1.0 and setup.reset
     short = plain_tanh_net_steps(batch, theta1, False, 3000)
     assert short == 3000
 
 
-def bench_evaluate(problem: PeerProblem, batch: DenseBatch, theta: np.ndarray) -> Evaluation:
-    from senmp.tasks.double_pole.task import evaluate_networks
-
-    n = batch.units
-    return evaluate_networks(problem.kernels, batch.w, batch.bias_gain, batch.active, theta,
-                             problem.setup, np.zeros(n), np.zeros(n))
-
-
-def test_peer_problem_matches_plain_loop_on_random_networks():
-    problem = PeerProblem(load_config(DPV), "tanh")
-    problem.seed = 9
+def test_peer_networks_on_the_task_match_a_plain_loop_on_random_networks():
+    seeded = SeededTask(make_task(load_config(DPV)), 9)
     rng = np.random.default_rng(3)
     nets = [(rng.normal(0, 2, (3, 9)), np.vstack([rng.normal(size=3), np.ones(3)]), np.ones(3))
             for _ in range(6)]
     batch = pad_networks(nets, 6)
-    ev = problem.evaluate(batch, generation=4)
-    theta = problem.draw(6, 4)
+    ev, index = seeded.evaluate(batch, generation=4)
+    theta = seeded.task.draw(6, evaluation_generator(9, 4))
     assert np.all(np.abs(theta) <= physics.ONE_DEGREE)
+    assert index is None
     # The plain loop uses NumPy's tanh and matrix product, which may differ from the kernel by
     # an ulp; a step count compared exactly must then be far from a flip. These networks fall
     # within a few dozen steps, where an ulp cannot grow into a different failure step
@@ -134,9 +131,10 @@ def test_cma_counts_evaluations_like_senmp(monkeypatch):
         solved = np.zeros(batch.w.shape[0], bool)
         if generation == 3:
             solved[5] = True
-        return Evaluation(np.arange(batch.w.shape[0], dtype=float), solved, {})
+        index = 5 if generation == 3 else None
+        return Evaluation(np.arange(batch.w.shape[0], dtype=float), solved, {}), index
 
-    monkeypatch.setattr(cma_peer.PeerProblem, "evaluate", fake)
+    monkeypatch.setattr(SeededTask, "evaluate", fake)
     r = cma_peer.run_cma(load_config(DPV), 1, max_evaluations=10_000, hidden=1)
     lam = calls[0]
     assert r["solved"] and r["generations"] == 3
@@ -278,7 +276,7 @@ def _fake_evaluate(calls):
     def fake(self, batch, generation):
         calls.append(batch.w.shape[0])
         size = batch.w.shape[0]
-        return Evaluation(np.arange(size, dtype=float), np.zeros(size, bool), {})
+        return Evaluation(np.arange(size, dtype=float), np.zeros(size, bool), {}), None
     return fake
 
 
@@ -286,7 +284,7 @@ def _fake_evaluate(calls):
 def test_neat_stops_at_the_evaluation_budget(monkeypatch, budget):
     neat_peer = pytest.importorskip("senmp.bench.neat_peer")
     calls: list[int] = []
-    monkeypatch.setattr(neat_peer.PeerProblem, "evaluate", _fake_evaluate(calls))
+    monkeypatch.setattr(SeededTask, "evaluate", _fake_evaluate(calls))
     r = neat_peer.run_neat(load_config(DPV), 1, "dpv", max_evaluations=budget, pop_size=150)
     assert r["evaluations"] == sum(calls) == budget  # never more, and the budget is used
     assert r["generations"] == len(calls) == -(-budget // 150)
@@ -296,7 +294,7 @@ def test_neat_stops_at_the_evaluation_budget(monkeypatch, budget):
 def test_cma_stops_at_the_evaluation_budget(monkeypatch, budget):
     cma_peer = pytest.importorskip("senmp.bench.cma_peer")
     calls: list[int] = []
-    monkeypatch.setattr(cma_peer.PeerProblem, "evaluate", _fake_evaluate(calls))
+    monkeypatch.setattr(SeededTask, "evaluate", _fake_evaluate(calls))
     r = cma_peer.run_cma(load_config(DPV), 1, max_evaluations=budget, hidden=1)
     assert r["evaluations"] == sum(calls) == budget
     assert all(c == calls[0] for c in calls[:-1]) and calls[-1] <= calls[0]

@@ -21,7 +21,8 @@ import time
 import numpy as np
 
 from senmp.bench.peer import PeerOption
-from senmp.bench.peers import DenseBatch, budget_left
+from senmp.bench.peers import budget_left
+from senmp.model.dense import DenseBatch
 
 
 class RandomPeer:
@@ -33,8 +34,7 @@ class RandomPeer:
                PeerOption("size", int, 10, "networks per generation"))
 
     def run(self, seed, task, budget, options):
-        problem = task.problem(self.unit)
-        problem.seed = seed
+        problem = task.seeded(seed)
         rng = np.random.default_rng(seed)
         n, size = problem.n_inputs, options["size"]
         spent, generation, best, solved_at = 0, 0, 0.0, None
@@ -45,11 +45,11 @@ class RandomPeer:
             w = options["scale"] * rng.standard_normal((take, 1, n + 1))
             bias_gain = np.ones((take, 2, 1))
             bias_gain[:, 0] = options["scale"] * rng.standard_normal((take, 1))
-            ev = problem.evaluate(DenseBatch(w, bias_gain, np.ones((take, 1))), generation)
+            ev, index = problem.evaluate(DenseBatch(w, bias_gain, np.ones((take, 1))),
+                                         generation)
             best = max(best, float(ev.fitness.max()))
-            hits = np.flatnonzero(ev.solved)
-            if hits.size:
-                solved_at = spent + int(hits[0]) + 1
+            if index is not None:
+                solved_at = spent + index + 1
             spent += take
         return {{"solved": solved_at is not None,
                 "evaluations": solved_at if solved_at is not None else spent,
@@ -179,3 +179,4 @@ def test_an_unknown_peer_option_is_one_line(tmp_path, monkeypatch, capsys, clean
     err = capsys.readouterr().err
     assert err == ("senmp: --peer-option 'randompeer.nope=1': peer 'randompeer' takes no "
                    "option 'nope' (its options: scale, size)\n")
+

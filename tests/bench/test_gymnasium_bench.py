@@ -11,10 +11,12 @@ import numpy as np
 import pytest
 
 from senmp.bench import gymnasium as gb
-from senmp.bench.peers import DenseBatch
+from senmp.bench.peers import SeededTask
 from senmp.cli import main
 from senmp.config import load_config
-from senmp.search.senmp import evaluation_generator
+from senmp.model.dense import DenseBatch
+from senmp.search.streams import evaluation_generator
+from senmp.tasks import make_task
 
 ROOT = Path(__file__).resolve().parents[2]
 CARTPOLE = ROOT / "examples/gymnasium/cartpole.xml"
@@ -30,7 +32,7 @@ def angle_controller(gain: float = 4.0) -> DenseBatch:
     w[0, 0, 2] = w[0, 0, 3] = -gain
     bias_gain = np.zeros((1, 2, 2))
     bias_gain[:, 1] = 1.0
-    return DenseBatch(w, bias_gain, np.ones((1, 2)))
+    return DenseBatch(w, bias_gain, np.ones((1, 2)), "tanh", outputs=2)
 
 
 def plain_returns(batch: DenseBatch, seeds: np.ndarray, max_steps: int) -> list[float]:
@@ -53,18 +55,17 @@ def plain_returns(batch: DenseBatch, seeds: np.ndarray, max_steps: int) -> list[
     return out
 
 
-def test_peer_problem_plays_the_env_like_a_plain_loop():
+def test_peer_networks_play_the_env_like_a_plain_loop():
     config = load_config(CARTPOLE).with_system(maxsteps=200, episodes=3, testepisodes=4)
-    problem = gb.GymPeerProblem(config, "tanh")
-    problem.seed = 11
+    seeded = SeededTask(make_task(config), 11)
     batch = angle_controller()
-    ev = problem.evaluate(batch, 1)
+    ev, _ = seeded.evaluate(batch, 1)
     draws = evaluation_generator(11, 1).integers(0, 2**32, size=(1, 3))
     assert ev.extras["mean_return"][0] == pytest.approx(np.mean(plain_returns(batch, draws[0],
                                                                               200)), abs=1e-9)
     assert ev.extras["mean_return"][0] > 100  # the controller balances
     assert ev.fitness[0] == ev.extras["mean_return"][0]  # minreturn 0 for CartPole
-    assert problem.stats.count > 0  # statistics updated after the generation
+    assert seeded.task.stats.count > 0  # statistics updated after the generation
 
 
 def test_cma_network_has_one_output_unit_per_action():

@@ -173,11 +173,11 @@ def test_a_step_must_be_importable_by_name():
 
 def test_a_module_level_step_is_imported_into_the_kernel_module():
     """A benchmark peer's step: its module's source is part of the kernel file's name."""
-    from senmp.bench.peers import tanh_step
+    from senmp.model.dense import tanh_step
 
     source, deps = generated_source(EPISODE, tanh_step)
-    assert "from senmp.bench.peers import tanh_step as step" in source
-    assert "senmp.bench.peers" in deps
+    assert "from senmp.model.dense import tanh_step as step" in source
+    assert "senmp.model.dense" in deps
     module = kernel_module(EPISODE, tanh_step)
     assert module.step is tanh_step and Path(module.__file__).suffix == ".py"
     assert kernel_module(EPISODE, tanh_step) is module

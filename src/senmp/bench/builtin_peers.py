@@ -48,11 +48,10 @@ class CmaPeer:
         hidden, feedforward = options["hidden"], options.get("feedforward")
         linear = bool(task.preset is not None and task.preset.cma_linear and hidden is None
                       and feedforward is None)
-        unit = "tanh" if feedforward is None else "tanh-layered"
         return run_cma(task.config, seed, max_evaluations=budget,
                        hidden=task.hidden if hidden is None else hidden,
                        sigma0=options["sigma0"], popsize=options["popsize"],
-                       problem=task.problem(unit), linear=linear, feedforward=feedforward)
+                       problem=task.seeded(seed), linear=linear, feedforward=feedforward)
 
 
 class NeatPeer:
@@ -71,7 +70,7 @@ class NeatPeer:
 
         kind = task.preset.neat if task.preset is not None else "dpv"
         return run_neat(task.config, seed, kind, max_evaluations=budget,
-                        pop_size=options["pop_size"], problem=task.problem(self.unit))
+                        pop_size=options["pop_size"], problem=task.seeded(seed))
 
 
 class CosynePeer:
@@ -96,7 +95,7 @@ class CosynePeer:
         hidden = options["hidden"]
         return run_cosyne(task.config, seed, max_evaluations=budget,
                           hidden=task.hidden if hidden is None else hidden,
-                          variant=options["variant"], problem=task.problem(self.unit))
+                          variant=options["variant"], problem=task.seeded(seed))
 
 
 CMA = CmaPeer()

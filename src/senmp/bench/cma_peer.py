@@ -16,8 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from senmp.bench.peers import DenseBatch, PeerProblem, budget_left
+from senmp.bench.peers import SeededTask, budget_left, solved_at
 from senmp.config.types import Config
+from senmp.model.dense import DenseBatch
+from senmp.tasks.base import make_task
 
 try:
     import cma  # noqa: F401 - the extra's package, before the strategy that wraps it
@@ -37,10 +39,11 @@ def weight_count(n_inputs: int, hidden: int, outputs: int = 1) -> int:
     return units * (n_inputs + 1 + units)
 
 
-def batch_from_vectors(x: np.ndarray, n_inputs: int, hidden: int, outputs: int = 1
-                       ) -> DenseBatch:
+def batch_from_vectors(x: np.ndarray, n_inputs: int, hidden: int, outputs: int = 1,
+                       unit: str = "tanh") -> DenseBatch:
     """Networks of the search vectors ``x`` ``(N, D)``: per unit (outputs first) its input
-    weights, its bias, then its recurrent weights."""
+    weights, its bias, then its recurrent weights; ``unit`` the units' kind
+    (:data:`senmp.model.dense.STEPS`)."""
     units = hidden + outputs
     size = x.shape[0]
     per_unit = x.reshape(size, units, n_inputs + 1 + units)
@@ -50,7 +53,7 @@ def batch_from_vectors(x: np.ndarray, n_inputs: int, hidden: int, outputs: int =
     bias_gain = np.empty((size, 2, units))
     bias_gain[:, 0] = per_unit[:, :, n_inputs]
     bias_gain[:, 1] = 1.0
-    return DenseBatch(np.ascontiguousarray(w), bias_gain, np.ones((size, units)))
+    return DenseBatch(np.ascontiguousarray(w), bias_gain, np.ones((size, units)), unit, outputs)
 
 
 def linear_vectors(x: np.ndarray, n_inputs: int, outputs: int = 1) -> np.ndarray:
@@ -66,7 +69,7 @@ def feedforward_vectors(x: np.ndarray, n_inputs: int, hidden: int) -> np.ndarray
     """Search vectors of a feed-forward net — ``hidden`` tanh units over the inputs, one tanh
     output over them, no bias (``hidden·n_inputs + hidden`` weights: per hidden unit its input
     weights, then the output's) — written in the fully recurrent layout (output unit first),
-    to be stepped by the layered kernel (:func:`senmp.bench.peers.tanh_layered_step`)."""
+    to be stepped by the layered kernel (:func:`senmp.model.dense.tanh_layered_step`)."""
     size = x.shape[0]
     units = hidden + 1
     full = np.zeros((size, units, n_inputs + 1 + units))
@@ -77,22 +80,21 @@ def feedforward_vectors(x: np.ndarray, n_inputs: int, hidden: int) -> np.ndarray
 
 def run_cma(config: Config, seed: int, *, max_evaluations: int, hidden: int = DEFAULT_HIDDEN,
             sigma0: float = DEFAULT_SIGMA0, popsize: int | None = None,
-            problem: Any = None, linear: bool = False,
+            problem: SeededTask | None = None, linear: bool = False,
             feedforward: int | None = None) -> dict[str, Any]:
-    """One seeded CMA-ES run on ``config``'s system (or on ``problem``, a peer problem with
-    ``n_inputs``, ``n_outputs``, ``seed`` and ``evaluate(batch, generation)``); its summary.
+    """One seeded CMA-ES run on ``config``'s task (``problem``: that task for this seed,
+    :class:`senmp.bench.peers.SeededTask`, made here if not given); its summary.
     At most ``max_evaluations`` networks are evaluated: the generation that reaches the budget
     is evaluated only up to it, and the run ends there. ``linear``: tanh output units over the
     inputs alone, no bias, no recurrence (``hidden`` is then ignored). ``feedforward`` H: a
     feed-forward net of H hidden tanh units and one tanh output without biases
     (:func:`feedforward_vectors`; Igel 2003's double pole network as secondary sources give
     it: 6–6–1, 42 weights)."""
-    if feedforward is not None and (linear or getattr(problem, "n_outputs", 1) != 1):
+    if feedforward is not None and (linear or (problem is not None and problem.n_outputs != 1)):
         raise ValueError("a feed-forward CMA-ES network has one output unit and weights")
     unit = "tanh" if feedforward is None else "tanh-layered"
-    problem = problem if problem is not None else PeerProblem(config, unit)
-    problem.seed = seed
-    outputs = getattr(problem, "n_outputs", 1)
+    problem = problem if problem is not None else SeededTask(make_task(config), seed)
+    outputs = problem.n_outputs
     dim = problem.n_inputs * outputs if linear else weight_count(problem.n_inputs, hidden,
                                                                   outputs)
     if linear:
@@ -102,9 +104,10 @@ def run_cma(config: Config, seed: int, *, max_evaluations: int, hidden: int = DE
         dim = feedforward * problem.n_inputs + feedforward
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(0,))))
     es = Pycma(np.zeros(dim), sigma0, rng, popsize=popsize)
-    evaluations, generation, solved_at, best = 0, 0, None, 0.0
+    evaluations, generation, best = 0, 0, 0.0
+    solved: int | None = None
     started = time.perf_counter()
-    while solved_at is None and evaluations < max_evaluations:
+    while solved is None and evaluations < max_evaluations:
         generation += 1
         xs = es.ask()
         take = budget_left(evaluations, max_evaluations, len(xs))
@@ -113,20 +116,18 @@ def run_cma(config: Config, seed: int, *, max_evaluations: int, hidden: int = DE
             x = linear_vectors(x, problem.n_inputs, outputs)
         elif feedforward is not None:
             x = feedforward_vectors(x, problem.n_inputs, feedforward)
-        ev = problem.evaluate(batch_from_vectors(x, problem.n_inputs, hidden, outputs),
-                              generation)
+        ev, index = problem.evaluate(batch_from_vectors(x, problem.n_inputs, hidden, outputs,
+                                                        unit), generation)
         best = max(best, float(ev.fitness.max()))
-        hits = np.flatnonzero(ev.solved)
-        if hits.size:
-            solved_at = evaluations + int(hits[0]) + 1
+        solved = solved_at(evaluations, index)
         evaluations += take
         if take < len(xs):  # the budget ends within this generation: the run ends here
             break
         es.tell(xs, ev.fitness)
     wall = time.perf_counter() - started
     return {
-        "solved": solved_at is not None,
-        "evaluations": solved_at if solved_at is not None else evaluations,
+        "solved": solved is not None,
+        "evaluations": solved if solved is not None else evaluations,
         "generations": generation,
         "wall_seconds": wall,
         "population_size": es.popsize,

@@ -32,8 +32,9 @@ from typing import Any
 import numpy as np
 
 from senmp.bench.cma_peer import batch_from_vectors, weight_count
-from senmp.bench.peers import PeerProblem, budget_left
+from senmp.bench.peers import SeededTask, budget_left, solved_at
 from senmp.config.types import Config
+from senmp.tasks.base import make_task
 
 SUBPOPULATION = 40
 MUTATION_RATE = 0.3
@@ -175,29 +176,28 @@ class CodeCoSyNE:
 
 def run_cosyne(config: Config, seed: int, *, max_evaluations: int, hidden: int = 2,
                subpopulation: int = SUBPOPULATION, variant: str = "paper",
-               problem: Any = None) -> dict[str, Any]:
+               problem: SeededTask | None = None) -> dict[str, Any]:
     """One seeded CoSyNE run on ``config``'s system, at most ``max_evaluations`` networks:
     ``variant='paper'`` the paper's Algorithm 1, ``'code'`` the authors' code
     (:class:`CodeCoSyNE`); ``problem`` as for :func:`senmp.bench.cma_peer.run_cma`."""
-    problem = problem if problem is not None else PeerProblem(config, "tanh")
-    problem.seed = seed
+    problem = problem if problem is not None else SeededTask(make_task(config), seed)
     n = weight_count(problem.n_inputs, hidden)
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(2,))))
     code = CodeCoSyNE(n, subpopulation, rng) if variant == "code" else None
     P = rng.standard_normal((subpopulation, n)) if code is None else code.W
-    evaluations, generation, solved_at, best = 0, 0, None, 0.0
+    evaluations, generation, best = 0, 0, 0.0
+    solved: int | None = None
     started = time.perf_counter()
-    while solved_at is None and evaluations < max_evaluations:
+    while solved is None and evaluations < max_evaluations:
         generation += 1
         if code is not None:
             P = code.networks()
         rows = P.shape[0]
         take = budget_left(evaluations, max_evaluations, rows)
-        ev = problem.evaluate(batch_from_vectors(P[:take], problem.n_inputs, hidden), generation)
+        ev, index = problem.evaluate(batch_from_vectors(P[:take], problem.n_inputs, hidden),
+                                     generation)
         best = max(best, float(ev.fitness.max()))
-        hits = np.flatnonzero(ev.solved)
-        if hits.size:
-            solved_at = evaluations + int(hits[0]) + 1
+        solved = solved_at(evaluations, index)
         evaluations += take
         if take < rows:
             break
@@ -206,8 +206,8 @@ def run_cosyne(config: Config, seed: int, *, max_evaluations: int, hidden: int =
         else:
             P = cosyne_generation(P, ev.fitness, rng)
     return {
-        "solved": solved_at is not None,
-        "evaluations": solved_at if solved_at is not None else evaluations,
+        "solved": solved is not None,
+        "evaluations": solved if solved is not None else evaluations,
         "generations": generation,
         "wall_seconds": time.perf_counter() - started,
         "population_size": subpopulation,

@@ -221,12 +221,9 @@ def solution_generalisation(run: Any, summary: dict[str, Any]) -> int | None:
 
 def double_pole_task(config: Config, preset: Preset) -> BenchTask:
     """The double pole system of ``config`` as the peers see it: their networks evaluated by
-    :class:`senmp.bench.peers.PeerProblem`, 2 hidden units with velocities, 3 without."""
-    from senmp.bench.peers import PeerProblem
-
+    its task, 2 hidden units with velocities, 3 without."""
     hidden = 3 if getattr(config.system, "nonmarkov", False) else 2
-    return BenchTask("double-pole", config, lambda unit: PeerProblem(config, unit), hidden,
-                     preset)
+    return BenchTask("double-pole", config, hidden, preset)
 
 
 def peer_method(peer: Peer, task: BenchTask, options: PeerOptions) -> SeededMethod:

@@ -58,8 +58,6 @@ EXAMPLES = {"CartPole-v1": "cartpole.xml", "Acrobot-v1": "acrobot.xml",
             "MountainCarContinuous-v0": "mountain-car-continuous.xml",
             "Pendulum-v1": "pendulum.xml", "LunarLander-v3": "box2d/lunar-lander.xml"}
 """The example file of each env the benchmark knows without ``--config``."""
-PEER_OUTPUTS = {"tanh": "tanh", "sigmoid": "logistic"}
-"""Peer unit → the node function whose range its outputs are read with."""
 
 
 class BenchArgumentError(SenmpError):
@@ -96,51 +94,15 @@ def benchmark_config(env: str, config_file: Path | None, epochs: int | None) -> 
     return config.with_epochs(epochs) if epochs is not None else config
 
 
-class GymPeerProblem:
-    """The ``<gymnasiumsystem>`` of a configuration for the networks of a peer method.
-
-    Mirrors :class:`senmp.tasks.gymnasium.GymnasiumTask`: the same draws from the run seed and
-    the generation, the same running observation statistics updated after each generation,
-    the same fitness and champion test; the peer's units 0 … n_outputs − 1 are its outputs.
-    """
-
-    def __init__(self, config: Config, unit: str) -> None:
-        from senmp.bench.peers import STEPS
-        from senmp.tasks.gymnasium.episodes import RunningStats
-        from senmp.tasks.gymnasium.task import build
-
-        self.step = STEPS[unit][0]
-        self.runner, self.protocol = build(gym_system(config), PEER_OUTPUTS[unit], True,
-                                           config.source)
-        self.n_inputs = self.runner.obs.size
-        self.n_outputs = self.runner.act.size
-        self.stats = RunningStats.empty(self.n_inputs)
-        self.seed = 0
-
-    def evaluate(self, batch: Any, generation: int) -> Any:
-        from senmp.search.senmp import evaluation_generator
-        from senmp.tasks.gymnasium.episodes import draw_episodes, evaluate_networks
-
-        size = batch.w.shape[0]
-        draws = draw_episodes(self.protocol, self.runner.obs, self.stats, size,
-                              evaluation_generator(self.seed, generation))
-        ev = evaluate_networks(self.runner, self.protocol, self.step, batch.w, batch.bias_gain,
-                               batch.active, batch.units, 0, draws)
-        x = ev.extras
-        self.stats.absorb(x["obs_count"], x["obs_mean"], x["obs_m2"])
-        return ev
-
-
 def hidden_units(config: Config) -> int:
     """Hidden neurons of the SENMP network (the CMA-ES network gets as many)."""
     return sum(la.size for la in config.network.layers if la.type == "hidden")
 
 
 def gymnasium_task(config: Config) -> BenchTask:
-    """The env of ``config`` as the peers see it: their networks evaluated by
-    :class:`GymPeerProblem`, as many hidden units as the SENMP network."""
-    return BenchTask("gymnasium", config, lambda unit: GymPeerProblem(config, unit),
-                     hidden_units(config))
+    """The env of ``config`` as the peers see it: their networks evaluated by its task, as
+    many hidden units as the SENMP network."""
+    return BenchTask("gymnasium", config, hidden_units(config))
 
 
 def methods(config: Config, runs: int, workers: int | None, peers: list[str],

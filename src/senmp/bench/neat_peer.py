@@ -12,7 +12,8 @@ original in details (node biases instead of a bias input, no interspecies mating
 offspring from crossover) — those are its own choices.
 
 Networks are converted from neat-python's ``RecurrentNetwork`` (the same pruning and edges) to
-dense arrays and evaluated by :mod:`senmp.bench.peers`. neat-python draws from Python's
+dense arrays (:class:`senmp.model.dense.DenseBatch`) that the configuration's task evaluates
+(:class:`senmp.bench.peers.SeededTask`). neat-python draws from Python's
 ``random`` module, which ``neat.Population(seed=…)`` seeds for each run.
 """
 
@@ -25,8 +26,10 @@ from typing import Any
 
 import numpy as np
 
-from senmp.bench.peers import DenseBatch, PeerProblem, budget_left, pad_networks
+from senmp.bench.peers import SeededTask, budget_left, solved_at
 from senmp.config.types import Config
+from senmp.model.dense import DenseBatch, pad_networks
+from senmp.tasks.base import make_task
 
 try:
     import neat
@@ -151,7 +154,7 @@ def neat_config(kind: str, n_inputs: int, pop_size: int | None = None, n_outputs
 
 def dense_network(genome: Any, config: neat.Config
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(w, bias_gain, active)`` of one genome, output unit first (see senmp.bench.peers)."""
+    """``(w, bias_gain, active)`` of one genome, output unit first (see senmp.model.dense)."""
     net = neat.nn.RecurrentNetwork.create(genome, config)
     inputs = list(config.genome_config.input_keys)
     units = list(config.genome_config.output_keys)
@@ -175,14 +178,14 @@ def dense_network(genome: Any, config: neat.Config
 
 
 def run_neat(config: Config, seed: int, kind: str, *, max_evaluations: int,
-             pop_size: int | None = None, problem: Any = None) -> dict[str, Any]:
+             pop_size: int | None = None, problem: SeededTask | None = None) -> dict[str, Any]:
     """One seeded neat-python run on ``config``'s system (or on ``problem``, see
     :func:`senmp.bench.cma_peer.run_cma`); the run's summary. At most ``max_evaluations``
     networks are evaluated: the generation that reaches the budget is evaluated only up to it,
     and the run ends there."""
-    problem = problem if problem is not None else PeerProblem(config, "sigmoid")
-    problem.seed = seed
-    ncfg = neat_config(kind, problem.n_inputs, pop_size, getattr(problem, "n_outputs", 1))
+    problem = problem if problem is not None else SeededTask(make_task(config), seed)
+    outputs = problem.n_outputs
+    ncfg = neat_config(kind, problem.n_inputs, pop_size, outputs)
     population = neat.Population(ncfg, seed=seed)
     state: dict[str, Any] = {"evaluations": 0, "generation": 0, "solved_at": None,
                              "best": 0.0, "max_units": 0}
@@ -194,15 +197,14 @@ def run_neat(config: Config, seed: int, kind: str, *, max_evaluations: int,
             g.fitness = 0.0  # past the budget: not evaluated, not counted; the run ends here
         genomes = genomes[:take]
         batch: DenseBatch = pad_networks([dense_network(g, cfg) for _, g in genomes],
-                                         problem.n_inputs)
-        ev = problem.evaluate(batch, state["generation"])
+                                         problem.n_inputs, "sigmoid", outputs)
+        ev, index = problem.evaluate(batch, state["generation"])
         for (_, g), f in zip(genomes, ev.fitness, strict=True):
             g.fitness = float(f)
         state["best"] = max(state["best"], float(ev.fitness.max()))
         state["max_units"] = max(state["max_units"], batch.units)
-        hits = np.flatnonzero(ev.solved)
-        if hits.size and state["solved_at"] is None:
-            state["solved_at"] = state["evaluations"] + int(hits[0]) + 1
+        if state["solved_at"] is None:
+            state["solved_at"] = solved_at(state["evaluations"], index)
         state["evaluations"] += len(genomes)
 
     started = time.perf_counter()

@@ -1,13 +1,15 @@
 """The bench peers: other methods run on SENMP's tasks, each a registered :class:`Peer`.
 
 A peer is an object with a ``name`` (its ``--peers`` name), the ``label`` of its rows in the
-bench tables, the ``unit`` kind of its networks (:data:`senmp.bench.peers.STEPS`), the
-``benches`` it runs on, the :class:`PeerOption` values it takes, and
+bench tables, the ``benches`` it runs on, the :class:`PeerOption` values it takes, and
 ``run(seed, task, budget, options)``, one seeded run that returns the record of
 :class:`senmp.bench.double_pole.RunRecord` (solved, evaluations, generations, wall_seconds,
-population_size, best_fitness, network). ``task`` is a :class:`BenchTask`: the configuration
-and a problem (``problem(unit)``) that evaluates the peer's dense networks on the bench's
-system exactly as SENMP's networks are evaluated.
+population_size, best_fitness, network). ``task`` is a :class:`BenchTask`: the configuration,
+and ``task.seeded(seed)``, the configuration's own task for that run
+(:class:`senmp.bench.peers.SeededTask`), which evaluates any network batch the peer brings
+(:class:`senmp.model.batch.NetworkBatch`) exactly as SENMP's networks are evaluated. A peer
+of :class:`senmp.model.dense.DenseBatch` networks may name their ``unit`` kind, which the
+default warm-up compiles; one with networks of its own may define ``warm_up(task)``.
 
 :data:`PEERS` is a :class:`~senmp.registry.Registry`: the built-ins as ``module:object``
 strings, ``PEERS.register(name, peer)`` in one process, the entry-point group ``senmp.peers``
@@ -23,9 +25,14 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
+import numpy as np
+
+from senmp.bench.peers import SeededTask
 from senmp.config.types import Config
 from senmp.errors import SenmpError
+from senmp.model.dense import UNITS, DenseBatch
 from senmp.registry import PluginError, Registry
+from senmp.tasks.base import make_task
 
 ENTRY_POINT_GROUP = "senmp.peers"
 """The entry-point group third-party packages declare their bench peers in."""
@@ -57,15 +64,18 @@ class PeerOption:
 @dataclass
 class BenchTask:
     """What a peer runs on: the bench (``double-pole`` or ``gymnasium``), the configuration,
-    ``problem(unit)`` (a fresh problem with ``n_inputs``, ``n_outputs``, ``seed`` and
-    ``evaluate(batch, generation)``), the hidden units of the bench's direct-encoded network
-    and the preset (double pole) it belongs to."""
+    the hidden units of the bench's direct-encoded network and the preset (double pole) it
+    belongs to; :meth:`seeded` makes the task of one run."""
 
     bench: str
     config: Config
-    problem: Callable[[str], Any]
     hidden: int
     preset: Any = None
+
+    def seeded(self, seed: int) -> SeededTask:
+        """A fresh task of the configuration for the run of ``seed`` (``n_inputs``,
+        ``n_outputs``, ``evaluate(batch, generation)``)."""
+        return SeededTask(make_task(self.config), seed)
 
 
 @runtime_checkable
@@ -74,7 +84,6 @@ class Peer(Protocol):
 
     name: str
     label: str
-    unit: str
     benches: tuple[str, ...]
     options: tuple[PeerOption, ...]
 
@@ -82,10 +91,7 @@ class Peer(Protocol):
             ) -> dict[str, Any]: ...
 
 
-UNITS = ("sigmoid", "tanh", "tanh-layered")
-"""The unit kinds of the peers' dense networks (:data:`senmp.bench.peers.STEPS`)."""
-
-PEER_ATTRIBUTES = ("name", "label", "unit", "benches", "options", "run")
+PEER_ATTRIBUTES = ("name", "label", "benches", "options", "run")
 
 
 def _peer(name: str, obj: Any) -> Peer:
@@ -99,8 +105,9 @@ def _peer(name: str, obj: Any) -> Peer:
                         "(not a senmp bench Peer)")
     if obj.name != name:
         raise TypeError(f"gives a peer named {obj.name!r}, not {name!r}")
-    if obj.unit not in UNITS:
-        raise TypeError(f"gives unit {obj.unit!r} (known: {', '.join(UNITS)})")
+    unit = getattr(obj, "unit", None)
+    if unit is not None and unit not in UNITS:
+        raise TypeError(f"gives unit {unit!r} (known: {', '.join(UNITS)})")
     return obj  # type: ignore[no-any-return]
 
 
@@ -223,19 +230,18 @@ def peer_values(args: argparse.Namespace, peers: list[Peer], bench: str
 
 
 def warm_up(peer: Peer, task: BenchTask) -> None:
-    """Compile the kernels of ``peer``'s networks on ``task`` (a one-unit network of zeros),
-    so that no run's wall time includes it; a peer may define its own ``warm_up(task)``."""
+    """Compile the kernels of ``peer``'s networks on ``task`` (dense networks of its ``unit``
+    kind, zeros), so that no run's wall time includes it; a peer may define its own
+    ``warm_up(task)``, and one with neither is not warmed up."""
     own = getattr(peer, "warm_up", None)
     if own is not None:
         own(task)
         return
-    import numpy as np
-
-    from senmp.bench.peers import DenseBatch
-
-    problem = task.problem(peer.unit)
-    m = getattr(problem, "n_outputs", 1)
-    n = problem.n_inputs
+    unit = getattr(peer, "unit", None)
+    if unit is None:
+        return
+    seeded = task.seeded(0)
+    m, n = seeded.n_outputs, seeded.n_inputs
     size = 2 if task.bench == "double-pole" else 1
-    problem.evaluate(DenseBatch(np.zeros((size, m, n + m)), np.zeros((size, 2, m)),
-                                np.ones((size, m))), 1)
+    seeded.evaluate(DenseBatch(np.zeros((size, m, n + m)), np.zeros((size, 2, m)),
+                               np.ones((size, m)), unit, m), 1)

@@ -20,6 +20,7 @@ import numpy as np
 from senmp.config.systems import failure
 from senmp.config.types import Config
 from senmp.errors import RunError, SenmpError
+from senmp.model.batch import NetworkBatch
 from senmp.model.network import NetworkSpec
 
 
@@ -61,6 +62,10 @@ class Evaluation:
         )
 
 
+class NetworksUnsupported(SenmpError):
+    """A task asked to step networks it cannot: it evaluates SENMP genomes only."""
+
+
 def finite_networks(*arrays: np.ndarray) -> np.ndarray:
     """Per network, whether every entry of ``arrays`` (each with networks on axis 0: genes,
     weight matrices, time constants) is finite, ``(N,)`` bool."""
@@ -100,6 +105,29 @@ class Task:
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
         raise NotImplementedError
 
+    #: sensory inputs and (fewest) outputs of a network :meth:`evaluate_networks` steps; set
+    #: by the tasks that step foreign networks
+    n_inputs: int
+    n_outputs: int
+
+    def networks(self, population: np.ndarray) -> NetworkBatch:
+        """SENMP's networks of ``population`` ``(N, n, 6)`` as this task steps them (the batch
+        :meth:`evaluate` hands to :meth:`evaluate_networks`)."""
+        raise self._unsupported()
+
+    def evaluate_networks(self, batch: NetworkBatch, draws: np.ndarray | None) -> Evaluation:
+        """Evaluate any networks the task can step (:class:`~senmp.model.batch.NetworkBatch`:
+        SENMP's from :meth:`networks`, or another method's with its own step and readout),
+        ``draws`` from :meth:`draw` as for :meth:`evaluate`. Tasks that evaluate genomes
+        only do not override it, and say so."""
+        raise self._unsupported()
+
+    def _unsupported(self) -> NetworksUnsupported:
+        return NetworksUnsupported(
+            f"the {type(self).__name__} task evaluates SENMP genomes only: it cannot step "
+            "networks of another kind (no evaluate_networks; the double pole and Gymnasium "
+            "tasks can)")
+
     def solution_index(self, evaluation: Evaluation) -> int | None:
         """The network at which the run counts as solved in this generation, or ``None``.
 
@@ -123,6 +151,11 @@ class Task:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if state:
             raise ValueError(f"{type(self).__name__} carries no state")
+
+
+def steps_networks(task: Task) -> bool:
+    """Whether ``task`` evaluates foreign networks (overrides :meth:`Task.evaluate_networks`)."""
+    return type(task).evaluate_networks is not Task.evaluate_networks
 
 
 TaskFactory = Callable[[Config, NetworkSpec], Task]

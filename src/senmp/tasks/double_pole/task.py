@@ -19,24 +19,23 @@ The force law (``force``, ``minforce``), the start (``starttheta1``) and the cha
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import ModuleType
 
 import numpy as np
 
 from senmp.config.types import Config
+from senmp.model.batch import OUTPUT_RANGES, GenomeBatch, NetworkBatch
 from senmp.model.codegen import Step, announce_compiling, kernel_module
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
-from senmp.tasks.base import Evaluation, Task, finite_networks
+from senmp.tasks.base import Evaluation, NetworksUnsupported, Task, finite_networks
 from senmp.tasks.double_pole import gruau, physics
 from senmp.tasks.double_pole.spec import DoublePoleSystemConfig
 
 EPISODE = "senmp.tasks.double_pole.episode"
 """The template module of the episode kernels."""
-
-_MIDPOINTS = {"tanh": 0.0, "linear": 0.0, "logistic": 0.5, "threshold": 0.5, "pulsed": 0.5}
 
 
 @dataclass(frozen=True)
@@ -79,7 +78,8 @@ class Setup:
             markov=not system.nonmarkov, time=system.time, track_limit=system.tracklimit,
             half_length_1=0.5 * system.polelength, protocol=system.protocol,
             reset=config.senmp.resetactionpotential, out0=out.start, n_out=out.stop - out.start,
-            midpoint=_MIDPOINTS[output_layer.function], norecurrent=system.norecurrent,
+            midpoint=sum(OUTPUT_RANGES[output_layer.function]) / 2.0,
+            norecurrent=system.norecurrent,
             continuous=system.force == "continuous", min_force=system.minforce,
             force_gain=system.forcegain,
             start_theta1=(gruau.START_THETA1 if system.starttheta1 is None
@@ -101,21 +101,22 @@ def kernels_used(setup: Setup) -> tuple[str, ...]:
     return ("thesis_population",)
 
 
-def evaluate_networks(kernels: ModuleType, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray,
-                      draws: np.ndarray | None, setup: Setup, v: np.ndarray,
-                      y: np.ndarray, genes_finite: np.ndarray | None = None) -> Evaluation:
-    """Evaluate N networks given as arrays (``wf[i]``, ``wr[i]``, ``tau[i]``) for the step that
-    ``kernels`` (:func:`episode_kernels`) were compiled with, under ``setup``'s protocol;
-    ``v``/``y`` the neuron state carried when ``setup.reset`` is false.
+def evaluate_arrays(kernels: ModuleType, parameters: tuple[np.ndarray, np.ndarray, np.ndarray],
+                    draws: np.ndarray | None, setup: Setup, v: np.ndarray, y: np.ndarray,
+                    finite: np.ndarray) -> Evaluation:
+    """Evaluate N networks given as the three parameter arrays of the step that ``kernels``
+    (:func:`episode_kernels`) were compiled with (SENMP's: ``wf``, ``wr``, ``tau``), under
+    ``setup``'s protocol and output mapping; ``v``/``y`` the neuron state carried when
+    ``setup.reset`` is false.
 
-    The SENMP task and the benchmark's peer networks share this, hence one protocol and one
-    way of counting for both. A network with a NaN or infinity in its weights, its genes
-    (``genes_finite`` false), its state or its outputs fails (:meth:`Evaluation.sanitised`).
+    :meth:`DoublePoleTask.evaluate_networks` calls this for every kind of network, hence one
+    protocol and one way of counting for all. A network with a NaN or infinity in its
+    parameters or genes (``finite`` false), its state or its outputs fails
+    (:meth:`Evaluation.sanitised`).
     """
+    wf, wr, tau = parameters
     s = setup
-    weights_finite = finite_networks(wf, wr, tau)
-    if genes_finite is not None:
-        weights_finite &= genes_finite
+    weights_finite = np.asarray(finite, dtype=bool)
     if s.damping:
         return _damping_evaluation(kernels, wf, wr, tau, s, v, y, weights_finite)
     if s.protocol == "literature":
@@ -188,6 +189,9 @@ class DoublePoleTask(Task):
         self._v = np.zeros(spec.n)
         self._y = np.zeros(spec.n)
         self.kernels = spec.kernels(EPISODE)
+        #: what a foreign network reads and drives: the cart's inputs, one output (or two)
+        self.n_inputs = 6 if self.setup.markov else 3
+        self.n_outputs = 1
 
     def prepare(self) -> None:
         """Load (or, once per machine, compile) the kernels of an evaluation now, by calling
@@ -226,10 +230,43 @@ class DoublePoleTask(Task):
         return physics.draw_theta1(count, rng)
 
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
-        wf, wr = self.weights(population)
-        tau = np.ascontiguousarray(population[..., TAU])
-        return evaluate_networks(self.kernels, wf, wr, tau, draws, self.setup, self._v, self._y,
-                                 finite_networks(population))
+        return self.evaluate_networks(self.networks(population), draws)
+
+    def networks(self, population: np.ndarray) -> GenomeBatch:
+        """SENMP's networks of ``population`` (without recurrent weights with
+        ``norecurrent``), carrying the task's neuron state unless it resets."""
+        return GenomeBatch.of(self.spec, population, recurrent=not self.setup.norecurrent,
+                              carried=None if self.setup.reset else (self._v, self._y))
+
+    def evaluate_networks(self, batch: NetworkBatch, draws: np.ndarray | None) -> Evaluation:
+        """Balance the cart with any networks: the system's protocol, physics, start angles
+        and solution test, the force from ``batch.readout`` (one output against its
+        midpoint, or two antagonistic ones; its gain, or ``forcegain``), the state reset
+        before each network unless ``batch.carried``."""
+        setup = self.setup_of(batch)
+        kernels = (self.kernels if batch.step is self.spec.program
+                   else episode_kernels(batch.step))
+        if batch.carried is not None:
+            v, y = batch.carried
+        else:
+            v, y = np.zeros(batch.units), np.zeros(batch.units)
+        return evaluate_arrays(kernels, batch.parameters, draws, setup, v, y, batch.finite())
+
+    def setup_of(self, batch: NetworkBatch) -> Setup:
+        """The setup under which ``batch``'s networks balance: the system's, with the
+        batch's output mapping and reset."""
+        r = batch.readout
+        if batch.n_inputs != self.n_inputs:
+            raise NetworksUnsupported(f"the double pole task feeds {self.n_inputs} inputs to a "
+                                      f"network, these networks read {batch.n_inputs}")
+        if r.count not in (1, 2) or r.start < 0 or r.start + r.count > batch.units:
+            raise NetworksUnsupported(f"the double pole task reads one or two outputs, not "
+                                      f"units {r.start}..{r.start + r.count - 1} of "
+                                      f"{batch.units}")
+        s = self.setup
+        return replace(s, out0=r.start, n_out=r.count, midpoint=r.midpoint,
+                       reset=batch.carried is None,
+                       force_gain=s.force_gain if r.gain is None else r.gain)
 
     def solution_index(self, evaluation: Evaluation) -> int | None:
         """Thesis protocol: the first network that balanced ``time`` steps. Gruau protocol:

@@ -268,12 +268,15 @@ class EpisodeRunner:
 
     def run(self, step: Callable, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray,
             nets: np.ndarray, seeds: np.ndarray, v: np.ndarray, y: np.ndarray, out0: int,
-            centre: np.ndarray, gain: np.ndarray, track: bool) -> Lanes:
+            centre: np.ndarray, gain: np.ndarray, track: bool, act: ActionMap | None = None
+            ) -> Lanes:
         """Episode ``lane`` of network ``nets[lane]`` from ``reset(seed=seeds[lane])``, all in
-        lockstep; ``v``/``y`` ``(lanes, n)`` the neuron states (changed in place)."""
+        lockstep; ``v``/``y`` ``(lanes, n)`` the neuron states (changed in place); ``act`` the
+        action mapping of these networks' outputs (default the runner's)."""
         size = len(seeds)
         envs = self._envs(size)
-        d, obs, act = self.obs.size, self.obs, self.act
+        d, obs = self.obs.size, self.obs
+        act = self.act if act is None else act
         raw = np.zeros((size, d))
         for lane in range(size):
             self._reset(envs[lane], int(seeds[lane]), raw[lane])
@@ -326,8 +329,8 @@ class Protocol:
 
 def evaluate_networks(runner: EpisodeRunner, protocol: Protocol, step: Callable,
                       wf: np.ndarray, wr: np.ndarray, tau: np.ndarray, n_state: int, out0: int,
-                      draws: np.ndarray, carried: tuple[np.ndarray, np.ndarray] | None = None
-                      ) -> Evaluation:
+                      draws: np.ndarray, carried: tuple[np.ndarray, np.ndarray] | None = None,
+                      act: ActionMap | None = None) -> Evaluation:
     """Fitness, solution test and observation statistics of N networks.
 
     fitness = max(mean return over ``episodes`` − ``min_return``, 0). With
@@ -336,7 +339,8 @@ def evaluate_networks(runner: EpisodeRunner, protocol: Protocol, step: Callable,
     network (one lane at a time). The chunk's champion (highest fitness, lowest index) takes
     ``test_episodes`` episodes from the test seeds, reset before each; they feed no statistics.
     A network whose state or outputs turn non-finite ends its episode there, gets fitness 0
-    and is flagged in ``extras["nonfinite"]``.
+    and is flagged in ``extras["nonfinite"]``. ``act`` maps the outputs onto actions (default
+    the runner's).
     """
     size, e = wf.shape[0], protocol.episodes
     if draws is None or len(draws) != size:
@@ -346,14 +350,14 @@ def evaluate_networks(runner: EpisodeRunner, protocol: Protocol, step: Callable,
     seeds = draws["seeds"].reshape(-1)
     if protocol.reset:
         lanes = runner.run(step, wf, wr, tau, nets, seeds, np.zeros((size * e, n_state)),
-                           np.zeros((size * e, n_state)), out0, centre, gain, True)
+                           np.zeros((size * e, n_state)), out0, centre, gain, True, act)
     else:
         assert carried is not None
         v, y = carried
         parts = []
         for j in range(size * e):
             parts.append(runner.run(step, wf, wr, tau, nets[j : j + 1], seeds[j : j + 1],
-                                    v[None], y[None], out0, centre, gain, True))
+                                    v[None], y[None], out0, centre, gain, True, act))
             if parts[-1].bad[0]:  # a non-finite state is not handed on to the next network
                 v[:], y[:] = 0.0, 0.0
         lanes = Lanes(*(np.concatenate([getattr(p, f) for p in parts]) for f in
@@ -369,7 +373,7 @@ def evaluate_networks(runner: EpisodeRunner, protocol: Protocol, step: Callable,
         t = protocol.test_episodes
         trial = runner.run(step, wf, wr, tau, np.full(t, champ, np.int64),
                            draws["test_seeds"][champ], np.zeros((t, n_state)),
-                           np.zeros((t, n_state)), out0, centre, gain, False)
+                           np.zeros((t, n_state)), out0, centre, gain, False, act)
         test[champ] = np.nan if trial.bad.any() else trial.returns.mean()
         solved[champ] = bool(test[champ] >= protocol.threshold)
     return Evaluation(fitness=fitness, solved=solved, extras={

@@ -20,13 +20,11 @@ from typing import Any
 import numpy as np
 
 from senmp.config.systems import SystemProblem, failure
+from senmp.model.batch import OUTPUT_RANGES  # each node function's range, mapped onto a Box
 from senmp.tasks.gymnasium.spec import GymnasiumSystemConfig, gymnasium_env
 
 UNBOUNDED = 1e9
 """An observation bound beyond ±1e9 counts as none (CartPole's velocities: ±inf)."""
-OUTPUT_RANGES = {"tanh": (-1.0, 1.0), "linear": (-1.0, 1.0), "logistic": (0.0, 1.0),
-                 "threshold": (0.0, 1.0), "pulsed": (0.0, 1.0)}
-"""The range of each node function, the part of it that is mapped onto a Box action."""
 STEP_REWARD_FLOOR = {
     "CartPole-v0": 0.0, "CartPole-v1": 0.0,  # +1 per step
     "Acrobot-v1": -1.0, "MountainCar-v0": -1.0,  # −1 per step

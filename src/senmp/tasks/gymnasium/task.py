@@ -12,16 +12,17 @@ solved when their mean return reaches ``threshold`` (the registry's ``reward_thr
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from senmp.config.types import Config
 from senmp.errors import ConfigError
-from senmp.model.genome import TAU
+from senmp.model.batch import GenomeBatch, NetworkBatch
+from senmp.model.codegen import compiled_step
 from senmp.model.network import NetworkSpec
-from senmp.model.weights import lateral_weights
-from senmp.tasks.base import Evaluation, Task
+from senmp.tasks.base import Evaluation, NetworksUnsupported, Task
 from senmp.tasks.gymnasium import spaces
 from senmp.tasks.gymnasium.episodes import (
     EpisodeRunner,
@@ -87,18 +88,46 @@ class GymnasiumTask(Task):
         self._absorbed: Evaluation | None = None
         self._v = np.zeros(spec.n)
         self._y = np.zeros(spec.n)
+        #: what a foreign network reads and drives: the observation, the action's outputs
+        self.n_inputs = self.runner.obs.size
+        self.n_outputs = self.runner.act.size
 
     def draw(self, count: int, rng: np.random.Generator) -> np.ndarray:
         """Episode seeds per network, the generation's test seeds, the frozen scaling."""
         return draw_episodes(self.protocol, self.runner.obs, self.stats, count, rng)
 
     def evaluate(self, population: np.ndarray, draws: np.ndarray | None) -> Evaluation:
-        wf, wr = lateral_weights(self.spec, population)
-        tau = np.ascontiguousarray(population[..., TAU])
+        return self.evaluate_networks(self.networks(population), draws)
+
+    def networks(self, population: np.ndarray) -> GenomeBatch:
+        """SENMP's networks of ``population``, carrying the task's neuron state unless it
+        resets."""
+        return GenomeBatch.of(self.spec, population,
+                              carried=None if self.reset else (self._v, self._y))
+
+    def evaluate_networks(self, batch: NetworkBatch, draws: np.ndarray | None) -> Evaluation:
+        """Play the env with any networks: the same episodes, scaling, fitness and champion
+        test; the action from ``batch.readout`` (argmax, or its function's range mapped onto
+        a Box), the state reset before each episode unless ``batch.carried``."""
+        r = batch.readout
+        if batch.n_inputs != self.n_inputs or r.count != self.n_outputs or r.start < 0 or (
+                r.start + r.count > batch.units):
+            raise NetworksUnsupported(
+                f"{self.system.env} needs networks of {self.n_inputs} inputs and "
+                f"{self.n_outputs} outputs, these read {batch.n_inputs} inputs and units "
+                f"{r.start}..{r.start + r.count - 1} of {batch.units}")
+        act = self.runner.act
+        if (act.y_low, act.y_high) != r.range:
+            act = replace(act, y_low=r.range[0], y_high=r.range[1])
+        reset = batch.carried is None
+        protocol = self.protocol if reset == self.protocol.reset else replace(
+            self.protocol, reset=reset)
+        # a network program's step is compiled on its own; the lane kernels import it
+        step = compiled_step(batch.step) if isinstance(batch.step, tuple) else batch.step
         assert draws is not None
-        return evaluate_networks(self.runner, self.protocol, self.spec.step, wf, wr, tau,
-                                 self.spec.n, self.spec.output_slice.start, draws,
-                                 (self._v, self._y))
+        a, b, c = batch.parameters
+        return evaluate_networks(self.runner, protocol, step, a, b, c, batch.units, r.start,
+                                 draws, batch.carried, act=act)
 
     def observe(self, evaluation: Evaluation) -> None:
         """Add a generation's training observations to the running statistics, once."""
