@@ -10,7 +10,11 @@ global generator, not changing the task's state); two tasks given the same draws
 bit for bit alike; a ``parallel_safe`` task gives each network the same fitness in any subset
 or order of the ensemble (what the evaluation processes rely on); a network with NaN genes
 neither crashes the task nor counts as anything but a failure; and
-``state_dict``/``load_state_dict`` carry the task's state exactly.
+``state_dict``/``load_state_dict`` carry the task's state exactly. A task that steps foreign
+networks (``evaluate_networks``) evaluates SENMP's own batch (``networks(population)``)
+exactly as ``evaluate``, and a peer's dense networks of its ``n_inputs``/``n_outputs``
+deterministically, failing a NaN one, without touching its state, refusing networks of the
+wrong size; any other task refuses ``evaluate_networks`` with ``NetworksUnsupported``.
 """
 
 from __future__ import annotations
@@ -23,8 +27,17 @@ import numpy as np
 from senmp.config.types import Config
 from senmp.errors import SenmpError
 from senmp.model import genome
+from senmp.model.dense import DenseBatch
 from senmp.model.network import NetworkSpec
-from senmp.tasks.base import Evaluation, Task, _checked_state, checked_evaluation, make_task
+from senmp.tasks.base import (
+    Evaluation,
+    NetworksUnsupported,
+    Task,
+    _checked_state,
+    checked_evaluation,
+    make_task,
+    steps_networks,
+)
 
 
 class TaskCheck(SenmpError):
@@ -48,9 +61,9 @@ def _call(name: str, what: str, method: Callable[..., Any], *args: Any) -> Any:
                         + (f": {text}" if text else "")) from None
 
 
-def _evaluate(task: Task, name: str, population: np.ndarray, draws: Any, what: str
-              ) -> Evaluation:
-    ev = _call(name, f"evaluate() of {what}", task.evaluate, population, draws)
+def _evaluate(task: Task, name: str, population: Any, draws: Any, what: str,
+              method: str = "evaluate") -> Evaluation:
+    ev = _call(name, f"{method}() of {what}", getattr(task, method), population, draws)
     shown = ev
     if not task.parallel_safe and isinstance(ev, Evaluation) and isinstance(ev.extras, dict):
         # never split into chunks: its other extras may be the generation's (a start state)
@@ -207,6 +220,75 @@ def check_task(config: Config, factory: Callable[[], Task] | None = None, *,
     differ = _same_evaluation(went_on, resumed)
     _require(differ is None, name, f"a task restored from state_dict() evaluated to "
              f"different {differ} than the task it was taken from")
+    _check_networks(make, name, population, draws, seed)
+
+
+def dense_networks(count: int, n_inputs: int, n_outputs: int, seed: int, hidden: int = 2
+                   ) -> DenseBatch:
+    """``count`` random fully recurrent tanh networks of ``n_inputs`` inputs and ``n_outputs``
+    outputs (a peer's direct encoding), network 1 with a NaN weight into output unit 0."""
+    units = n_outputs + hidden
+    rng = np.random.default_rng(seed)
+    w = rng.normal(0.0, 1.0, (count, units, n_inputs + units))
+    bias_gain = np.stack([rng.normal(0.0, 1.0, (count, units)), np.ones((count, units))], 1)
+    w[1 % count, 0, 0] = np.nan
+    return DenseBatch(w, bias_gain, np.ones((count, units)), "tanh", n_outputs)
+
+
+def _check_networks(make: Callable[[], Task], name: str, population: np.ndarray, draws: Any,
+                    seed: int) -> None:
+    """``evaluate_networks``: SENMP's batch as ``evaluate``, a peer's dense networks."""
+    task = make()
+    if not steps_networks(task):
+        try:
+            task.evaluate_networks(dense_networks(len(population), 1, 1, seed), draws)
+        except NetworksUnsupported:
+            return
+        except BaseException as exc:
+            raise TaskCheck(f"task {name}: evaluate_networks() of a task that evaluates "
+                            f"genomes only raised {type(exc).__name__}, not "
+                            "NetworksUnsupported") from None
+        raise TaskCheck(f"task {name}: evaluate_networks() of a task that evaluates genomes "
+                        "only did not refuse")
+    n_in, n_out = getattr(task, "n_inputs", None), getattr(task, "n_outputs", None)
+    _require(all(isinstance(k, int) and k >= 1 for k in (n_in, n_out)), name,
+             f"a task with evaluate_networks() has n_inputs {n_in!r} and n_outputs "
+             f"{n_out!r}, not positive integers")
+    assert isinstance(n_in, int) and isinstance(n_out, int)
+    own = _evaluate(task, name, _call(name, "networks()", task.networks, population.copy()),
+                    draws, "networks(population)", "evaluate_networks")
+    plain = _evaluate(make(), name, population.copy(), draws, "the same ensemble")
+    differ = _same_evaluation(own, plain)
+    _require(differ is None, name, f"evaluate_networks(networks(population)) and "
+             f"evaluate(population) gave different {differ}")
+
+    foreign = dense_networks(len(population), n_in, n_out, seed)
+    task = make()
+    before = _call(name, "state_dict()", task.state_dict)
+    ev = _evaluate(task, name, foreign, draws, "a peer's dense networks",
+                   "evaluate_networks").sanitised()
+    _require(_same_state(before, _call(name, "state_dict()", task.state_dict)), name,
+             "evaluate_networks() of networks that reset changed the task's state")
+    again = _evaluate(make(), name, foreign, draws, "the same dense networks",
+                      "evaluate_networks").sanitised()
+    differ = _same_evaluation(ev, again)
+    _require(differ is None, name, f"two tasks evaluated the same dense networks and draws to "
+             f"different {differ}")
+    i = 1 % len(population)
+    _require(bool(ev.extras["nonfinite"][i]) and ev.fitness[i] == 0 and not ev.solved[i], name,
+             f"dense network {i}, whose weights hold a NaN, was not flagged in "
+             "extras['nonfinite'] and got a finite fitness (it must count as a failure)")
+    wrong = dense_networks(len(population), n_in + 1, n_out, seed)
+    try:
+        make().evaluate_networks(wrong, draws)
+    except NetworksUnsupported:
+        pass
+    except BaseException as exc:
+        raise TaskCheck(f"task {name}: evaluate_networks() of networks with {n_in + 1} inputs "
+                        f"raised {type(exc).__name__}, not NetworksUnsupported") from None
+    else:
+        raise TaskCheck(f"task {name}: evaluate_networks() took networks with {n_in + 1} "
+                        f"inputs, but it feeds {n_in}")
 
 
 __all__ = ["TaskCheck", "check_task"]
