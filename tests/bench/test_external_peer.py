@@ -4,10 +4,14 @@ run by ``senmp bench double-pole`` next to SENMP; a broken peer plugin is one li
 
 from __future__ import annotations
 
+import csv
+import importlib
 import importlib.metadata
+import re
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from senmp.bench.peer import PEERS
@@ -180,3 +184,84 @@ def test_an_unknown_peer_option_is_one_line(tmp_path, monkeypatch, capsys, clean
     assert err == ("senmp: --peer-option 'randompeer.nope=1': peer 'randompeer' takes no "
                    "option 'nope' (its options: scale, size)\n")
 
+
+# -- a peer that brings its own network type: docs/architecture.md, "Adding a peer" -------------
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "architecture.md"
+LINEAR_RUN = ["bench", "double-pole", "--preset", "dpv", "--runs", "1", "--epochs", "1",
+              "--peers", "linearpeer", "--peer-runs", "2", "--peer-max-evaluations", "40",
+              "--quiet"]
+
+
+def _linear_peer_module(tmp_path: Path, monkeypatch) -> None:
+    """The docs' ``senmp_linearpeer.py`` (the code block as is) on the path, registered."""
+    blocks = re.findall(r"```python\n(.*?)```", DOCS.read_text(), re.S)
+    (code,) = [b for b in blocks if "class LinearPeer" in b]
+    site = tmp_path / "linear-site"
+    site.mkdir()
+    (site / "senmp_linearpeer.py").write_text(code)
+    monkeypatch.syspath_prepend(str(site))
+    PEERS.register("linearpeer", "senmp_linearpeer:PEER")
+
+
+@pytest.fixture
+def linear_peer(tmp_path, monkeypatch):
+    _linear_peer_module(tmp_path, monkeypatch)
+    yield importlib.import_module("senmp_linearpeer")
+    PEERS.unregister("linearpeer")
+    sys.modules.pop("senmp_linearpeer", None)
+
+
+def test_a_peer_with_its_own_network_runs_through_senmp_bench(tmp_path, capsys, linear_peer):
+    out = tmp_path / "results"
+    assert main([*LINEAR_RUN, "--linearpeer-sigma", "0.3", "--out", str(out)]) == 0
+    (row,) = _rows(capsys.readouterr().out, "linear-policy")
+    assert "/2 |" in row and row.rstrip().endswith("| 8 |")
+
+    def linear_runs(path: Path) -> list[dict[str, str]]:
+        with open(path / "dpv" / "runs.csv") as fh:
+            return [r for r in csv.DictReader(fh) if r.pop("wall_seconds") and
+                    r["method"] == "linear-policy"]
+
+    mine = linear_runs(out)
+    assert [r["seed"] for r in mine] == ["1", "2"]
+    for r in mine:  # within the budget, and the policies balanced for some steps
+        evaluations = int(r["evaluations"])
+        assert evaluations <= 40 and (r["solved"] == "True" or evaluations == 40)
+        assert float(r["best_fitness"]) > 0 and r["network"] == "linear, 7 weights"
+    assert main([*LINEAR_RUN, "--linearpeer-sigma", "0.3", "--out", str(tmp_path / "b")]) == 0
+    assert linear_runs(tmp_path / "b") == mine  # the same seeds, the same runs
+
+
+def _plain_linear_steps(w: np.ndarray, b: float, theta1: float, max_steps: int) -> int:
+    """The double pole with velocities driven by sign(b + w·x) as a plain loop."""
+    from senmp.tasks.double_pole import physics
+
+    s = physics.initial_state(theta1)
+    for t in range(max_steps):
+        x = s / physics.INPUT_SCALE
+        acc = b
+        for j in range(6):
+            acc += w[j] * x[j]
+        physics.act(s, 10.0 if acc >= 0.0 else -10.0)
+        if physics.failed(s, 2.4):
+            return t
+    return max_steps
+
+
+def test_the_task_steps_the_peers_own_kernel_with_its_readout(linear_peer):
+    from senmp.bench.double_pole import PRESETS, default_examples, double_pole_task
+    from senmp.search.streams import evaluation_generator
+
+    task = double_pole_task(PRESETS["dpv"].config(default_examples()), PRESETS["dpv"])
+    seeded = task.seeded(5)
+    rng = np.random.default_rng(2)
+    w, b = rng.normal(0, 3, (6, 6)), rng.normal(0, 1, 6)
+    w[3, 2] = np.nan
+    ev, index = seeded.evaluate(linear_peer.LinearPolicies(w, b), 3)
+    theta = seeded.task.draw(6, evaluation_generator(5, 3))
+    assert index is None and ev.extras["nonfinite"].tolist() == [False] * 3 + [True, False, False]
+    assert ev.fitness[3] == 0
+    for i in (0, 1, 2, 4, 5):  # sums in the kernel's order: the same steps exactly
+        assert ev.fitness[i] == _plain_linear_steps(w[i], b[i], theta[i], 100_000)
+    assert ev.fitness.max() > 0
