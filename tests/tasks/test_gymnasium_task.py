@@ -386,3 +386,26 @@ def test_plot_and_report_read_a_gymnasium_run(tmp_path):
     figures = {p.name for p in (tmp_path / "r/figures").iterdir()}
     assert {"fitness.png", "neuron_distribution.png"} <= figures
     assert main(["report", str(tmp_path / "r")]) == 0
+
+
+def test_a_foreign_batch_is_acted_by_its_own_output_range():
+    """Pendulum's torque in [−2, 2] from one output: a logistic unit at 0.5 and a tanh unit at
+    0 both ask for no torque, a tanh unit at 0.5 for +1 (the batch's readout, not the task's
+    output layer, gives the range); the episodes are the task's."""
+    from senmp.model.dense import DenseBatch
+
+    config = load_config(EXAMPLES / "pendulum.xml").with_system(episodes=1, maxsteps=30)
+    task = make_task(config)
+    n = task.n_inputs
+    assert (n, task.n_outputs) == (3, 1)
+
+    def constant(unit: str, bias: float) -> float:
+        bias_gain = np.zeros((1, 2, 1))
+        bias_gain[0, 0, 0] = bias
+        batch = DenseBatch(np.zeros((1, 1, n + 1)), bias_gain, np.ones((1, 1)), unit)
+        ev = make_task(config).evaluate_networks(batch, task.draw(1, np.random.default_rng(4)))
+        return float(ev.extras["mean_return"][0])
+
+    still = constant("sigmoid", 0.0)
+    assert constant("tanh", 0.0) == still
+    assert constant("tanh", math.atanh(0.5)) != still

@@ -1,5 +1,6 @@
 """The SENMP model: genome arrays, lateral weights, the network and its compiled step."""
 
+from senmp.model.batch import GenomeBatch, NetworkBatch, Readout
 from senmp.model.genome import (
     FEEDBACK,
     GENE_NAMES,
@@ -25,6 +26,7 @@ from senmp.model.weights import lateral_interaction, lateral_weights
 
 __all__ = [
     "FEEDBACK", "GENE_NAMES", "KIND_BIAS", "KIND_HIDDEN", "KIND_INPUT", "KIND_OUTPUT", "N_GENES",
-    "PHASE", "SIGMA", "TAU", "X", "Y", "NetworkSpec", "diameters", "initial_population",
+    "PHASE", "SIGMA", "TAU", "X", "Y", "GenomeBatch", "NetworkBatch", "NetworkSpec", "Readout",
+    "diameters", "initial_population",
     "lateral_interaction", "lateral_weights", "network_step", "population_sha256",
 ]
