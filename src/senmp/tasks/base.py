@@ -20,7 +20,7 @@ import numpy as np
 from senmp.config.systems import failure
 from senmp.config.types import Config
 from senmp.errors import RunError, SenmpError
-from senmp.model.batch import NetworkBatch
+from senmp.model.batch import NetworkBatch, finite_rows
 from senmp.model.network import NetworkSpec
 
 
@@ -69,10 +69,7 @@ class NetworksUnsupported(SenmpError):
 def finite_networks(*arrays: np.ndarray) -> np.ndarray:
     """Per network, whether every entry of ``arrays`` (each with networks on axis 0: genes,
     weight matrices, time constants) is finite, ``(N,)`` bool."""
-    ok = np.ones(len(arrays[0]), dtype=bool)
-    for a in arrays:
-        ok &= np.isfinite(np.asarray(a).reshape(len(a), -1)).all(axis=1)
-    return ok
+    return finite_rows(*arrays)
 
 
 class Task:
