@@ -38,6 +38,7 @@ EXTENSIONS = (
     "senmp.bench.cli",
     "senmp.viz.cli",
     "senmp.commands.analysis",
+    "senmp.commands.drive",
 )
 DEBUG_ENV = "SENMP_DEBUG"
 EXIT_CODES = f"""\
