@@ -38,8 +38,9 @@ class Bridge:
     ``on_*`` call returns the twist to publish now, or None: with ``timed`` False a twist
     follows every complete reading (every sonar read once since the last step, or one scan);
     with ``timed`` True readings are only stored and :meth:`on_timer` steps the network with
-    the latest. :meth:`on_watchdog` returns :data:`STOP` once when no reading came for
-    ``timeout`` seconds (times are the caller's clock, in seconds).
+    the latest. Once the bridge has sent a command, :meth:`on_watchdog` returns :data:`STOP`
+    when a source's readings are more than ``timeout`` seconds old, once until the readings
+    return (times are the caller's clock, in seconds).
     """
 
     def __init__(self, controller: NavigationController, sonars: int, timeout: float,
@@ -99,18 +100,14 @@ class Bridge:
             return self._step()
 
     def on_watchdog(self, now: float) -> Twist | None:
-        """:data:`STOP` once a source's last reading is ``timeout`` old (or none came for
-        ``timeout`` since :meth:`start`), then nothing until the readings return."""
+        """:data:`STOP` once a source's last reading is ``timeout`` old after a command was
+        sent, then nothing until the readings return (before the first command the robot is
+        not moving on the bridge's account: nothing to stop)."""
         with self.lock:
-            if self.closed or self.stopped or not self._stale(now):
+            if self.closed or self.stopped or self.steps == 0 or not self._stale(now):
                 return None
             self.stopped = True
             return STOP
-
-    def start(self, now: float) -> None:
-        """The node is up: the watchdog counts from ``now`` until the first reading."""
-        with self.lock:
-            self.times[~self.seen] = now
 
     def close(self) -> None:
         """No twist from now on (the node is going; it sends its own last zero twist)."""

@@ -145,7 +145,6 @@ def run_bridge(controller: NavigationController, *, ranges: list[str] | None,
     print(f"senmp ros-bridge: {controller.source} on {uri}: {sources} -> {cmd_vel} at {pace}, "
           f"stopping after {timeout:g} s without readings (Ctrl-C stops)", file=sys.stderr,
           flush=True)
-    bridge.start(time.monotonic())
     period = 1.0 / rate if rate is not None else None
     next_step = time.monotonic()
     try:
