@@ -32,6 +32,7 @@ EMPTY_ITEMS = [
     ["bench", "ablation", "--lever", "elite=1//crossover=0.5", "--no-save"],
     ["sweep", str(XOR), "--vary", "configs=12,,24"],
     ["sweep", str(XOR), "--vary", "layer1.size=2,"],
+    ["ros-bridge", "D", "--ranges", "/sonar0,,/sonar2", "--cmd-vel", "/cmd_vel"],
 ]
 
 

@@ -9,6 +9,7 @@ import sys
 
 from senmp import interrupts
 from senmp.arguments import positive_float
+from senmp.config.schema import comma_items
 from senmp.errors import SenmpError
 from senmp.run.controller import BEST, CHAMPION, controller_from_run
 
@@ -46,11 +47,10 @@ def _address(text: str) -> tuple[str, int]:
 
 def _topics(text: str) -> list[str]:
     """Comma-separated ROS topic names (argparse type)."""
-    names = [t.strip() for t in text.split(",")]
-    if not all(names):
-        raise argparse.ArgumentTypeError(f"{text[:80]!r} is not a comma-separated list of "
-                                         "topic names")
-    return names
+    try:
+        return comma_items(text)
+    except SenmpError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _choice_arguments(p: argparse.ArgumentParser) -> None:
