@@ -26,6 +26,7 @@ from senmp.run import Run
 from senmp.run.controller import controller_from_run
 from senmp.tasks.navigation import Simulator, load_world
 from senmp.tasks.navigation.controller import twist_of, wheels_of
+from senmp.tasks.navigation.robot import RADIUS
 from senmp.tasks.navigation.ros1 import INSTALL, check_master, debian_path
 
 ROOT = Path(__file__).parents[2]
@@ -97,13 +98,14 @@ def nav_run(tmp_path_factory) -> Path:
 
 
 def _start(tmp_path: Path, env: dict[str, str], nav_run: Path, steps: int, linger: float,
-           timeout: float) -> tuple[subprocess.Popen, subprocess.Popen, Path]:
+           timeout: float, scan: bool = False) -> tuple[subprocess.Popen, subprocess.Popen, Path]:
     out = tmp_path / "scout.json"
     scout = subprocess.Popen([sys.executable, str(SCOUT), "--steps", str(steps), "--linger",
-                              str(linger), "--out", str(out)], env=env, stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
+                              str(linger), "--out", str(out), *(["--scan"] if scan else [])],
+                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    source = ["--scan", "/scout/scan"] if scan else ["--ranges", TOPICS]
     bridge = subprocess.Popen([sys.executable, "-m", "senmp.cli", "ros-bridge", str(nav_run),
-                               "--ranges", TOPICS, "--cmd-vel", "/scout/cmd_vel", "--timeout",
+                               *source, "--cmd-vel", "/scout/cmd_vel", "--timeout",
                                str(timeout)], env=env, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True)
     return scout, bridge, out
@@ -119,16 +121,22 @@ def _stop(bridge: subprocess.Popen, sig: int = signal.SIGINT) -> tuple[int, str]
     return bridge.returncode, err
 
 
-def reference_path(nav_run: Path, steps: int, ros: bool) -> np.ndarray:
+def reference_path(nav_run: Path, steps: int, ros: bool, scan: bool = False) -> np.ndarray:
     """The Python controller of ``senmp drive`` in the simulator; with ``ros``, through what the
-    ROS messages carry: ranges as float32 (``sensor_msgs/Range.range``), no bumpers (the bridge
-    reads none), wheel speeds as a twist and back."""
+    ROS messages carry: ranges as float32 (``sensor_msgs/Range.range``; with ``scan``, the
+    range plus the robot's radius as a float32 beam, the radius taken off again), no bumpers
+    (the bridge reads none), wheel speeds as a twist and back."""
     controller = controller_from_run(nav_run)
     sim = Simulator(load_world("corridor-turns"), controller.robot)
     controller.reset()
     poses = [sim.pose.copy()]
     for _ in range(steps):
-        if ros:
+        if ros and scan:
+            beams = (sim.distances + RADIUS).astype(np.float32).astype(np.float64)
+            ranges = np.maximum(beams - RADIUS, 0.0)
+            ranges[ranges >= controller.range_limit] = np.inf
+            left, right = wheels_of(*twist_of(*controller(ranges)))
+        elif ros:
             ranges = sim.distances.astype(np.float32).astype(np.float64)
             left, right = wheels_of(*twist_of(*controller(ranges)))
         else:
@@ -161,6 +169,23 @@ def test_bridge_drives_the_simulated_scout_along_the_controllers_path(master, na
     assert data["onsets"] == 0
     plain = reference_path(nav_run, STEPS, ros=False)
     assert 0 < np.abs(poses[:, :2] - plain[:, :2]).max() < 1e-3
+
+
+@needs_ros
+def test_bridge_reads_a_laser_scan_at_the_sonars_angles(master, nav_run, tmp_path):
+    """One LaserScan whose beams along each sonar's cone rays carry that sonar's reading (from
+    the robot's centre): the bridge samples it back into the sonars, and drives the path."""
+    steps = 300
+    scout, bridge, out = _start(tmp_path, master, nav_run, steps, 0.0, 30.0, scan=True)
+    try:
+        _, scout_err = scout.communicate(timeout=120)
+    finally:
+        rc, err = _stop(bridge)
+    assert scout.returncode == 0, scout_err
+    assert rc == 130, err
+    poses = np.array(json.loads(out.read_text())["poses"])
+    assert np.hypot(*np.ptp(poses[:, :2], axis=0)) > 1.0
+    assert np.array_equal(poses, reference_path(nav_run, steps, ros=True, scan=True))
 
 
 @needs_ros
@@ -261,3 +286,20 @@ def test_bridge_steps_once_per_complete_reading_and_stops_on_silence(nav_run):
     controller.reset()
     expected = twist_of(*controller(np.array([1.0 + i / 10 for i in range(7)])))
     assert twists[6] == expected
+
+
+def test_a_timed_bridge_steps_on_the_latest_readings(nav_run):
+    from senmp.tasks.navigation.bridge import Bridge
+
+    controller = controller_from_run(nav_run)
+    bridge = Bridge(controller, 0, timeout=0.5, timed=True)
+    assert bridge.on_timer(0.0) is None  # no scan yet
+    scan = np.full(360, 2.2)
+    assert bridge.on_scan(-np.pi, np.deg2rad(1), scan, 10.0, 0.0) is None  # stored only
+    first = bridge.on_timer(0.1)
+    second = bridge.on_timer(0.2)  # the same readings again: the network steps on
+    assert first is not None and second is not None and bridge.steps == 2
+    controller.reset()
+    assert first == twist_of(*controller(np.full(7, 2.0)))
+    assert second == twist_of(*controller(np.full(7, 2.0)))
+    assert bridge.on_timer(0.6) is None  # stale readings drive nothing
