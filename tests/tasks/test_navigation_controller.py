@@ -215,3 +215,14 @@ def test_drive_bad_inputs_are_one_line(nav_run, tmp_path, capsys):
         main(["drive", str(nav_run), "--connect", "127.0.0.1"])
     assert exit_.value.code == 2
     assert "argument --connect: '127.0.0.1' is not HOST:PORT" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+def test_drive_a_log_that_cannot_be_written_is_one_line(nav_run, robot_server, capsys):
+    host, port = robot_server.address
+    rc = main(["drive", str(nav_run), "--connect", f"{host}:{port}", "--duration", "2",
+               "--log", "/dev/full"])
+    err = capsys.readouterr().err.splitlines()
+    assert rc == 2
+    assert err[-1] == ("senmp: /dev/full: cannot write the log: No space left on device; the "
+                       "robot was sent a stop")

@@ -150,9 +150,11 @@ def reference_path(nav_run: Path, steps: int, ros: bool, scan: bool = False) -> 
 def test_bridge_drives_the_simulated_scout_along_the_controllers_path(master, nav_run, tmp_path):
     scout, bridge, out = _start(tmp_path, master, nav_run, STEPS, 0.0, 30.0)
     try:
-        scout_out, scout_err = scout.communicate(timeout=120)
+        _, scout_err = scout.communicate(timeout=120)
     finally:
         rc, err = _stop(bridge)
+        if scout.poll() is None:
+            scout.kill()
     assert scout.returncode == 0, scout_err
     assert rc == 130, err
     assert err.splitlines()[-1] == (f"senmp: interrupted; the robot was sent a zero twist "
@@ -181,6 +183,8 @@ def test_bridge_reads_a_laser_scan_at_the_sonars_angles(master, nav_run, tmp_pat
         _, scout_err = scout.communicate(timeout=120)
     finally:
         rc, err = _stop(bridge)
+        if scout.poll() is None:
+            scout.kill()
     assert scout.returncode == 0, scout_err
     assert rc == 130, err
     poses = np.array(json.loads(out.read_text())["poses"])
@@ -256,6 +260,13 @@ def test_bad_ranges_are_one_line(nav_run, tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr == ("senmp: --ranges names 2 topics, the network reads 7 sonars "
                            "(rightmost first)\n")
+    proc = subprocess.run([sys.executable, "-m", "senmp.cli", "ros-bridge", str(nav_run),
+                           "--scan", "/scan", "--cmd-vel", "cmd vel"],
+                          env=_env(tmp_path, _free_port()), capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr == ("senmp: --cmd-vel: 'cmd vel' is not a ROS topic name (letters, "
+                           "digits, '_' and '/', not starting with a digit)\n")
 
 
 def test_bridge_steps_once_per_complete_reading_and_stops_on_silence(nav_run):

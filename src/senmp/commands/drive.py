@@ -4,6 +4,7 @@ evolution — a robot server (docs/robot-protocol.md) or a ROS robot (docs/ros.m
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import sys
 
@@ -119,6 +120,7 @@ def cmd_drive(args: argparse.Namespace) -> int:
     token = token_from(args.token_file)
     host, port = args.connect
     steps = max(1, int(round(args.duration / controller.control_period)))
+    controller.warm()
     log = None
     if args.log is not None:
         try:
@@ -133,6 +135,12 @@ def cmd_drive(args: argparse.Namespace) -> int:
               file=sys.stderr, flush=True)
         try:
             result = drive_robot(controller, robot, steps, log)
+            if log is not None:
+                log.close()  # the last rows written out (or the write's error) before the stop
+        except OSError as exc:  # the log (the robot's connection fails as RobotServerError)
+            _stop(robot)
+            raise SenmpError(f"{args.log}: cannot write the log: {exc.strerror or exc}; the "
+                             "robot was sent a stop") from None
         except KeyboardInterrupt as exc:
             _stop(robot)
             verb = "terminated" if isinstance(exc, interrupts.Terminated) else "interrupted"
@@ -141,7 +149,8 @@ def cmd_drive(args: argparse.Namespace) -> int:
         _stop(robot)
     finally:
         if log is not None:
-            log.close()
+            with contextlib.suppress(OSError):  # already reported, or closed above
+                log.close()
         if robot is not None:
             robot.close()
     print(f"drove {result['steps']} steps ({result['steps'] * controller.control_period:g} s): "

@@ -115,6 +115,13 @@ class NavigationController:
         self.v[:] = 0.0
         self.y[:] = 0.0
 
+    def warm(self) -> None:
+        """Load the compiled kernels now (a step on no echoes, then :meth:`reset`), so the
+        robot's first command does not wait for them."""
+        self(np.full(self.robot.sonarcount, np.inf))
+        self.reset()
+        self.nonfinite_steps = 0
+
     def inputs(self, ranges_m: np.ndarray, bumpers: np.ndarray | None = None,
                infrared_m: np.ndarray | None = None) -> np.ndarray:
         """The network's sensory inputs for sonar ranges (m), bumper readings (0/1, default

@@ -113,8 +113,15 @@ def run_bridge(controller: NavigationController, *, ranges: list[str] | None,
     """Run the node until Ctrl-C or SIGTERM (exit 130 or 143), the robot stopped on the way
     out. ``ranges``: one Range topic per sonar, rightmost first; else ``scan``."""
     rospy, sensor_msgs, geometry_msgs = import_ros()
+    names = importlib.import_module("rosgraph.names")
+    for option, topic in [*(("--ranges", t) for t in ranges or ()),
+                          *((("--scan", scan),) if scan else ()), ("--cmd-vel", cmd_vel)]:
+        if not names.is_legal_name(topic):
+            raise SenmpError(f"{option}: {topic!r} is not a ROS topic name (letters, digits, "
+                             "'_' and '/', not starting with a digit)")
     uri = master_uri()
     check_master(uri)
+    controller.warm()
     rospy.init_node(NODE_NAME, anonymous=True, disable_signals=True)
     publisher = rospy.Publisher(cmd_vel, geometry_msgs.Twist, queue_size=10)
     bridge = Bridge(controller, len(ranges) if ranges else 0, timeout, timed=rate is not None)
