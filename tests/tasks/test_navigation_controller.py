@@ -45,6 +45,14 @@ def nav_run(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.fixture(scope="module")
+def xor_run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("xor") / "run"
+    Run(loads_config((EXAMPLES / "thesis" / "xor.xml").read_text(), "xor.xml").with_seed(1),
+        out=out).run(1)
+    return out
+
+
 def compiled_path(controller: NavigationController, world_name: str, steps: int) -> tuple:
     """The task's compiled turn loop driving the controller's network for ``steps`` steps."""
     record = load_run(controller.provenance["run"])
@@ -114,16 +122,13 @@ def test_controller_describes_the_robot(nav_run):
         controller(np.r_[np.ones(3), np.nan, np.ones(3)])
 
 
-def test_bad_choices_are_one_line(nav_run, tmp_path):
+def test_bad_choices_are_one_line(nav_run, xor_run):
     with pytest.raises(RunError, match=r"--generation 9 is outside the run's generations 1\.\.3"):
         controller_from_run(nav_run, generation=9)
     with pytest.raises(RunError, match=r"--network 6 is outside the ensemble's networks 0\.\.5"):
         controller_from_run(nav_run, network=6)
-    xor = tmp_path / "xor"
-    Run(loads_config((EXAMPLES / "thesis" / "xor.xml").read_text(), "xor.xml").with_seed(1),
-        out=xor).run(1)
     with pytest.raises(SenmpError, match=r"a run of <xorsystem>, not a navigation run"):
-        controller_from_run(xor)
+        controller_from_run(xor_run)
 
 
 def test_twists_and_scans():
@@ -193,9 +198,11 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_drive_bad_inputs_are_one_line(nav_run, tmp_path, capsys):
+def test_drive_bad_inputs_are_one_line(nav_run, xor_run, tmp_path, capsys):
     port = _free_port()
     cases = [
+        (["drive", str(xor_run), "--connect", f"127.0.0.1:{port}"],
+         f"senmp: {xor_run}: a run of <xorsystem>, not a navigation run (<robotserver>)"),
         (["drive", str(tmp_path / "missing"), "--connect", f"127.0.0.1:{port}"],
          "missing"),
         (["drive", str(nav_run), "--connect", f"127.0.0.1:{port}", "--wait", "0.5"],
