@@ -13,7 +13,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 from senmp._optional import require
-from senmp.arguments import positive, positive_float
+from senmp.arguments import between, positive, positive_float
 from senmp.config.schema import comma_items, quoted
 from senmp.errors import RunError, SenmpError
 from senmp.viz.generations import parse_generations
@@ -103,6 +103,13 @@ def cmd_animate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_serve(args: argparse.Namespace) -> int:
+    from senmp.viz.serve import serve
+
+    serve(args.path, args.host, args.port)
+    return 0
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     """``senmp report`` of run directories (an analysis directory's is the command layer's,
     ``senmp.commands.analysis``, which knows the registered analyses)."""
@@ -155,3 +162,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="frames of the embedded animation (default: 48)")
     p.add_argument("--no-animation", action="store_true", help="leave the animation out")
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("serve", help="a live web page of runs, sweeps or analyses as they run")
+    p.add_argument("path", metavar="PATH",
+                   help="a run directory, sweep, analysis, or a folder holding any of them")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to bind (default 127.0.0.1; another is reachable from other "
+                        "machines and the page has no authentication)")
+    p.add_argument("--port", type=between(0, 65535), default=8765,
+                   help="port (default 8765; 0: any free one)")
+    p.set_defaults(func=cmd_serve)
