@@ -37,7 +37,7 @@ LAYERS: Layers = (
     # errors and the registry at the bottom, with the helpers that need nothing else of senmp
     ("foundation", ("senmp.errors", "senmp.registry", "senmp._registry", "senmp._atomic",
                     "senmp._paths", "senmp._procs", "senmp._numba_cache", "senmp.interrupts",
-                    "senmp._optional"),
+                    "senmp._optional", "senmp.policy"),
      False),
     ("config", ("senmp.config",), False),
     ("model", ("senmp.model",), False),

@@ -20,12 +20,13 @@ from senmp.tasks.envs import register_envs  # noqa: E402
 
 register_envs()  # gymnasium.make("senmp/DoublePole-v0") after `import senmp`
 
-__all__ = ["__version__", "check_search", "check_task", "evaluate", "load_config", "weights"]
+__all__ = ["__version__", "check_search", "check_task", "evaluate", "load_config", "load_policy",
+           "weights"]
 
 
 def __getattr__(name: str) -> object:
-    """``senmp.check_search`` and ``senmp.check_task``, imported when first used (they load
-    the search methods and the tasks)."""
+    """``senmp.check_search``, ``senmp.check_task`` and ``senmp.load_policy``, imported when
+    first used (they load the search methods, the tasks and the run layer)."""
     if name == "check_search":
         from senmp.search.check import check_search
 
@@ -34,4 +35,8 @@ def __getattr__(name: str) -> object:
         from senmp.tasks.check import check_task
 
         return check_task
+    if name == "load_policy":
+        from senmp.run.export import load_policy
+
+        return load_policy
     raise AttributeError(f"module 'senmp' has no attribute {name!r}")

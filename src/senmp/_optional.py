@@ -17,6 +17,8 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "ray": ("ray", "the Ray backend"),
     "neat": ("bench", "the neat-python peer"),
     "playwright": ("browser", "the browser check of a report"),
+    "onnx": ("onnx", "an .onnx policy file"),
+    "onnxruntime": ("onnx", "running an .onnx policy"),
 }
 """Top-level module → (the extra that installs it, what needs it)."""
 

@@ -297,6 +297,31 @@ def _print_sweep(title: str, stats: dict[str, Any]) -> None:
         print(f"  ({WALL_NOTE})")
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from senmp.run.export import export
+
+    path, document = export(args.run, args.out, args.generation, args.network)
+    where = document["provenance"]
+    print(f"{path}: generation {where['generation']}, network {where['network']}"
+          f"{' (the champion)' if where['champion'] else ''}, fitness {where['fitness']:g}; "
+          f"{document['description']}")
+    return 0
+
+
+def _generation(text: str) -> int | str:
+    if text == "best":
+        return text
+    value: int | str = at_least(1)(text)
+    return value
+
+
+def _network(text: str) -> int | str:
+    if text == "champion":
+        return text
+    value: int | str = at_least(0)(text)
+    return value
+
+
 _positive = positive
 _workers = positive
 _seed = at_least(0)
@@ -348,6 +373,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="runs at once (default: all cores)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("export", help="one network of a run as a controller file "
+                                      "(.json, .npz, .onnx; docs/policy.md)")
+    p.add_argument("run", help="run directory")
+    p.add_argument("--generation", type=_generation, default="best", metavar="G|best",
+                   help="generation, from 1 (default best: the best champion's)")
+    p.add_argument("--network", type=_network, default="champion", metavar="I|champion",
+                   help="network of the ensemble, from 0 (default: the generation's champion)")
+    p.add_argument("--out", help="the file, by suffix .json, .npz or .onnx (.onnx needs the "
+                                 "onnx extra); default RUN-policy.json here")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("validate", help="check a file and print its resolved configuration")
     p.add_argument("file")

@@ -95,7 +95,11 @@ class SystemSpec:
       draws), ``show_sigma``, ``fitness_figure`` (``(series, runs) -> Figure`` replacing the
       default curve), ``log_steps`` (steps per network of the node logs): how figures read;
     - ``unchecked``: ``(system config) -> str | None``, what validation left for the run to
-      check and why (e.g. a module the run would import), which ``senmp validate`` prints.
+      check and why (e.g. a module the run would import), which ``senmp validate`` prints;
+    - ``controller``: ``(config, spec, history) -> senmp.policy.ControllerIO``, the system's
+      observation and action mapping for an exported controller (``senmp export``,
+      docs/policy.md); ``history(key)`` is a recorded extra over the generations before the
+      exported one (or None). None: the system's controllers cannot be exported.
     """
 
     tag: str
@@ -112,6 +116,7 @@ class SystemSpec:
     fitness_figure: Ref | None = None
     log_steps: Callable[[Any], int] | None = None
     unchecked: Callable[[Any], str | None] | None = None
+    controller: Ref | None = None
 
     def __post_init__(self) -> None:
         problem = spec_problem(self)
@@ -124,6 +129,15 @@ class SystemSpec:
         layer knows neither)."""
         factory = resolve(self.task, f"the task of <{self.tag}>")
         return factory(config, spec)
+
+    def controller_io(self, config: Config, spec: Any, history: Callable[[str], Any]) -> Any:
+        """The observation and action mapping of this system's controller (``controller``),
+        or a :class:`SenmpError` saying in one line that it cannot be exported."""
+        if self.controller is None:
+            raise SenmpError(f"<{self.tag}>: this system's controllers cannot be exported "
+                             "(its system spec declares no controller mapping)")
+        describe = resolve(self.controller, f"the controller mapping of <{self.tag}>")
+        return describe(config, spec, history)
 
     @property
     def title(self) -> str:

@@ -12,15 +12,18 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from senmp import policy as pol
 from senmp.config.schema import attribute, attrs_of
 from senmp.config.systems import Sizes, SystemSpec, failure
 from senmp.config.types import Config, NetworkConfig
 from senmp.errors import RunError, SenmpError
 from senmp.model.network import NetworkSpec
 from senmp.model.networks import Networks
+from senmp.policy import ControllerIO
 from senmp.tasks.base import Evaluation, Task, finite_networks
 
 Fitness = Callable[[Networks], np.ndarray]
@@ -100,7 +103,15 @@ def _io(system: FunctionSystemConfig, network: NetworkConfig) -> Sizes:
     return Sizes(system.inputs, (system.outputs,))
 
 
+def controller_io(config: Config, spec: NetworkSpec, history: Any = None) -> ControllerIO:
+    """A fitness function's controller: what ``Networks.step`` takes and gives — the sensory
+    inputs as they are, the output neurons' values out."""
+    return ControllerIO((pol.identity(spec.n_sensory),), pol.outputs(spec.n_outputs),
+                        environment={"system": "functionsystem"},
+                        description="a fitness function's network: inputs -> output values")
+
+
 SYSTEM = SystemSpec(
     "functionsystem", FunctionSystemConfig, attrs_of(FunctionSystemConfig),
-    function_task_from_config, _io, name="fitness function")
+    function_task_from_config, _io, name="fitness function", controller=controller_io)
 """``<functionsystem>``: what senmp knows about a fitness function as a system."""

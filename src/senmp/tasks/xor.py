@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numba import njit
 
+from senmp import policy as pol
 from senmp.config.schema import attribute, attrs_of
 from senmp.config.systems import Sizes, SystemSpec
 from senmp.config.types import Config, NetworkConfig
@@ -20,6 +22,7 @@ from senmp.model.codegen import announce_compiling
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
+from senmp.policy import ControllerIO
 from senmp.tasks.base import Evaluation, Task, finite_networks
 
 
@@ -140,8 +143,17 @@ def _io(system: XorSystemConfig, network: NetworkConfig) -> Sizes:
     return Sizes(2, (1,))
 
 
+def controller_io(config: Config, spec: NetworkSpec, history: Any = None) -> ControllerIO:
+    """The XOR controller's mapping (thesis §7.1): the two inputs as they are, the output
+    neuron's value out."""
+    return ControllerIO((pol.identity(2, ["a", "b"]),), pol.outputs(spec.n_outputs),
+                        environment={"system": "xorsystem"},
+                        description="XOR: two inputs (0 or 1) -> the output neuron's value")
+
+
 SYSTEM = SystemSpec(
     "xorsystem", XorSystemConfig, attrs_of(XorSystemConfig), XorTask, _io,
     name="XOR", fitness_label="fitness 1/(MSE + 0.001)", fitness_log=True,
-    generations=(100, 300, 600, 1000))  # Fig. 16
+    generations=(100, 300, 600, 1000),  # Fig. 16
+    controller=controller_io)
 """``<xorsystem>``: what senmp knows about the XOR system."""

@@ -67,6 +67,7 @@ SYSTEM = SystemSpec(
     "doublepolesystem", DoublePoleSystemConfig, attrs_of(DoublePoleSystemConfig),
     "senmp.tasks.double_pole.task:DoublePoleTask", _io,
     name="double pole", fitness_label="fitness: balanced steps (0.02 s each)",
-    generations=(100, 300, 600, 1000))
+    generations=(100, 300, 600, 1000),
+    controller="senmp.tasks.double_pole.task:controller_io")
 """``<doublepolesystem>``: what senmp knows about the double pole system (its figure is
 drawn by ``senmp.viz``, which registers it for this tag)."""

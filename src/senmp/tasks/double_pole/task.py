@@ -21,14 +21,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 
+from senmp import policy as pol
 from senmp.config.types import Config
 from senmp.model.codegen import Step, announce_compiling, kernel_module
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
+from senmp.policy import ControllerIO
 from senmp.tasks.base import Evaluation, Task, finite_networks
 from senmp.tasks.double_pole import gruau, physics
 from senmp.tasks.double_pole.spec import DoublePoleSystemConfig
@@ -317,3 +320,32 @@ class DoublePoleTask(Task):
             s.min_force, s.force_gain,
         )
         return record[: done + 1]
+
+
+def controller_io(config: Config, spec: NetworkSpec, history: Any = None) -> ControllerIO:
+    """The double pole controller's mapping (thesis §7.2): the cart's state in its own units
+    (``[x, ẋ, θ1, θ̇1, θ2, θ̇2]``, or ``[x, θ1, θ2]`` without velocities) divided by the input
+    scales, and the force in N from the outputs (bang-bang ±10 N, or the continuous law)."""
+    s = Setup.from_config(config, spec)
+    picked = [0, 1, 2, 3, 4, 5] if s.markov else [physics.X, physics.THETA1, physics.THETA2]
+    labels = [_STATE_LABELS[i] for i in picked]
+    observation = pol.divide(physics.INPUT_SCALE[picked], labels)
+    if s.continuous:
+        action = pol.continuous_force(s.n_out, s.midpoint, physics.FORCE_MAG, s.force_gain,
+                                      s.min_force)
+    else:
+        action = pol.bang_bang(s.n_out, s.midpoint, physics.FORCE_MAG)
+    return ControllerIO(
+        (observation,), action, recurrent=not s.norecurrent,
+        environment={"system": "doublepolesystem", "markov": s.markov,
+                     "track_limit": s.track_limit, "pole_length": 2 * s.half_length_1,
+                     "protocol": s.protocol, "time": s.time,
+                     "force": "continuous" if s.continuous else "bangbang",
+                     "gymnasium": "senmp/DoublePole-v0 (observation: info['state'], "
+                                  "selected as above; action 0 for +10 N, 1 for -10 N)"},
+        description=f"double pole {'with' if s.markov else 'without'} velocities: the cart's "
+                    "state (m, m/s, rad, rad/s) -> the force on the cart (N)")
+
+
+_STATE_LABELS = ("x (m)", "x_dot (m/s)", "theta1 (rad)", "theta1_dot (rad/s)", "theta2 (rad)",
+                 "theta2_dot (rad/s)")

@@ -110,5 +110,5 @@ SYSTEM = SystemSpec(
     "gymnasiumsystem", GymnasiumSystemConfig, attrs_of(GymnasiumSystemConfig),
     "senmp.tasks.gymnasium.task:GymnasiumTask", _io,
     name="gymnasium", fitness_label="fitness: mean return above minreturn",
-    unchecked=_unchecked)
+    unchecked=_unchecked, controller="senmp.tasks.gymnasium.task:controller_io")
 """``<gymnasiumsystem>``: what senmp knows about a Gymnasium environment as a system."""

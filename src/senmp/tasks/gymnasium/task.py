@@ -12,18 +12,22 @@ solved when their mean return reaches ``threshold`` (the registry's ``reward_thr
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from senmp import policy as pol
 from senmp.config.types import Config
-from senmp.errors import ConfigError
+from senmp.errors import ConfigError, SenmpError
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
+from senmp.policy import ControllerIO
 from senmp.tasks.base import Evaluation, Task
 from senmp.tasks.gymnasium import spaces
 from senmp.tasks.gymnasium.episodes import (
+    CLIP,
     EpisodeRunner,
     Protocol,
     RunningStats,
@@ -70,7 +74,9 @@ class GymnasiumTask(Task):
     network to network, so the ensemble is evaluated in the run's own process.
     """
 
-    recorded_extras = ("mean_return",)
+    #: the mean returns, and the observation statistics from which an exported controller's
+    #: running normalisation is rebuilt (:func:`controller_io`)
+    recorded_extras = ("mean_return", "obs_count", "obs_mean", "obs_m2")
 
     def __init__(self, config: Config, spec: NetworkSpec) -> None:
         super().__init__(config, spec)
@@ -138,3 +144,55 @@ class GymnasiumTask(Task):
         if not self.reset:
             self._v[:] = state["action_potential"]
             self._y[:] = state["output"]
+
+
+OBSERVATION_LOGS = ("obs_count", "obs_mean", "obs_m2")
+"""The per-network observation statistics a run records every generation, from which an
+exported controller's running normalisation is rebuilt exactly."""
+
+
+def controller_io(config: Config, spec: NetworkSpec,
+                  history: Callable[[str], np.ndarray | None]) -> ControllerIO:
+    """The Gymnasium controller's mapping (docs/gymnasium.md), as the task's episodes do it:
+    a Box observation flattened and scaled from its bounds onto [−1, 1], its unbounded
+    components normalised by the running statistics frozen for the exported generation (the
+    recorded statistics of every generation before it, absorbed in order as the run did) and
+    clipped to ±5; a Discrete observation one-hot. A Discrete action is the argmax of the
+    outputs, a Box action each output's range mapped onto its bounds."""
+    system = config.system
+    assert isinstance(system, GymnasiumSystemConfig)
+    runner, _ = build(system, spec.config.layers[-1].function, config.senmp.resetactionpotential,
+                      config.source)
+    obs, act = runner.obs, runner.act
+    stats = RunningStats.empty(obs.size)
+    if obs.discrete_start is None and obs.unbounded.any():
+        logs = [history(key) for key in OBSERVATION_LOGS]
+        earlier = history("mean_return")
+        if any(log is None for log in logs) and earlier is not None and len(earlier):
+            raise SenmpError(f"{system.env}: this run recorded no observation statistics "
+                             f"({', '.join(k + '.f64' for k in OBSERVATION_LOGS)}), which the "
+                             "running normalisation of its unbounded observations needs; "
+                             "runs of this senmp version record them")
+        if logs[0] is not None and logs[1] is not None and logs[2] is not None:
+            for g in range(len(logs[0])):
+                stats.absorb(np.asarray(logs[0][g]), np.asarray(logs[1][g]),
+                             np.asarray(logs[2][g]))
+    if obs.discrete_start is not None:
+        segments: tuple[dict[str, Any], ...] = (pol.one_hot(obs.size, obs.discrete_start),)
+        shape: tuple[int, ...] = ()
+    else:
+        centre, gain = stats.scaling(obs)
+        segments = (pol.affine(centre, gain, obs.unbounded, CLIP),)
+        shape = obs.shape
+    if act.discrete:
+        action = pol.argmax(act.size, act.start)
+    else:
+        action = pol.box(act.low, act.high, act.y_low, act.y_high, act.shape,
+                         np.dtype(act.dtype).name)
+    return ControllerIO(
+        segments, action, observation_shape=shape,
+        environment={"system": "gymnasiumsystem", "env": system.env, "envargs": system.envargs,
+                     "import": system.imports, "maxsteps": runner.max_steps,
+                     "observations_seen": stats.count},
+        description=f"{system.env}: observation space {obs.description} -> action space "
+                    f"{act.description}")

@@ -70,6 +70,7 @@ SYSTEM = SystemSpec(
     "senmp.tasks.navigation.task:NavigationTask", _io,
     name="navigation", generations=(10, 50, 100, 200),  # Figs. 32, 34
     show_sigma=False,  # dozens of clusters; the thesis leaves them out of Fig. 36
-    log_steps=lambda system: int(system.time))
+    log_steps=lambda system: int(system.time),
+    controller="senmp.tasks.navigation.task:controller_io")
 """``<robotserver>``: what senmp knows about the navigation system (its trace and fitness
 figures are drawn by ``senmp.viz``, which registers them for this tag)."""

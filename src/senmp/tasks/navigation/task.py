@@ -10,19 +10,30 @@ server at ``host:port``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from senmp import policy as pol
 from senmp.config.types import Config
 from senmp.errors import ConfigError, RunError, SenmpError
 from senmp.model.codegen import announce_compiling
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
+from senmp.policy import ControllerIO
 from senmp.tasks.base import Evaluation, Task, finite_networks
-from senmp.tasks.navigation.robot import NOMAD_UNIT, RobotSpec
+from senmp.tasks.navigation.robot import (
+    CONTROL_PERIOD,
+    IR_CONTACT,
+    IR_RANGE,
+    NOMAD_UNIT,
+    RobotSpec,
+    infrared_angles,
+    sonar_angles,
+)
 from senmp.tasks.navigation.rosmap import MapError
 from senmp.tasks.navigation.simulator import Simulator
 from senmp.tasks.navigation.spec import RobotServerConfig
@@ -308,3 +319,30 @@ def drive_python(step, wf, wr, tau, v, y, robot, system: RobotServerConfig, rese
                                                                       robot.pose[1]):
             robot.reset(robot.world.start)
             out.homed[i] = 1
+
+
+def controller_io(config: Config, spec: NetworkSpec, history: Any = None) -> ControllerIO:
+    """The navigation controller's mapping (thesis §7.3): sonar distances (m) normalised by the
+    saturation range, infrared distances (m) as proximities, bumper readings as they are; the
+    left and right wheel speeds (m/s) from the outputs. The controller starts at rest (a run
+    without ``resetactionpotential`` handed its neuron state on from network to network)."""
+    robot = robot_of(config, spec)
+    system = config.system
+    assert isinstance(system, RobotServerConfig)
+    angles = [round(math.degrees(a), 6) for a in sonar_angles(robot.sonarcount)]
+    segments = [pol.saturate(robot.sonarcount, robot.saturation_range,
+                             0.0 if robot.closehighmeasurements else 1.0,
+                             [f"sonar at {a:g} deg (m)" for a in angles])]
+    if robot.infrared:
+        ir = [round(math.degrees(a), 6) for a in infrared_angles(robot.infrared)]
+        segments.append(pol.proximity(robot.infrared, IR_RANGE, IR_CONTACT,
+                                      [f"infrared at {a:g} deg (m)" for a in ir]))
+    if robot.bumpers:
+        segments.append(pol.identity(robot.bumpers, [f"bumper {k + 1} (0 or 1)"
+                                                     for k in range(robot.bumpers)]))
+    return ControllerIO(
+        tuple(segments), pol.wheels(spec.n_outputs, robot.max_wheel_speed),
+        environment={"system": "robotserver", "world": system.world, "time": system.time,
+                     "control_period_s": CONTROL_PERIOD, "robot": robot.describe()},
+        description="navigation: sonar (and infrared) distances in m and bumpers -> left and "
+                    "right wheel speeds (m/s), one step per 0.1 s")

@@ -1,0 +1,170 @@
+"""A run's network as a controller file (``senmp export``; docs/policy.md).
+
+:func:`export_document` reads a run directory through :func:`senmp.run.load_run`, picks a
+generation (``best``: the one whose champion has the highest fitness, the earliest on ties)
+and a network (``champion``: the highest fitness of that generation, the lowest index on
+ties), computes its weights (eq. 6.1) as its task does, and asks the system for its
+observation and action mapping (``SystemSpec.controller``), with the recorded extras of the
+generations before the exported one (the running normalisation a Gymnasium run froze for it).
+:func:`write_policy` writes the document by suffix, :func:`load_policy` gives the
+:class:`senmp.policy.Policy` of a run directory or of a policy file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from senmp._atomic import atomic_write_bytes
+from senmp.config.systems import spec_of
+from senmp.errors import RunError, SenmpError
+from senmp.model.genome import TAU
+from senmp.model.weights import lateral_weights
+from senmp.policy import SCHEMA, SUFFIXES, Policy, network_document, to_json, to_npz
+from senmp.policy import load_policy as load_policy_file
+from senmp.run.records import CONFIG, ENSEMBLES, RunRecord, load_run
+
+BEST = "best"
+CHAMPION = "champion"
+
+
+def _fitness(record: RunRecord) -> np.ndarray:
+    """The fitness ``(G, N)`` with networks of non-finite genes or fitness at −inf."""
+    return np.where(record.finite_networks(), np.asarray(record.fitness, dtype=np.float64),
+                    -np.inf)
+
+
+def choose(record: RunRecord, generation: int | str = BEST,
+           network: int | str = CHAMPION) -> tuple[int, int]:
+    """The generation (from 1) and the network (from 0) to export, or a :class:`RunError`
+    naming the run directory."""
+    path = record.path
+    count = len(record.fitness)
+    if count == 0:
+        raise RunError(f"{path}: the run has no evaluated generation to export")
+    fitness = _fitness(record)
+    if generation == BEST:
+        g = int(np.argmax(fitness.max(axis=1))) + 1
+    elif isinstance(generation, int) and not isinstance(generation, bool):
+        if not 1 <= generation <= count:
+            raise RunError(f"{path}: generation {generation} is not recorded (the run has "
+                           f"generations 1..{count})")
+        g = generation
+    else:
+        raise RunError(f"{path}: the generation is a number from 1 or 'best', not "
+                       f"{generation!r}")
+    size = fitness.shape[1]
+    if network == CHAMPION:
+        i = int(np.argmax(fitness[g - 1]))
+    elif isinstance(network, int) and not isinstance(network, bool):
+        if not 0 <= network < size:
+            raise RunError(f"{path}: network {network} is not in the ensemble (networks "
+                           f"0..{size - 1})")
+        i = network
+    else:
+        raise RunError(f"{path}: the network is an index from 0 or 'champion', not "
+                       f"{network!r}")
+    if not np.isfinite(fitness[g - 1, i]):
+        raise RunError(f"{path / ENSEMBLES}: generation {g}, network {i} has non-finite genes "
+                       "or fitness; it cannot be exported")
+    return g, i
+
+
+def _history(record: RunRecord, before: int) -> Any:
+    """``history(key)``: the recorded extra ``key`` over generations ``1..before`` (an array,
+    possibly empty), None if the run does not record it."""
+    def history(key: str) -> np.ndarray | None:
+        shape = record.block_shapes.get(f"{key}.f64")
+        if shape is None:
+            return None
+        if before == 0:
+            return np.zeros((0, *shape))
+        log = record.log(key)
+        return None if log is None else np.asarray(log[:before])
+    return history
+
+
+def export_document(run: str | Path | RunRecord, generation: int | str = BEST,
+                    network: int | str = CHAMPION) -> dict[str, Any]:
+    """The policy document (schema ``senmp-policy/1``) of one network of a run directory."""
+    from senmp import __version__
+
+    record = run if isinstance(run, RunRecord) else load_run(run)
+    g, i = choose(record, generation, network)
+    config, spec = record.config, record.spec
+    system = spec_of(config)
+    io = system.controller_io(config, spec, _history(record, g - 1))
+    genome = np.ascontiguousarray(record.ensembles[g - 1, i], dtype=np.float64)
+    wf, wr = lateral_weights(spec, genome[None])
+    forward, recurrent = wf[0], wr[0] if io.recurrent else np.zeros_like(wr[0])
+    tau = np.ascontiguousarray(genome[:, TAU])
+    if not (np.isfinite(forward).all() and np.isfinite(recurrent).all()):
+        raise RunError(f"{record.path / ENSEMBLES}: generation {g}, network {i} has non-finite "
+                       "weights; it cannot be exported")
+    net = network_document(spec.program, spec.layer_ids,
+                           [la.function for la in spec.config.layers], forward, recurrent, tau,
+                           (spec.output_slice.start, spec.output_slice.stop),
+                           config.senmp.resetactionpotential)
+    try:
+        config_text = (record.path / CONFIG).read_text()
+    except OSError as exc:
+        raise RunError(f"{record.path / CONFIG}: cannot read ({exc.strerror or exc})") from None
+    fitness = np.asarray(record.fitness[g - 1], dtype=np.float64)
+    provenance = {
+        "run": str(record.path.resolve()), "seed": record.summary.get("seed", config.senmp.seed),
+        "generation": g, "network": i, "fitness": float(fitness[i]),
+        "champion": bool(i == int(np.argmax(_fitness(record)[g - 1]))),
+        "generations_recorded": len(record.fitness), "system": system.tag,
+        "senmp_version": __version__, "config_xml": config_text,
+    }
+    return {"schema": SCHEMA, **io.document(), "network": net, "provenance": provenance}
+
+
+def policy_bytes(document: dict[str, Any], suffix: str) -> bytes:
+    """The file contents of ``document`` for a ``.json``, ``.npz`` or ``.onnx`` file."""
+    if suffix == ".json":
+        return to_json(document).encode()
+    if suffix == ".npz":
+        return to_npz(document)
+    if suffix == ".onnx":
+        from senmp.policy.onnx_graph import to_onnx
+
+        return to_onnx(document)
+    raise SenmpError(f"a policy file ends in {', '.join(SUFFIXES)}, not {suffix or 'nothing'!r}")
+
+
+def write_policy(document: dict[str, Any], path: str | Path) -> Path:
+    """Write ``document`` to ``path`` by its suffix, atomically; the path."""
+    p = Path(path)
+    if p.suffix not in SUFFIXES:
+        raise SenmpError(f"{p}: a policy file ends in {', '.join(SUFFIXES)}, not "
+                         f"{p.suffix or 'no suffix'!r}")
+    data = policy_bytes(document, p.suffix)
+    if not p.parent.is_dir():
+        raise SenmpError(f"{p}: no directory {p.parent} to write it in")
+    atomic_write_bytes(p, data)
+    return p
+
+
+def export(run: str | Path, out: str | Path | None = None, generation: int | str = BEST,
+           network: int | str = CHAMPION) -> tuple[Path, dict[str, Any]]:
+    """Export one network of ``run`` to ``out`` (default ``<run name>-policy.json`` in the
+    working directory)."""
+    document = export_document(run, generation, network)
+    target = Path(out) if out is not None else Path(f"{Path(run).resolve().name}-policy.json")
+    return write_policy(document, target), document
+
+
+def load_policy(path_or_run: str | Path, generation: int | str = BEST,
+                network: int | str = CHAMPION) -> Policy:
+    """The :class:`~senmp.policy.Policy` of a policy file (``.json``, ``.npz``, ``.onnx``), or
+    of a run directory's network (default: the champion of the best generation)."""
+    p = Path(path_or_run)
+    if p.is_dir():
+        document = export_document(p, generation, network)
+        where = document["provenance"]
+        return Policy(document, f"{p} (generation {where['generation']}, network "
+                                f"{where['network']})")
+    return load_policy_file(p)
