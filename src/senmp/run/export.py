@@ -19,8 +19,10 @@ import numpy as np
 
 from senmp._atomic import atomic_write_bytes
 from senmp.config.systems import spec_of
+from senmp.config.types import Config
 from senmp.errors import RunError, SenmpError
 from senmp.model.genome import TAU
+from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
 from senmp.policy import SCHEMA, SUFFIXES, Policy, network_document, to_json, to_npz
 from senmp.policy import load_policy as load_policy_file
@@ -86,6 +88,31 @@ def _history(record: RunRecord, before: int) -> Any:
     return history
 
 
+def genome_document(config: Config, genome: np.ndarray, history: Any = None,
+                    provenance: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The policy document of one genome ``(n, 6)`` of ``config``'s network on its system;
+    ``history(key)`` gives the recorded extras of earlier generations (default: none)."""
+    spec = NetworkSpec.from_config(config.network)
+    genome = np.ascontiguousarray(genome, dtype=np.float64)
+    if genome.shape != (spec.n, 6):
+        raise SenmpError(f"a genome of this network has shape {(spec.n, 6)}, got "
+                         f"{genome.shape}")
+    system = spec_of(config)
+    io = system.controller_io(config, spec, history or (lambda key: None))
+    wf, wr = lateral_weights(spec, genome[None])
+    forward, recurrent = wf[0], wr[0] if io.recurrent else np.zeros_like(wr[0])
+    if not (np.isfinite(forward).all() and np.isfinite(recurrent).all()
+            and np.isfinite(genome).all()):
+        raise SenmpError("the network's genes or weights are not finite; it cannot be "
+                         "exported")
+    net = network_document(spec.program, spec.layer_ids,
+                           [la.function for la in spec.config.layers], forward, recurrent,
+                           genome[:, TAU], (spec.output_slice.start, spec.output_slice.stop),
+                           config.senmp.resetactionpotential)
+    return {"schema": SCHEMA, **io.document(), "network": net,
+            "provenance": {"system": system.tag, **(provenance or {})}}
+
+
 def export_document(run: str | Path | RunRecord, generation: int | str = BEST,
                     network: int | str = CHAMPION) -> dict[str, Any]:
     """The policy document (schema ``senmp-policy/1``) of one network of a run directory."""
@@ -93,20 +120,7 @@ def export_document(run: str | Path | RunRecord, generation: int | str = BEST,
 
     record = run if isinstance(run, RunRecord) else load_run(run)
     g, i = choose(record, generation, network)
-    config, spec = record.config, record.spec
-    system = spec_of(config)
-    io = system.controller_io(config, spec, _history(record, g - 1))
-    genome = np.ascontiguousarray(record.ensembles[g - 1, i], dtype=np.float64)
-    wf, wr = lateral_weights(spec, genome[None])
-    forward, recurrent = wf[0], wr[0] if io.recurrent else np.zeros_like(wr[0])
-    tau = np.ascontiguousarray(genome[:, TAU])
-    if not (np.isfinite(forward).all() and np.isfinite(recurrent).all()):
-        raise RunError(f"{record.path / ENSEMBLES}: generation {g}, network {i} has non-finite "
-                       "weights; it cannot be exported")
-    net = network_document(spec.program, spec.layer_ids,
-                           [la.function for la in spec.config.layers], forward, recurrent, tau,
-                           (spec.output_slice.start, spec.output_slice.stop),
-                           config.senmp.resetactionpotential)
+    config = record.config
     try:
         config_text = (record.path / CONFIG).read_text()
     except OSError as exc:
@@ -116,10 +130,16 @@ def export_document(run: str | Path | RunRecord, generation: int | str = BEST,
         "run": str(record.path.resolve()), "seed": record.summary.get("seed", config.senmp.seed),
         "generation": g, "network": i, "fitness": float(fitness[i]),
         "champion": bool(i == int(np.argmax(_fitness(record)[g - 1]))),
-        "generations_recorded": len(record.fitness), "system": system.tag,
-        "senmp_version": __version__, "config_xml": config_text,
+        "generations_recorded": len(record.fitness), "senmp_version": __version__,
+        "config_xml": config_text,
     }
-    return {"schema": SCHEMA, **io.document(), "network": net, "provenance": provenance}
+    try:
+        return genome_document(config, record.ensembles[g - 1, i], _history(record, g - 1),
+                               provenance)
+    except SenmpError as exc:
+        if isinstance(exc, RunError) or type(exc) is not SenmpError:
+            raise
+        raise RunError(f"{record.path}: generation {g}, network {i}: {exc}") from None
 
 
 def policy_bytes(document: dict[str, Any], suffix: str) -> bytes:
