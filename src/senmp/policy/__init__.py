@@ -304,6 +304,58 @@ def _waves(w: np.ndarray, blocks: list[tuple[int, ...]], n: int
     return out
 
 
+SCALAR_WORK = 1000
+"""Multiply-adds of a step up to which one environment is stepped on Python floats (faster
+than NumPy's per-call overhead for small networks; the same operations either way)."""
+_SCALAR_FUNCTIONS = {
+    "linear": ["y[k] = v[k]", "v[k] *= tau[k]"],
+    "threshold": ["y[k] = 1.0 if v[k] > 0.0 else 0.0", "v[k] *= tau[k]"],
+    "tanh": ["y[k] = _tanh(v[k])", "v[k] *= tau[k]"],
+    "logistic": ["y[k] = 1.0 / (1.0 + _nexp(v[k]))", "v[k] *= tau[k]"],
+    "pulsed": ["if v[k] > 0.0:", "    y[k] = 1.0", "    v[k] = 0.0", "else:", "    y[k] = 0.0",
+               "    v[k] *= tau[k]"],
+}
+
+
+def _compile_scalar_step(net: _Network, program: list[tuple[str, Any]]) -> Any:
+    """The step of one environment as Python source with the program's bounds and weights
+    written in (``repr`` of a float reads back to the same double), on Python floats (IEEE
+    doubles, one operation at a time, left to right: the kernel's arithmetic) — several times
+    faster than NumPy's calls on rows of one. ``step(v, y, x)`` on lists."""
+    lines = ["def step(v, y, x):"]
+
+    def loop(start: int, stop: int, body: list[str]) -> None:
+        if stop > start:
+            lines.append(f"    for k in range({start}, {stop}):")
+            lines.extend("        " + b for b in body)
+
+    ns, nb = net.n_sensory, net.n_bias
+    for op, arg in program:
+        if op == "layer":
+            start, stop, fn, is_input = net.layers[arg]
+            body = _SCALAR_FUNCTIONS[fn]
+            if is_input:
+                loop(start, ns, ["v[k] += x[k]"])
+                loop(start, ns, body)
+                loop(ns, ns + nb, ["y[k] = 1.0"])
+                loop(ns + nb, stop, body)
+            else:
+                loop(start, stop, body)
+            continue
+        weights = net._rows[op]
+        for r0, r1, c0, c1 in arg:
+            for k in range(r0, r1):  # ((0.0 + w_k,c0 y_c0) + …), left to right: the kernel's
+                if c1 > c0:
+                    terms = " + ".join(f"{weights[k][j]!r} * y[{j}]" for j in range(c0, c1))
+                    lines.append(f"    v[{k}] += 0.0 + {terms}")
+    lines.append("    return None")
+    scope: dict[str, Any] = {"_tanh": math.tanh, "_nexp": _neg_exp, "tau": net._tau,
+                             "forward": net._rows["forward"],
+                             "recurrent": net._rows["recurrent"]}
+    exec(compile("\n".join(lines) + "\n", "<senmp.policy step>", "exec"), scope)  # noqa: S102
+    return scope["step"]
+
+
 class _Network:
     """The network step of a document: the compiled kernel's operations, batched over rows."""
 
@@ -340,6 +392,7 @@ class _Network:
                 raise _fail(source, f"a damaged policy: {w} spans {start}..{stop} of {n}")
             self.layers.append((start, stop, fn, _get(source, la, "input", bool, w)))
         self.program: list[tuple[str, Any]] = []
+        self._blocks: list[tuple[str, Any]] = []
         for i, step in enumerate(_get(source, net, "program", list, where)):
             w = f"network.program[{i}]"
             if not (isinstance(step, list) and len(step) == 2 and step[0] in OPS):
@@ -348,6 +401,7 @@ class _Network:
                 if not (isinstance(step[1], int) and 0 <= step[1] < len(self.layers)):
                     raise _fail(source, f"a damaged policy: {w} names no layer")
                 self.program.append(("layer", step[1]))
+                self._blocks.append(("layer", step[1]))
                 continue
             w_matrix = self.forward if step[0] == "forward" else self.recurrent
             blocks = []
@@ -359,6 +413,13 @@ class _Network:
                                         f"[row0, row1, col0, col1] within {n} neurons")
                 blocks.append(tuple(blk))
             self.program.append((step[0], _waves(w_matrix, blocks, n)))
+            self._blocks.append((step[0], blocks))
+        self._rows = {"forward": self.forward.tolist(), "recurrent": self.recurrent.tolist()}
+        self._tau = self.tau.tolist()
+        work = sum((r1 - r0) * (c1 - c0) for op, arg in self._blocks if op != "layer"
+                   for r0, r1, c0, c1 in arg)
+        #: one environment steps on Python floats where that is faster than NumPy's calls
+        self.one = _compile_scalar_step(self, self._blocks) if work <= SCALAR_WORK else None
 
     def step(self, v: np.ndarray, y: np.ndarray, x: np.ndarray) -> None:
         """One step of every row: ``v``/``y`` ``(B, n)`` in place, ``x`` ``(B, n_sensory)``."""
@@ -437,7 +498,9 @@ class Policy:
         self.environment: dict[str, Any] = dict(document.get("environment") or {})
         self.description = str(document.get("description", ""))
         n = self._net.n
-        self._v, self._y = np.zeros((1, n)), np.zeros((1, n))
+        # one environment: Python floats for a small network (_Network.one), else rows of one
+        self._v: Any = [0.0] * n if self._net.one else np.zeros((1, n))
+        self._y: Any = [0.0] * n if self._net.one else np.zeros((1, n))
         self._bv: np.ndarray | None = None
         self._by: np.ndarray | None = None
 
@@ -552,25 +615,27 @@ class Policy:
     @property
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """The one-environment state: action potentials and outputs ``(n,)`` (copies)."""
-        return self._v[0].copy(), self._y[0].copy()
+        return np.array(self._v).reshape(-1), np.array(self._y).reshape(-1)
 
     @state.setter
     def state(self, value: tuple[Any, Any]) -> None:
         v, y = (np.asarray(a, dtype=np.float64) for a in value)
         if v.shape != (self._net.n,) or y.shape != (self._net.n,):
             raise _fail(self.source, f"a network state is two arrays of {self._net.n} numbers")
-        self._v[0], self._y[0] = v, y
+        if self._net.one:
+            self._v, self._y = v.tolist(), y.tolist()
+        else:
+            self._v, self._y = v[None].copy(), y[None].copy()
 
     @property
     def outputs(self) -> np.ndarray:
         """The output neurons after the last one-environment call."""
-        return self._y[0, self._net.out].copy()
+        return self.state[1][self._net.out]
 
     def reset(self, force: bool = False) -> None:
         """Start new episodes (see the class docstring)."""
         if self._net.reset_rule or force:
-            self._v[:] = 0.0
-            self._y[:] = 0.0
+            self.state = (np.zeros(self._net.n), np.zeros(self._net.n))
             if self._bv is not None and self._by is not None:
                 self._bv[:] = 0.0
                 self._by[:] = 0.0
@@ -578,8 +643,10 @@ class Policy:
     def __call__(self, observation: Any) -> Any:
         """The action for one observation (a NumPy scalar or array of ``action.shape``)."""
         x = self._observation(observation, batch=False)
-        actions = self._act(x, self._v, self._y)
-        return actions[0]
+        if self._net.one is None:
+            return self._act(x, self._v, self._y)[0]
+        self._net.one(self._v, self._y, x[0].tolist())
+        return self._action_of(np.array([self._y[self._net.out]]))[0]
 
     def batch(self, observations: Any) -> np.ndarray:
         """Actions ``(B, *action.shape)`` for observations ``(B, *observation_shape)``, one
@@ -663,7 +730,10 @@ class Policy:
 
     def _act(self, x: np.ndarray, v: np.ndarray, y: np.ndarray) -> np.ndarray:
         self._net.step(v, y, x)
-        out = y[:, self._net.out]
+        return self._action_of(y[:, self._net.out])
+
+    def _action_of(self, out: np.ndarray) -> np.ndarray:
+        """The actions of output rows ``(B, n_outputs)``."""
         a = self._action
         kind = a["kind"]
         if kind == "outputs":
