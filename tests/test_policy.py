@@ -415,3 +415,44 @@ def test_a_system_without_a_controller_mapping_says_so(tmp_path):
     with pytest.raises(SenmpError, match=r"^<xorsystem>: this system's controllers cannot be "
                                          "exported"):
         spec.controller_io(config, NetworkSpec.from_config(config.network), lambda key: None)
+
+
+def test_the_exported_navigation_champion_drives_its_recorded_turn(tmp_path):
+    """A navigation run's exported champion, read from its JSON file, given the robot and
+    neuron state it took over in the run (the generation replayed up to it), drives its turn
+    through the simulator in a plain loop and earns the fitness the run recorded for it."""
+    import math
+
+    from senmp.run.replay import replay_turns
+    from senmp.tasks.navigation.task import make_robot, robot_state, set_robot_state
+    from senmp.tasks.navigation.turns import turn_fitness
+
+    out = tmp_path / "navigation"
+    Run(load_config(EXAMPLES / "thesis" / "navigation.xml"), seed=2, out=out).run(2)
+    path, doc = export(out, tmp_path / "navigation.json")
+    g, i = doc["provenance"]["generation"], doc["provenance"]["network"]
+    record = load_run(out)
+    policy = load_policy(path)
+    assert not policy.reset_rule  # the thesis file hands the neuron state on
+    _, task = replay_turns(record, g, np.array(record.ensembles[g - 1, :i]))
+    policy.state = (task.v.copy(), task.y.copy())
+    sim = make_robot(record.config, record.spec)
+    set_robot_state(sim, robot_state(task.robot))
+    start, onsets = sim.pose.copy(), 0
+    for _ in range(record.config.system.time):
+        left, right = policy(np.concatenate([sim.distances, sim.ir_distances, sim.bumpers]))
+        onsets += sim.step(left, right)
+    distance = math.hypot(sim.pose[0] - start[0], sim.pose[1] - start[1])
+    fitness = turn_fitness(distance, onsets, record.config.system.collisionpenalty)
+    assert fitness == pytest.approx(float(record.fitness[g - 1, i]), rel=1e-12, abs=0)
+    assert fitness == doc["provenance"]["fitness"] > 0
+
+
+def test_without_the_onnx_extra_an_onnx_file_is_one_line(cartpole_run, tmp_path, capsys,
+                                                         monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "onnx", None)  # import onnx raises ImportError
+    err = _one_line(capsys, ["export", str(cartpole_run), "--out", str(tmp_path / "p.onnx")])
+    assert "needs the optional onnx extra: pip install 'senmp[onnx]'" in err
+    assert not (tmp_path / "p.onnx").exists()
