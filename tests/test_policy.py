@@ -456,3 +456,75 @@ def test_without_the_onnx_extra_an_onnx_file_is_one_line(cartpole_run, tmp_path,
     err = _one_line(capsys, ["export", str(cartpole_run), "--out", str(tmp_path / "p.onnx")])
     assert "needs the optional onnx extra: pip install 'senmp[onnx]'" in err
     assert not (tmp_path / "p.onnx").exists()
+
+
+FROZEN_LAKE = {"env='CartPole-v1'": "env='FrozenLake-v1'",
+               "size='4' type='input'": "size='16' type='input'",
+               "size='2' type='output'": "size='4' type='output'"}
+LOGISTIC_TORQUE = {"size='1' type='output' function='tanh'":
+                   "size='1' type='output' function='logistic'"}
+
+
+@pytest.mark.parametrize("name, replace", [
+    ("pendulum.xml", {}), ("pendulum.xml", LOGISTIC_TORQUE),
+    ("mountain-car-continuous.xml", {}), ("acrobot.xml", {}), ("cartpole.xml", FROZEN_LAKE)],
+    ids=["box-action", "box-action-logistic", "box-action-1d", "discrete-action",
+         "discrete-observation"])
+def test_every_gymnasium_kind_acts_as_the_lane_kernel(name, replace, tmp_path):
+    """Box and Discrete observations and actions (Pendulum, MountainCarContinuous, Acrobot,
+    FrozenLake): over >= 1,000 steps of random networks in the env, the policy's actions, in
+    the space's dtype, and its state equal the lane kernel's bit for bit; the ONNX graph's
+    actions agree within 1e-6."""
+    ort = pytest.importorskip("onnxruntime")
+    from senmp.tasks.gymnasium.task import build
+
+    config = _config(EXAMPLES / "gymnasium" / name, **replace)
+    spec = NetworkSpec.from_config(config.network)
+    runner, _ = build(config.system, spec.config.layers[-1].function, True)
+    obs_map, act_map = runner.obs, runner.act
+    kernels = lane_kernels(spec.step)
+    rng = np.random.default_rng(7)
+    steps, episode, n = 0, 0, spec.n
+    while steps < 1_000:
+        genome = initial_population(1, spec.n, rng, lambda_=1.0)[0]
+        genome[:, TAU] = rng.uniform(0, 0.5, spec.n)
+        doc = genome_document(config, genome)
+        policy = Policy(doc)
+        session = ort.InferenceSession(write_policy(doc, tmp_path / "p.onnx").read_bytes())
+        net = Networks(spec, genome[None])
+        centre, gain = obs_map.centre, obs_map.gain
+        env = runner.env_factory()
+        mine = 0
+        while mine < 250:  # episodes of this network, each from rest
+            obs, _ = env.reset(seed=episode)
+            episode += 1
+            policy.reset()
+            v, y = np.zeros((1, n)), np.zeros((1, n))
+            ov, oy = np.zeros((1, n)), np.zeros((1, n))
+            done, t = False, 0
+            while not done and t < 250:
+                raw = np.zeros((1, obs_map.size))
+                obs_map.write(obs, raw[0])
+                actions, bad = np.zeros((1, max(act_map.size, 1))), np.zeros(1, np.int64)
+                kernels.act_lanes(net.forward, net.recurrent, net.tau, np.zeros(1, np.int64),
+                                  np.zeros(1, np.int64), v, y, raw, centre, gain,
+                                  obs_map.unbounded, np.zeros(1), np.zeros((1, obs_map.size)),
+                                  np.zeros((1, obs_map.size)), False, spec.output_slice.start,
+                                  act_map.size, act_map.discrete, act_map.y_low,
+                                  act_map.y_high, act_map.low, act_map.high,
+                                  np.zeros(obs_map.size), actions, bad)
+                expected = act_map.to_env(actions[0])
+                action = policy(obs)
+                assert np.asarray(action).dtype == np.asarray(expected).dtype
+                assert np.array_equal(action, expected), (steps, action, expected)
+                assert np.array_equal(policy.state[0], v[0])
+                feed = (np.array([obs], np.int64) if obs_map.discrete_start is not None
+                        else np.asarray(obs, np.float64)[None])
+                onnx_action, _, ov, oy = session.run(None, {"observation": feed, "v": ov,
+                                                            "y": oy})
+                assert np.abs(np.asarray(onnx_action[0], np.float64)
+                              - np.asarray(action, np.float64)).max() <= 1e-6
+                obs, _, terminated, truncated, _ = env.step(action)
+                done = terminated or truncated
+                steps, t, mine = steps + 1, t + 1, mine + 1
+        env.close()
