@@ -528,3 +528,30 @@ def test_every_gymnasium_kind_acts_as_the_lane_kernel(name, replace, tmp_path):
                 done = terminated or truncated
                 steps, t, mine = steps + 1, t + 1, mine + 1
         env.close()
+
+
+def test_a_gymnasium_run_without_observation_statistics_resumes_and_says_so(tmp_path,
+                                                                            capsys):
+    """A run recorded before the observation statistics were (its records.json lists no
+    obs_*.f64) resumes without them, its records whole; exporting a generation after the
+    first says in one line why it cannot, the first generation (statistics empty) exports."""
+    from stop_at import StopAt
+
+    out = tmp_path / "old"
+    with pytest.raises(KeyboardInterrupt):
+        Run(load_config(EXAMPLES / "gymnasium" / "cartpole.xml"), seed=1, out=out,
+            hooks=[StopAt(2)]).run(3)
+    index = json.loads((out / "records.json").read_text())
+    for key in ("obs_count", "obs_mean", "obs_m2"):
+        del index["block_shapes"][f"{key}.f64"]
+        (out / f"{key}.f64").unlink()
+    (out / "records.json").write_text(json.dumps(index))
+    Run.resume(out).run()
+    assert not (out / "obs_count.f64").exists()
+    record = load_run(out)
+    assert len(record.fitness) == 3 and record.log("mean_return").shape == (3, 24)
+    err = _one_line(capsys, ["export", str(out), "--generation", "2", "--out",
+                             str(tmp_path / "p.json")])
+    assert "recorded no observation statistics" in err and str(out) in err
+    assert main(["export", str(out), "--generation", "1", "--out",
+                 str(tmp_path / "p.json")]) == 0

@@ -261,7 +261,10 @@ class RunDirectory:
         self.verify()
         blocks = {ENSEMBLES: population, FITNESS: fitness}
         blocks.update({log_file(k): arr for k, arr in (logs or {}).items()})
-        if RECORDS not in self._seen:  # first, so that a cut-back knows every block file
+        if RECORDS in self._seen:  # a run recorded by a version that recorded fewer extras
+            indexed = self._block_shapes()  # resumes with those: its records stay whole
+            blocks = {name: arr for name, arr in blocks.items() if name in indexed}
+        else:  # first, so that a cut-back knows every block file
             shapes = {name: list(np.shape(arr)) for name, arr in blocks.items()}
             with self._failing("cannot write", RECORDS, resumable=True):
                 self._seen[RECORDS] = _identity(atomic_write_text(
