@@ -162,11 +162,11 @@ class ControllerIO:
         """The ``observation``/``action``/``environment`` parts of a policy document."""
         size = sum(s["size"] for s in self.observation)
         shape = list(self.observation_shape) if self.observation_shape is not None else [size]
-        return {"observation": {"size": size, "shape": shape,
+        return {"description": self.description,
+                "observation": {"size": size, "shape": shape,
                                 "segments": copy.deepcopy(list(self.observation))},
                 "action": copy.deepcopy(self.action),
-                "environment": copy.deepcopy(self.environment),
-                "description": self.description}
+                "environment": copy.deepcopy(self.environment)}
 
 
 # -- the document --------------------------------------------------------------------------------
@@ -781,8 +781,28 @@ class Policy:
 
 # -- files ---------------------------------------------------------------------------------------
 def to_json(document: dict[str, Any]) -> str:
-    """The document as JSON text (floats written exactly: they read back bit for bit)."""
-    return json.dumps(document, indent=1, allow_nan=False) + "\n"
+    """The document as JSON text (floats written exactly: they read back bit for bit), an
+    object's keys one per line, a list of numbers on one line, a matrix one row a line."""
+    return _dumps(document, "") + "\n"
+
+
+def _scalar(value: Any) -> bool:
+    return not isinstance(value, (dict, list, tuple))
+
+
+def _dumps(value: Any, indent: str) -> str:
+    inner = indent + "  "
+    if isinstance(value, dict):
+        if not value:
+            return "{}"
+        items = [f"{inner}{json.dumps(str(k))}: {_dumps(v, inner)}" for k, v in value.items()]
+        return "{\n" + ",\n".join(items) + "\n" + indent + "}"
+    if isinstance(value, (list, tuple)):
+        if all(_scalar(v) for v in value):
+            return json.dumps(list(value), allow_nan=False)
+        rows = [inner + _dumps(v, inner) for v in value]
+        return "[\n" + ",\n".join(rows) + "\n" + indent + "]"
+    return json.dumps(value, allow_nan=False)
 
 
 def to_npz(document: dict[str, Any]) -> bytes:
