@@ -325,7 +325,15 @@ def test_the_json_document_is_versioned_and_complete(cartpole_run, tmp_path):
             "config_xml"} <= set(prov)
     assert prov["config_xml"] == (cartpole_run / "config.xml").read_text()
     assert prov["seed"] == 1 and text["network"]["reset"] is True
+    assert load_policy(path).observation_labels == ["", "", "", ""]  # a Box says nothing
     assert text == json.loads(json.dumps(doc))
+
+
+def test_the_observation_is_labelled_where_the_system_says(dpv_run):
+    policy = load_policy_from_run(dpv_run)
+    assert policy.observation_labels[:3] == ["x (m)", "x_dot (m/s)", "theta1 (rad)"]
+    assert policy.action.kind == "bang_bang" and policy.action.shape == ()
+    assert policy.provenance["generation"] == len(load_run(dpv_run).fitness)
 
 
 # -- bad input: one line ---------------------------------------------------------------------------

@@ -594,6 +594,15 @@ class Policy:
 
     # -- the interface -----------------------------------------------------------------------
     @property
+    def observation_labels(self) -> list[str]:
+        """What each observation number is, where the system says so (else ``""``)."""
+        labels: list[str] = []
+        for seg in self.document["observation"]["segments"]:
+            given = list(seg.get("labels") or [])
+            labels.extend((given + [""] * seg["size"])[: seg["size"]])
+        return labels
+
+    @property
     def reset_rule(self) -> bool:
         """Whether the run reset the network state before every episode
         (``resetactionpotential``)."""
