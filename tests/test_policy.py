@@ -563,3 +563,26 @@ def test_a_gymnasium_run_without_observation_statistics_resumes_and_says_so(tmp_
     assert "recorded no observation statistics" in err and str(out) in err
     assert main(["export", str(out), "--generation", "1", "--out",
                  str(tmp_path / "p.json")]) == 0
+
+
+def test_a_policy_file_is_written_again_in_another_format(cartpole_run, tmp_path, capsys):
+    """``senmp export FILE --out OTHER`` converts a policy file; a file of another schema or a
+    damaged one is one line naming it, exit 2, and nothing is written."""
+    path, doc = export(cartpole_run, tmp_path / "p.json")
+    assert main(["export", str(path), "--out", str(tmp_path / "p.npz")]) == 0
+    again, first = load_policy(tmp_path / "p.npz"), load_policy(path)
+    assert again.provenance == first.provenance and again.document["action"] == doc["action"]
+    assert all(np.array_equal(a, b) for a, b in zip(again.weights, first.weights, strict=True))
+    capsys.readouterr()
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({**doc, "schema": "senmp-policy/2"}))
+    assert f"{other}: schema 'senmp-policy/2'" in _one_line(
+        capsys, ["export", str(other), "--out", str(tmp_path / "o.npz")])
+    cut = tmp_path / "cut.json"
+    cut.write_text(path.read_text()[:300])
+    assert f"{cut}: a damaged policy file" in _one_line(
+        capsys, ["export", str(cut), "--out", str(tmp_path / "c.npz")])
+    assert "is one network already" in _one_line(
+        capsys, ["export", str(path), "--generation", "2", "--out", str(tmp_path / "x.npz")])
+    assert "give --out" in _one_line(capsys, ["export", str(path)])
+    assert not any((tmp_path / name).exists() for name in ("o.npz", "c.npz", "x.npz"))

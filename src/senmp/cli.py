@@ -301,10 +301,14 @@ def cmd_export(args: argparse.Namespace) -> int:
     from senmp.run.export import export
 
     path, document = export(args.run, args.out, args.generation, args.network)
-    where = document["provenance"]
-    print(f"{path}: generation {where['generation']}, network {where['network']}"
-          f"{' (the champion)' if where['champion'] else ''}, fitness {where['fitness']:g}; "
-          f"{document['description']}")
+    where = document.get("provenance") or {}
+    if "generation" in where and "network" in where:
+        which = (f"generation {where['generation']}, network {where['network']}"
+                 f"{' (the champion)' if where.get('champion') else ''}, fitness "
+                 f"{where.get('fitness', float('nan')):g}; ")
+    else:
+        which = ""
+    print(f"{path}: {which}{document.get('description', '')}")
     return 0
 
 
@@ -376,7 +380,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("export", help="one network of a run as a controller file "
                                       "(.json, .npz, .onnx; docs/policy.md)")
-    p.add_argument("run", help="run directory")
+    p.add_argument("run", metavar="RUN", help="run directory (or a policy file, written "
+                                              "again as --out: .json to .onnx, say)")
     p.add_argument("--generation", type=_generation, default="best", metavar="G|best",
                    help="generation, from 1 (default best: the best champion's)")
     p.add_argument("--network", type=_network, default="champion", metavar="I|champion",

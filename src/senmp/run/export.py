@@ -24,7 +24,15 @@ from senmp.errors import RunError, SenmpError
 from senmp.model.genome import TAU
 from senmp.model.network import NetworkSpec
 from senmp.model.weights import lateral_weights
-from senmp.policy import SCHEMA, SUFFIXES, Policy, network_document, to_json, to_npz
+from senmp.policy import (
+    SCHEMA,
+    SUFFIXES,
+    Policy,
+    network_document,
+    read_document,
+    to_json,
+    to_npz,
+)
 from senmp.policy import load_policy as load_policy_file
 from senmp.run.records import CONFIG, ENSEMBLES, RunRecord, load_run
 
@@ -171,7 +179,17 @@ def write_policy(document: dict[str, Any], path: str | Path) -> Path:
 def export(run: str | Path, out: str | Path | None = None, generation: int | str = BEST,
            network: int | str = CHAMPION) -> tuple[Path, dict[str, Any]]:
     """Export one network of ``run`` to ``out`` (default ``<run name>-policy.json`` in the
-    working directory)."""
+    working directory). ``run`` may also be a policy file, written again as ``out`` (e.g. a
+    ``.json`` file as ``.onnx``)."""
+    if Path(run).is_file() or Path(run).suffix in SUFFIXES and not Path(run).is_dir():
+        if generation != BEST or network != CHAMPION:
+            raise SenmpError(f"{run}: a policy file is one network already (--generation and "
+                             "--network choose one of a run directory)")
+        if out is None:
+            raise SenmpError(f"{run}: give --out, the file to write this policy as")
+        document = read_document(run)
+        Policy(document, str(run))  # refuse a damaged document before writing anything
+        return write_policy(document, out), document
     document = export_document(run, generation, network)
     target = Path(out) if out is not None else Path(f"{Path(run).resolve().name}-policy.json")
     return write_policy(document, target), document
