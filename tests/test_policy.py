@@ -586,3 +586,52 @@ def test_a_policy_file_is_written_again_in_another_format(cartpole_run, tmp_path
         capsys, ["export", str(path), "--generation", "2", "--out", str(tmp_path / "x.npz")])
     assert "give --out" in _one_line(capsys, ["export", str(path)])
     assert not any((tmp_path / name).exists() for name in ("o.npz", "c.npz", "x.npz"))
+
+
+@pytest.mark.parametrize("system", ["dpv", "dpnv", "navigation"])
+def test_the_onnx_step_agrees_within_1e_6(system, dpv_run, tmp_path):
+    """The ONNX graph run by onnxruntime, its state fed back, over 10,000 steps: actions and
+    outputs within 1e-6 of the NumPy runtime's (the DPV champion along its compiled episode;
+    a random recurrent DPNV network and a random navigation network on the observations of
+    their own episodes in the simulators)."""
+    ort = pytest.importorskip("onnxruntime")
+    from senmp.tasks.navigation.task import make_robot
+
+    rng = np.random.default_rng(11)
+    if system == "dpv":
+        record = load_run(dpv_run)
+        doc = export_document(record)
+        config = record.config
+    else:
+        config = load_config(EXAMPLES / "thesis" / f"{system}.xml")
+        spec = NetworkSpec.from_config(config.network)
+        genome = initial_population(1, spec.n, rng, lambda_=1.0)[0]
+        genome[:, 3] = rng.normal(0, 2, spec.n)
+        genome[:, TAU] = rng.uniform(0, 0.9, spec.n)
+        doc = genome_document(config, genome)
+    policy = Policy(doc)
+    session = ort.InferenceSession(write_policy(doc, tmp_path / "p.onnx").read_bytes())
+    n = policy.neurons
+    v, y = np.zeros((1, n)), np.zeros((1, n))
+    sim = make_robot(config, NetworkSpec.from_config(config.network)) if (
+        system == "navigation") else None
+    state = physics.initial_state(0.01)
+    worst = 0.0
+    for _ in range(STEPS):
+        if sim is not None:
+            obs = np.concatenate([sim.distances, sim.ir_distances, sim.bumpers])
+        else:
+            obs = state if system == "dpv" else state[[0, 2, 4]]
+        action = policy(obs)
+        onnx_action, out, v, y = session.run(None, {"observation": obs[None], "v": v, "y": y})
+        worst = max(worst, float(np.abs(out[0] - policy.outputs).max()),
+                    float(np.abs(onnx_action[0] - action).max()))
+        if sim is not None:
+            sim.step(*action)
+        else:
+            physics.act(state, float(action), 0.5)
+            if physics.failed(state, 2.4):
+                state = physics.initial_state(rng.uniform(-0.1, 0.1))
+                policy.reset()
+                v, y = np.zeros((1, n)), np.zeros((1, n))
+    assert worst <= 1e-6
