@@ -635,3 +635,28 @@ def test_the_onnx_step_agrees_within_1e_6(system, dpv_run, tmp_path):
                 policy.reset()
                 v, y = np.zeros((1, n)), np.zeros((1, n))
     assert worst <= 1e-6
+
+
+def test_a_fitness_functions_champion_exports(tmp_path):
+    """A ``<functionsystem>`` run (Run(config, fitness=f)) exports too: its champion's outputs
+    are those its fitness function saw through ``Networks``, bit for bit."""
+    text = (EXAMPLES / "thesis" / "xor.xml").read_text()
+    start = text.index("<xorsystem")
+    end = text.index("/>", start) + 2
+    config = loads_config(text[:start] + "<functionsystem inputs='2' outputs='1' "
+                          "stopifoptimal='false'/>" + text[end:], "function.xml").with_epochs(2)
+    seen: dict[str, np.ndarray] = {}
+
+    def fitness(networks: Networks) -> np.ndarray:
+        networks.reset()
+        seen["out"] = networks.step(np.array([1.0, 0.0]))
+        return np.abs(seen["out"][:, 0]) + 1.0
+
+    Run(config, seed=3, out=tmp_path / "f", fitness=fitness).run()
+    policy = load_policy_from_run(tmp_path / "f")
+    i = policy.provenance["network"]
+    record = load_run(tmp_path / "f")
+    net = Networks(record.spec, np.array(record.ensembles[policy.provenance["generation"] - 1,
+                                                          i])[None])
+    assert np.array_equal(policy(np.array([1.0, 0.0])), net.step(np.array([1.0, 0.0]))[0])
+    assert policy.action.kind == "outputs" and policy.observation_size == 2
