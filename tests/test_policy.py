@@ -660,3 +660,18 @@ def test_a_fitness_functions_champion_exports(tmp_path):
                                                           i])[None])
     assert np.array_equal(policy(np.array([1.0, 0.0])), net.step(np.array([1.0, 0.0]))[0])
     assert policy.action.kind == "outputs" and policy.observation_size == 2
+
+
+def test_the_norecurrent_variant_exports_no_recurrent_weights():
+    """DPNV with ``norecurrent='true'`` (§6.2): the file's recurrent weights are 0, as the task
+    computes them, and the policy steps as the episode kernel."""
+    config = _config(EXAMPLES / "thesis" / "dpnv.xml",
+                     **{"<doublepolesystem": "<doublepolesystem norecurrent='true'"})
+    spec = NetworkSpec.from_config(config.network)
+    rng = np.random.default_rng(2)
+    genome = initial_population(1, spec.n, rng, lambda_=1.0)[0]
+    genome[:, 3] = rng.normal(0, 2, spec.n)
+    assert not np.any(Policy(genome_document(config, genome)).weights[1])
+    assert np.any(Policy(genome_document(load_config(EXAMPLES / "thesis" / "dpnv.xml"),
+                                         genome)).weights[1])
+    assert _check_against_kernels(config, genome, rng.uniform(-0.2, 0.2, 50), 500) > 0
