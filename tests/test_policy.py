@@ -675,3 +675,19 @@ def test_the_norecurrent_variant_exports_no_recurrent_weights():
     assert np.any(Policy(genome_document(load_config(EXAMPLES / "thesis" / "dpnv.xml"),
                                          genome)).weights[1])
     assert _check_against_kernels(config, genome, rng.uniform(-0.2, 0.2, 50), 500) > 0
+
+
+@pytest.mark.parametrize("replace", [{}, {"forcegain='4'": "forcegain='4' minforce='1'"}],
+                         ids=["continuous", "continuous-minforce"])
+def test_the_continuous_force_acts_as_the_episode_kernel(replace):
+    """The literature's continuous force (``force='continuous'``, ``forcegain``, ``minforce``):
+    random networks' forces equal the episode kernel's bit for bit."""
+    config = _config(EXAMPLES / "benchmark" / "literature-dpv.xml", **replace)
+    spec = NetworkSpec.from_config(config.network)
+    rng = np.random.default_rng(4)
+    compared = 0
+    while compared < 2_000:
+        genome = initial_population(1, spec.n, rng, lambda_=1.0)[0]
+        compared += _check_against_kernels(config, genome, rng.uniform(-0.1, 0.1, 20),
+                                           2_000 - compared)
+    assert Policy(genome_document(config, genome)).action.kind == "continuous_force"
