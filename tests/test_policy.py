@@ -242,18 +242,14 @@ def test_the_exported_dpv_controller_passes_the_thirty_minute_test(dpv_run, tmp_
 
 
 # -- navigation ------------------------------------------------------------------------------------
-def test_the_navigation_policy_drives_as_the_turn_kernel():
-    """One random network drives 10,000 control steps through the compiled turn kernel and,
-    from the same pose, through the simulator's Python interface under the policy (sonar and
-    bumper readings in, wheel speeds out): the outputs at every step and the whole path are
-    the same bit for bit."""
+def _drive_both(config, steps: int, seed: int) -> int:
+    """One random network drives ``steps`` control steps through the compiled turn kernel and,
+    from the same pose, through the simulator's Python interface under the policy: outputs and
+    path compared bit for bit; the contact onsets."""
     from senmp.tasks.navigation.task import make_robot, robot_state, set_robot_state
 
-    config = _config(EXAMPLES / "thesis" / "navigation.xml",
-                     **{"time='200'": f"time='{STEPS}'",
-                        "enablenodeoutputlog='false'": "enablenodeoutputlog='true'"})
     spec = NetworkSpec.from_config(config.network)
-    genome = initial_population(1, spec.n, np.random.default_rng(3), lambda_=1.0)
+    genome = initial_population(1, spec.n, np.random.default_rng(seed), lambda_=1.0)
     task = make_task(config, spec)
     start = robot_state(task.robot)
     turns = task.drive(genome, trace=True)
@@ -262,13 +258,40 @@ def test_the_navigation_policy_drives_as_the_turn_kernel():
     set_robot_state(sim, start)
     out = spec.output_slice
     onsets = 0
-    for t in range(STEPS):
+    for t in range(steps):
         obs = np.concatenate([sim.distances, sim.ir_distances, sim.bumpers])
         left, right = policy(obs)
         assert np.array_equal(policy.outputs, turns.node_outputs[0, t, out]), t
         onsets += sim.step(left, right)
         assert np.array_equal(sim.pose[:2], turns.trace[0, t + 1]), t
-    assert turns.steps[0] == STEPS and onsets == turns.onsets[0] > 0  # it hit walls too
+    assert turns.steps[0] == steps and onsets == turns.onsets[0]
+    return onsets
+
+
+def test_the_navigation_policy_drives_as_the_turn_kernel():
+    """One random network drives 10,000 control steps through the compiled turn kernel and,
+    from the same pose, through the simulator's Python interface under the policy (sonar and
+    bumper readings in, wheel speeds out): the outputs at every step and the whole path are
+    the same bit for bit."""
+    config = _config(EXAMPLES / "thesis" / "navigation.xml",
+                     **{"time='200'": f"time='{STEPS}'",
+                        "enablenodeoutputlog='false'": "enablenodeoutputlog='true'"})
+    assert _drive_both(config, STEPS, 3) > 0  # it hit walls too
+
+
+def test_infrared_sensors_and_four_outputs_drive_as_the_turn_kernel():
+    """Infrared proximities (after the sonars) and four outputs (wheel speeds as differences)."""
+    config = _config(EXAMPLES / "thesis" / "navigation.xml",
+                     **{"time='200'": "time='2000'",
+                        "enablenodeoutputlog='false'": "enablenodeoutputlog='true'",
+                        "sonarcount='7'/>": "sonarcount='7' infrared='3'/>",
+                        "size='9' type='input'": "size='12' type='input'",
+                        "size='2' type='output'": "size='4' type='output'"})
+    n = NetworkSpec.from_config(config.network).n
+    policy = Policy(genome_document(config, initial_population(1, n, np.random.default_rng(0))[0]))
+    assert [s["kind"] for s in policy.document["observation"]["segments"]] == [
+        "saturate", "proximity", "identity"]
+    _drive_both(config, 2_000, 4)
 
 
 # -- XOR -------------------------------------------------------------------------------------------
