@@ -19,6 +19,8 @@ EXTRAS: dict[str, tuple[str, str]] = {
     "playwright": ("browser", "the browser check of a report"),
     "tensorboardX": ("tensorboard", "--log tensorboard:DIR"),
     "mlflow": ("mlflow", "--log mlflow:URI"),
+    "onnx": ("onnx", "an .onnx policy file"),
+    "onnxruntime": ("onnx", "running an .onnx policy"),
 }
 """Top-level module → (the extra that installs it, what needs it)."""
 
