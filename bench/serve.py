@@ -29,10 +29,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def source_run(where: Path, generations: int) -> Path:
+    """A finished XOR run of exactly ``generations`` generations (not stopped when solved)."""
+    sys.path.insert(0, str(ROOT / "src"))
+    import senmp
+    from senmp.run import Run
+
     out = where / "source"
-    subprocess.run([sys.executable, "-m", "senmp", "run", str(ROOT / "examples/thesis/xor.xml"),
-                    "--seed", "1", "--epochs", str(generations), "--quiet", "--out", str(out)],
-                   check=True, env={**os.environ, "PYTHONPATH": str(ROOT / "src")})
+    config = senmp.load_config(ROOT / "examples/thesis/xor.xml").with_system(
+        stopifoptimal=False).with_epochs(generations)
+    Run(config, seed=1, out=out).run()
     return out
 
 
@@ -89,9 +94,11 @@ def main() -> None:
         with urllib.request.urlopen(url + "events", timeout=60) as stream:
             for raw in stream:
                 line = raw.decode()
+                now = time.monotonic()
+                if now - started > args.seconds:
+                    break
                 if not line.startswith("data: "):
                     continue
-                now = time.monotonic()
                 for run in json.loads(line[6:])["runs"]:
                     updates += 1
                     labels[run["id"]] = run["label"]
@@ -99,8 +106,6 @@ def main() -> None:
                         t = written.get((run["label"], int(row["generation"])))
                         if t is not None:
                             lags.append(now - t)
-                if now - started > args.seconds:
-                    break
         wall = time.monotonic() - started
         cpu = _cpu(server.pid) - cpu0
         rss = _peak_rss_mb(server.pid)
