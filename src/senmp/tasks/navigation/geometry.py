@@ -139,6 +139,82 @@ def sonar_scan(x, y, heading, segs, local, n_local, angles, offsets, radius, max
 
 
 @njit(cache=True)
+def sonar_scan_specular(x, y, heading, segs, local, n_local, angles, offsets, radius, max_range,
+                        cos_critical, out):
+    """:func:`sonar_scan` with specular reflection (thesis §7.3.3; docs/navigation.md): a ray
+    whose nearest wall it meets more than the critical angle from the wall's normal
+    (``|cos| < cos_critical`` of the angle between the ray and the normal) is reflected away
+    and returns no echo, so a sonar whose every ray does so reads ``max_range``."""
+    for i in range(angles.shape[0]):
+        a = heading + angles[i]
+        sx = x + radius * math.cos(a)
+        sy = y + radius * math.sin(a)
+        best = max_range
+        for r in range(offsets.shape[0]):
+            b = a + offsets[r]
+            dx = math.cos(b)
+            dy = math.sin(b)
+            near = np.inf
+            near_s = -1
+            for j in range(n_local):
+                s = local[j]
+                t = ray_segment(sx, sy, dx, dy, segs[s, 0], segs[s, 1], segs[s, 2], segs[s, 3])
+                if t < near:
+                    near = t
+                    near_s = s
+            if near < best:
+                ex = segs[near_s, 2] - segs[near_s, 0]
+                ey = segs[near_s, 3] - segs[near_s, 1]
+                # |cos| of the angle between the ray and the wall's normal
+                if abs(dx * ey - dy * ex) >= cos_critical * math.hypot(ex, ey):
+                    best = near
+        out[i] = best
+
+
+@njit(cache=True)
+def corrupt_readings(distances, draws, noise, dropout, max_range):
+    """Sonar noise and dropouts (thesis §7.3.3) on the readings ``distances`` (m), in place:
+    ``draws`` ``(n, 2)`` holds a standard normal and a uniform [0, 1) number per sonar. A
+    reading is lost (no echo: ``max_range``) when its uniform is below ``dropout``; an echo
+    gets ``noise · normal`` added, kept within ``[0, max_range]``."""
+    for i in range(distances.shape[0]):
+        if draws[i, 1] < dropout:
+            distances[i] = max_range
+        elif distances[i] < max_range:
+            d = distances[i] + noise * draws[i, 0]
+            distances[i] = min(max_range, max(0.0, d))
+
+
+@njit(cache=True)
+def cap_speed(left, right, limit):
+    """Wheel speeds scaled down so that neither exceeds ``limit`` (m/s), keeping their ratio
+    and so the curvature of the path (**D**); unchanged within the limit or with ``limit`` 0."""
+    top = max(abs(left), abs(right))
+    if limit <= 0.0 or top <= limit:
+        return left, right
+    scale = limit / top
+    return left * scale, right * scale
+
+
+@njit(cache=True)
+def delay_command(pending, left, right):
+    """Command latency: ``pending`` ``(k, 2)`` holds the commands not yet obeyed, oldest first;
+    returns the oldest and queues ``(left, right)``, so a command is obeyed exactly ``k``
+    control steps after it was computed (at once when ``k`` is 0)."""
+    k = pending.shape[0]
+    if k == 0:
+        return left, right
+    out_left = pending[0, 0]
+    out_right = pending[0, 1]
+    for j in range(k - 1):
+        pending[j, 0] = pending[j + 1, 0]
+        pending[j, 1] = pending[j + 1, 1]
+    pending[k - 1, 0] = left
+    pending[k - 1, 1] = right
+    return out_left, out_right
+
+
+@njit(cache=True)
 def resolve(x, y, nx, ny, segs, local, n_local, radius):
     """Where a disc at ``(x, y)`` that is asked to move to ``(nx, ny)`` ends: pushed out of
     each wall it would enter along that wall's normal; back at ``(x, y)`` if that fails

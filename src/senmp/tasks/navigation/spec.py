@@ -40,10 +40,38 @@ class RobotServerConfig:
     infrared: int = attribute("int", 0, low=0, high=16,
                               doc="front infrared proximity sensors (0.5 m), inputs after the "
                                   "sonars")
+    # the sim-to-real model (thesis §7.3.3; docs/navigation.md): every default leaves the
+    # simulator as it is
+    sonarnoise: float = attribute("float", 0.0, low=0, high=1,
+                                  doc="standard deviation (m) of the noise on every echo")
+    sonardropout: float = attribute("float", 0.0, low=0, high=1,
+                                    doc="probability that a sonar reading is lost (no echo)")
+    sonarcriticalangle: float = attribute("float", 90.0, low=0, low_open=True, high=90,
+                                          doc="degrees from a wall's normal beyond which a "
+                                              "sonar ray is reflected away (90: never)")
+    sensorperiod: float = attribute("float", 0.1, low=0.01, high=2,
+                                    doc="seconds between two sonar readings: one control step")
+    commandlatency: int = attribute("int", 0, low=0, high=50,
+                                    doc="sensor periods between a reading and the wheels "
+                                        "obeying the command computed from it")
+    speedlimit: float = attribute("float", 0.0, low=0, high=10,
+                                  doc="top speed (m/s) of either wheel, the command scaled "
+                                      "down keeping its curvature (0: none)")
     enabletau = True
     enablefeedback = True
     stopifoptimal = False
     tag = "robotserver"
+
+
+SIM_TO_REAL = ("sonarnoise", "sonardropout", "sonarcriticalangle", "sensorperiod",
+               "commandlatency", "speedlimit")
+"""The attributes of the sim-to-real model, in the order of :func:`sim_to_real`."""
+
+
+def sim_to_real(system: RobotServerConfig) -> list[str]:
+    """The sim-to-real attributes that ``system`` sets away from their defaults."""
+    defaults = RobotServerConfig()
+    return [a for a in SIM_TO_REAL if getattr(system, a) != getattr(defaults, a)]
 
 
 def _io(system: RobotServerConfig, network: NetworkConfig) -> Sizes:
@@ -59,6 +87,10 @@ def _io(system: RobotServerConfig, network: NetworkConfig) -> Sizes:
                             "allowed: with the embedded simulator (connect='false')")
     if system.infrared and system.connect:
         raise SystemProblem("infrared", "the robot server reports no infrared readings",
+                            "allowed: with the embedded simulator (connect='false')")
+    if system.connect and sim_to_real(system):
+        raise SystemProblem(sim_to_real(system)[0], "the sim-to-real model is the embedded "
+                            "simulator's; the robot server is the real thing",
                             "allowed: with the embedded simulator (connect='false')")
     feeds = (f"{system.sonarcount} sonars, {system.infrared} infrared, {system.bumpers} "
              f"bumpers" if system.infrared else "")

@@ -43,7 +43,7 @@ from senmp.tasks.navigation.robot import (
 from senmp.tasks.navigation.rosmap import MapError
 from senmp.tasks.navigation.simulator import Simulator
 from senmp.tasks.navigation.spec import RobotServerConfig
-from senmp.tasks.navigation.turns import turn_fitness, wheel_commands
+from senmp.tasks.navigation.turns import real_parameters, turn_fitness, wheel_commands
 from senmp.tasks.navigation.world import World, WorldError, load_world
 
 
@@ -181,6 +181,14 @@ class NavigationTask(Task):
         self.log_potentials = config.senmp.enablenodeactionpotentiallog
         self.v = np.zeros(spec.n)
         self.y = np.zeros(spec.n)
+        #: the sim-to-real model (docs/navigation.md): its numbers for the compiled loop, and
+        #: the wheel commands computed but not yet obeyed (``commandlatency`` of them, oldest
+        #: first), carried from network to network like the pose
+        self.real = real_parameters(system.sonarnoise, system.sonardropout,
+                                    system.sonarcriticalangle, system.sensorperiod,
+                                    system.speedlimit)
+        self.noisy = system.sonarnoise > 0 or system.sonardropout > 0
+        self.pending = np.zeros((system.commandlatency, 2))
         #: generations evaluated so far, and the world they are in (0: ``world``, 1:
         #: ``nextworld``, entered after ``changeafter`` generations)
         self.generation = 0
@@ -200,12 +208,37 @@ class NavigationTask(Task):
 
     # -- driving ---------------------------------------------------------------------------------
 
-    def drive(self, population: np.ndarray, trace: bool = False) -> Turns:
-        """Let every network of ``population`` drive its turn, in order."""
+    def draw(self, count: int, rng: np.random.Generator) -> np.ndarray | None:
+        """With sonar noise or dropouts, their random numbers for one generation
+        (:meth:`random_numbers`); otherwise nothing (and ``rng`` untouched)."""
+        return self.random_numbers(count, self.system.time, rng) if self.noisy else None
+
+    def random_numbers(self, count: int, steps: int, rng: np.random.Generator) -> np.ndarray:
+        """``(count, steps, sonars, 2)``: a standard normal (noise) and a uniform number
+        (dropout) per network, step and sonar, all from ``rng``."""
+        shape = (count, steps, self.system.sonarcount)
+        return np.ascontiguousarray(np.stack([rng.standard_normal(shape), rng.random(shape)],
+                                             axis=-1))
+
+    def drive(self, population: np.ndarray, trace: bool = False,
+              draws: np.ndarray | None = None, steps: int | None = None,
+              home: bool = True) -> Turns:
+        """Let every network of ``population`` drive its turn (``steps`` control steps, by
+        default ``time``), in order; ``draws`` are the random numbers of :meth:`draw`, needed
+        with sonar noise or dropouts. ``home=False`` ignores the goal region (no return to
+        the start pose)."""
         population = np.ascontiguousarray(population, dtype=np.float64)
         wf, wr = lateral_weights(self.spec, population)
         tau = np.ascontiguousarray(population[..., TAU])
-        size, steps, n = population.shape[0], self.system.time, self.spec.n
+        size, n = population.shape[0], self.spec.n
+        steps = self.system.time if steps is None else int(steps)
+        if self.noisy:
+            if draws is None or draws.shape != (size, steps, self.system.sonarcount, 2):
+                raise RunError("sonar noise and dropouts need their random numbers: "
+                               "(networks, steps, sonars, 2) from the task's draw")
+            rand = np.ascontiguousarray(draws, dtype=np.float64)
+        else:
+            rand = np.zeros((0, 0, 0, 0))
         node_y = np.full((size, steps, n), np.nan) if self.log_outputs else np.zeros((0, 0, 0))
         node_v = np.full((size, steps, n), np.nan) if self.log_potentials else np.zeros((0, 0, 0))
         path = np.full((size, steps + 1, 2), np.nan) if trace else np.zeros((0, 0, 0))
@@ -214,28 +247,32 @@ class NavigationTask(Task):
                     homed=np.zeros(size, dtype=np.int64), start_pose=np.zeros((size, 3)),
                     nonfinite=~finite_networks(population, wf, wr))
         if isinstance(self.robot, Simulator):
-            self._drive_compiled(wf, wr, tau, node_y, node_v, path, out)
+            self._drive_compiled(wf, wr, tau, node_y, node_v, path, out, rand, steps, home)
         else:
             drive_python(self.spec.step, wf, wr, tau, self.v, self.y, self.robot, self.system,
-                         self.reset_potentials, self.spec.output_slice, node_y, node_v, path, out)
+                         self.reset_potentials, self.spec.output_slice, node_y, node_v, path, out,
+                         steps)
         out.node_outputs = node_y if self.log_outputs else None
         out.action_potentials = node_v if self.log_potentials else None
         out.trace = path if trace else None
         return out
 
-    def _drive_compiled(self, wf, wr, tau, node_y, node_v, path, out: Turns) -> None:
+    def _drive_compiled(self, wf, wr, tau, node_y, node_v, path, out: Turns, rand, steps: int,
+                        home: bool) -> None:
         sim: Simulator = self.robot
-        goal = np.array(sim.world.goal, dtype=np.float64) if sim.world.goal else np.zeros(0)
+        goal = (np.array(sim.world.goal, dtype=np.float64) if sim.world.goal and home
+                else np.zeros(0))
         start = np.array(sim.world.start, dtype=np.float64)
         out_slice = self.spec.output_slice
         run_turns = self.kernels.run_turns
         run_turns(wf, wr, tau, self.v, self.y, self.reset_potentials,
-                  self.system.time, self.system.collideanddie, self.system.collisionpenalty,
+                  steps, self.system.collideanddie, self.system.collisionpenalty,
                   sim.pose, sim.flags, sim.bumpers, sim.cull, sim.local, sim.nloc, sim.segs,
                   sim.reach, sim.angles, sim.offsets, sim.max_range,
                   sim.robot.closehighmeasurements, sim.sectors, sim.robot.max_wheel_speed,
                   out_slice.start, out_slice.stop - out_slice.start, goal, start,
-                  sim.ir_angles, sim.ir_range, node_y, node_v, path, out.fitness, out.distance,
+                  sim.ir_angles, sim.ir_range, self.real, rand, self.pending, node_y, node_v,
+                  path, out.fitness, out.distance,
                   out.onsets, out.steps, out.homed, out.start_pose, out.nonfinite)
         sim.distances[:] = sim.sonar_distances()
 
@@ -253,7 +290,7 @@ class NavigationTask(Task):
             self.change_world()
         self.generation += 1
         start_v, start_y, start_robot = self.v.copy(), self.y.copy(), robot_state(self.robot)
-        turns = self.drive(population)
+        turns = self.drive(population, draws=draws)
         extras = {"distance": turns.distance, "onsets": turns.onsets.astype(np.float64),
                   "steps": turns.steps.astype(np.float64), "homed": turns.homed.astype(np.float64),
                   "start_pose": turns.start_pose, "start_v": start_v, "start_y": start_y,
@@ -290,6 +327,8 @@ class NavigationTask(Task):
         state.update(v=self.v.copy(), y=self.y.copy(), world=self.world.fingerprint,
                      world_name=self.world.name, generation=self.generation,
                      world_index=self.world_index)
+        if self.pending.shape[0]:
+            state["pending"] = self.pending.copy()
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -303,6 +342,8 @@ class NavigationTask(Task):
                                "names none")
             self.change_world()
         self.robot.load_state_dict({k[6:]: v for k, v in state.items() if k.startswith("robot_")})
+        if "pending" in state and np.shape(state["pending"]) == self.pending.shape:
+            self.pending[:] = state["pending"]
 
     def continue_from(self, state: dict[str, Any]) -> None:
         """Start from the state an earlier run left (``senmp run --from``): its neuron state,
@@ -344,7 +385,8 @@ def set_robot_state(robot: Simulator, state: np.ndarray) -> None:
 
 
 def drive_python(step, wf, wr, tau, v, y, robot, system: RobotServerConfig, reset: bool,
-                 out_slice: slice, node_y, node_v, path, out: Turns) -> None:
+                 out_slice: slice, node_y, node_v, path, out: Turns,
+                 steps: int | None = None) -> None:
     """The turn loop of :func:`~.turns.run_turns` in Python, for any robot with the simulator's
     interface (the robot server's client among them)."""
     top = robot.robot.max_wheel_speed
@@ -359,7 +401,7 @@ def drive_python(step, wf, wr, tau, v, y, robot, system: RobotServerConfig, rese
             path[i, 0] = start[:2]
         count = 0
         done = 0
-        for t in range(system.time):
+        for t in range(system.time if steps is None else steps):
             step(wf[i], wr[i], tau[i], v, y, robot.inputs())
             if not np.isfinite(y[out_slice]).all():
                 out.nonfinite[i] = True

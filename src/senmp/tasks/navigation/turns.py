@@ -19,12 +19,16 @@ import numpy as np
 from numba import njit
 
 from senmp.tasks.navigation.geometry import (
+    cap_speed,
     contact_scan,
+    corrupt_readings,
+    delay_command,
     drive,
     ensure_local,
     normalise,
     proximity,
     sonar_scan,
+    sonar_scan_specular,
 )
 from senmp.tasks.navigation.robot import CONTROL_PERIOD, IR_CONTACT, RADIUS, WHEEL_BASE
 
@@ -34,6 +38,15 @@ def turn_fitness(distance: float | np.ndarray, onsets: int | np.ndarray,
     """Eq. 7.1: the straight-line distance from take-over to hand-over, divided by
     ``1 + p_c·c`` for ``c`` contact onsets."""
     return distance / (1.0 + penalty * onsets)
+
+
+def real_parameters(noise: float = 0.0, dropout: float = 0.0, critical_angle: float = 90.0,
+                    period: float = CONTROL_PERIOD, limit: float = 0.0) -> np.ndarray:
+    """The ``real`` argument of :func:`run_turns`: the sim-to-real model's numbers (the
+    defaults, the simulator as it was: no noise, no dropouts, no specular reflection, 0.1 s,
+    no speed limit). ``critical_angle`` is in degrees from a wall's normal."""
+    cos_critical = 0.0 if critical_angle >= 90.0 else math.cos(math.radians(critical_angle))
+    return np.array([noise, dropout, cos_critical, period, limit], dtype=np.float64)
 
 
 @njit(cache=True)
@@ -86,6 +99,33 @@ def sense(pose, segs, local, nloc, angles, offsets, max_range, close_high, ir_an
 
 
 @njit(cache=True)
+def sense_real(pose, segs, local, nloc, angles, offsets, max_range, close_high, ir_angles,
+               ir_ray, ir_range, bumpers, dist, ir_dist, inputs, cos_critical, draws, noise,
+               dropout):
+    """:func:`sense` with the sim-to-real model's sonars: specular reflection beyond the
+    critical angle (``cos_critical`` > 0, :func:`~.geometry.sonar_scan_specular`), and noise
+    and dropouts from ``draws`` ``(sonars, 2)`` (:func:`~.geometry.corrupt_readings`; none
+    when empty)."""
+    n_s = angles.shape[0]
+    n_ir = ir_angles.shape[0]
+    if cos_critical > 0.0:
+        sonar_scan_specular(pose[0], pose[1], pose[2], segs, local, nloc[0], angles, offsets,
+                            RADIUS, max_range, cos_critical, dist)
+    else:
+        sonar_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], angles, offsets, RADIUS,
+                   max_range, dist)
+    if draws.shape[0] > 0:
+        corrupt_readings(dist, draws, noise, dropout, max_range)
+    normalise(dist, max_range, close_high, inputs, 0)
+    if n_ir > 0:
+        sonar_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], ir_angles, ir_ray,
+                   RADIUS, ir_range, ir_dist)
+        proximity(ir_dist, ir_range, IR_CONTACT, inputs, n_s)
+    for k in range(bumpers.shape[0]):
+        inputs[n_s + n_ir + k] = bumpers[k]
+
+
+@njit(cache=True)
 def send_home(pose, start, segs, reach, cull, local, nloc, sectors, bumpers, flags):
     """The robot back at the ``start`` pose, its contact and bumpers sensed there."""
     pose[0] = start[0]
@@ -108,7 +148,7 @@ def step(wf, wr, tau, v, y, inputs):
 def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
               pose, flags, bumpers, cull, local, nloc, segs, reach, angles, offsets, max_range,
               close_high, sectors, top_speed, out0, n_out, goal, start, ir_angles, ir_range,
-              log_y, log_v, trace,
+              real, rand, pending, log_y, log_v, trace,
               fitness, distance, onsets, taken, homed, start_pose, nonfinite):
     """Drive every network of the ensemble in order; results into the ``(N,)`` output arrays.
 
@@ -117,6 +157,12 @@ def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
     and are left as the last network handed over. ``goal`` is ``[x0, y0, x1, y1]`` or empty. Logs
     ``(N, steps, n)`` and the trace ``(N, steps + 1, 2)`` are written when non-empty; steps
     after a ``collideanddie`` end stay as they were.
+
+    ``real`` is the sim-to-real model (:func:`real_parameters`): sonar noise (m), dropout
+    probability, the cosine of the specular critical angle (0: no specular reflection), the
+    control period (s) and the speed limit (m/s, 0: none); ``rand`` ``(N, steps, sonars, 2)``
+    the random numbers of :func:`~.geometry.corrupt_readings` (empty: no noise, no dropouts);
+    ``pending`` ``(latency, 2)`` the commands not yet obeyed, carried over like the pose.
 
     A network whose outputs become NaN or infinite ends its turn there, before the robot moves
     on them; it is flagged in ``nonfinite`` (as is one whose neurons end the turn non-finite),
@@ -133,6 +179,14 @@ def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
     want_y = log_y.shape[0] > 0
     want_v = log_v.shape[0] > 0
     want_trace = trace.shape[0] > 0
+    noisy = rand.shape[0] > 0
+    noise = real[0]
+    dropout = real[1]
+    cos_critical = real[2]
+    period = real[3]
+    limit = real[4]
+    real_sensing = noisy or cos_critical > 0.0
+    no_draws = np.zeros((0, 2))
     for i in range(size):
         if reset:
             v[:] = 0.0
@@ -149,8 +203,14 @@ def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
         done = 0
         for t in range(steps):
             ensure_local(pose[0], pose[1], segs, reach, cull, local, nloc)
-            sense(pose, segs, local, nloc, angles, offsets, max_range, close_high, ir_angles,
-                  ir_ray, ir_range, bumpers, dist, ir_dist, inputs)
+            if real_sensing:
+                draws = rand[i, t] if noisy else no_draws
+                sense_real(pose, segs, local, nloc, angles, offsets, max_range, close_high,
+                           ir_angles, ir_ray, ir_range, bumpers, dist, ir_dist, inputs,
+                           cos_critical, draws, noise, dropout)
+            else:
+                sense(pose, segs, local, nloc, angles, offsets, max_range, close_high,
+                      ir_angles, ir_ray, ir_range, bumpers, dist, ir_dist, inputs)
             step(wf[i], wr[i], tau[i], v, y, inputs)
             if not _outputs_finite(y, out0, n_out):
                 nonfinite[i] = True
@@ -162,7 +222,11 @@ def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
                 for k in range(v.shape[0]):
                     log_v[i, t, k] = v[k]
             left, right = wheel_commands(y, out0, n_out, top_speed)
-            new = drive(pose, left, right, CONTROL_PERIOD, WHEEL_BASE, RADIUS, reach, segs, cull,
+            if limit > 0.0:
+                left, right = cap_speed(left, right, limit)
+            if pending.shape[0] > 0:
+                left, right = delay_command(pending, left, right)
+            new = drive(pose, left, right, period, WHEEL_BASE, RADIUS, reach, segs, cull,
                         local, nloc, sectors, bumpers, flags)
             count += new
             done = t + 1

@@ -11,7 +11,7 @@ an indented line continuing the directive above it. Lengths are metres, angles d
     polyline 0 0 12 0 12 8                  # connected segments through the points
     polygon  0 0 4 0 4 4 0 4                # closed: the last point joins the first
     box      6 1 0.4 0.4 [angle]            # a cx cy w h rectangle obstacle, turned by angle
-    door     4.5 0 5.4 0                    # an opening cut out of the walls it lies on
+    door     4.5 0 5.4 0 [name]             # an opening cut out of the walls it lies on
     map      building.yaml                  # the walls of a ROS map_server map
 
 Doors are cut after all walls are read. See ``docs/navigation.md`` for the whole description.
@@ -69,6 +69,10 @@ class World:
     description: str = ""
     source: str | None = None
     segment_lines: np.ndarray | None = field(default=None, repr=False, compare=False)
+    #: the ``door`` openings, ``(name, (x0, y0, x1, y1))`` in the order of the file; a door
+    #: without a name is ``door-LINE``
+    openings: tuple[tuple[str, tuple[float, float, float, float]], ...] = field(
+        default=(), repr=False, compare=False)
 
     def in_goal(self, x: float, y: float) -> bool:
         return in_rectangle(self.goal, x, y)
@@ -155,6 +159,14 @@ def _numbers(args: list[Token], path: str, keyword: str) -> list[float]:
     return values
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def _count(values: list[float], path: str, line: int, keyword: str, usage: str,
            allowed: tuple[int, ...] | None = None, pairs_from: int | None = None) -> None:
     n = len(values)
@@ -216,7 +228,7 @@ def parse_world(text: str, path: str | Path = "<world>", name: str | None = None
     pieces: list[np.ndarray] = []
     piece_lines: list[np.ndarray] = []
     boxes: list[tuple[np.ndarray, int]] = []
-    doors: list[tuple[np.ndarray, int]] = []
+    doors: list[tuple[np.ndarray, int, str]] = []
     start: tuple[float, float, float] | None = None
     start_line = 0
     goal = None
@@ -245,6 +257,10 @@ def parse_world(text: str, path: str | Path = "<world>", name: str | None = None
             maps.append(occ)
             add(map_segments(occ), line)
         else:
+            label = None
+            if keyword == "door" and len(args) == 5 and not _is_number(args[4][0]):
+                label = args[4][0]
+                args = args[:4]
             values = _numbers(args, path, keyword)
             if keyword == "start":
                 if start is not None:
@@ -275,8 +291,8 @@ def parse_world(text: str, path: str | Path = "<world>", name: str | None = None
                 boxes.append((corners, line))
                 add(_ring(corners, closed=True), line)
             elif keyword == "door":
-                _count(values, path, line, keyword, "x0 y0 x1 y1", allowed=(4,))
-                doors.append((np.array(values), line))
+                _count(values, path, line, keyword, "x0 y0 x1 y1 [name]", allowed=(4,))
+                doors.append((np.array(values), line, label or f"door-{line}"))
             else:
                 raise WorldError(path, line, f"unknown directive {keyword!r} (name, describe, "
                                              "start, goal, wall, polyline, polygon, box, door, "
@@ -286,7 +302,7 @@ def parse_world(text: str, path: str | Path = "<world>", name: str | None = None
         raise WorldError(path, None, "the world has no walls")
     segs = np.concatenate(pieces)
     lines = np.concatenate(piece_lines)
-    for door, line in doors:
+    for door, line, _ in doors:
         segs, lines, cut = _cut(segs, lines, door)
         if cut == 0:
             raise WorldError(path, line, "door: the opening does not lie on any wall")
@@ -298,8 +314,10 @@ def parse_world(text: str, path: str | Path = "<world>", name: str | None = None
             raise WorldError(path, None, "the world has no start pose (start x y heading)")
     if name is None:
         name = Path(path).stem if path != "<world>" else "world"
+    openings = tuple((label, (float(d[0]), float(d[1]), float(d[2]), float(d[3])))
+                     for d, _, label in doors)
     world = World(name=name, segments=segs, start=start, goal=goal, description=description,
-                  source=path, segment_lines=lines)
+                  source=path, segment_lines=lines, openings=openings)
     check_world(world, start_line or None, boxes, maps)
     return world
 
