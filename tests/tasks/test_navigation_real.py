@@ -279,15 +279,17 @@ class TestCorridor80:
         # along the corridor, into the last left door, and on into the room
         path = np.array([[1.0, 1.2], [40, 1.2], [79.2, 1.2], [79.25, 2.0], [79.25, 3.0],
                          [79.0, 4.0]])
-        r = summarise(w, path, 0.1, 0.5, 0)
+        r = summarise(w, path, 0.1, np.array([0, 1, 0, 0, 2]))
         assert r.opening == r.ended_behind == "door-left-end"
         assert r.reached_goal and r.goal_time == pytest.approx(0.2)
+        assert (r.collisions, r.collisions_before_goal, r.seconds) == (3, 1, 0.5)
         assert r.distance == pytest.approx(78.25)
         assert [(name, away) for _, name, away in r.crossings] == [("door-left-end", True)]
         # into the elevator hall and back out: taken, but not where it ended
         path = np.array([[1.0, 1.2], [25.5, 1.2], [25.5, 4.0], [25.6, 1.5], [30, 1.2]])
-        r = summarise(w, path, 0.1, 0.4, 0)
+        r = summarise(w, path, 0.1, np.zeros(4, dtype=int))
         assert r.opening == "elevators" and r.ended_behind is None and not r.reached_goal
+        assert r.collisions_before_goal is None
         assert [away for _, _, away in r.crossings] == [True, False]
 
     def test_named_doors_and_a_fifth_number(self):
@@ -325,6 +327,21 @@ class TestDriveWorld:
         turns = drive_world(cfg, pop, world="corridor-s", seconds=25.0)
         # the same network three times over: the same journey in turns of 100 steps
         np.testing.assert_array_equal(one.trajectory, turns.trajectory)
+
+    @pytest.mark.parametrize("reset", [False, True])
+    def test_step_by_step_is_the_turn_loop(self, reset):
+        """drive_world steps the compiled turn loop one step at a time: the journey of one
+        call of ``time`` steps, the neurons reset (``resetactionpotential``) only at its start."""
+        cfg = config(sonarcriticalangle="40", commandlatency="2").with_senmp(
+            resetactionpotential=reset)
+        spec = NetworkSpec.from_config(cfg.network)
+        genome = np.random.default_rng(4).random((spec.n, 6))
+        task = NavigationTask(cfg, spec)
+        once = task.drive(genome[None], trace=True, steps=300, home=False)
+        assert once.trace is not None and once.onsets[0] > 0
+        journey = drive_world(cfg, genome, seconds=30.0)
+        np.testing.assert_array_equal(journey.trajectory, once.trace[0])
+        assert journey.collisions == once.onsets[0]
 
     def test_bad_genome(self):
         cfg = config()

@@ -39,6 +39,7 @@ class DriveResult:
     path_length: float  # the length of the trajectory
     collisions: int  # contact onsets (eq. 7.1's c)
     reached_goal: bool  # the centre entered the world's goal region at some step
+    collisions_before_goal: int | None  # the onsets until it first did
     goal_time: float | None  # when it first did
     opening: str | None  # the first of the world's openings the robot went through
     ended_behind: str | None  # the opening it was last through and not back, at the end
@@ -98,29 +99,32 @@ def drive_world(config: Config, genome: np.ndarray, world: World | str | None = 
     total = max(1, int(round(seconds / system.sensorperiod)))
     size = population.shape[0]
     turn = total if size == 1 else system.time
+    reset = task.reset_potentials
     pieces = [np.array([world.start[:2]], dtype=np.float64)]
-    collisions, nonfinite, done, i = 0, False, 0, 0
+    onsets = np.zeros(total, dtype=np.int64)  # contact onsets per control step
+    nonfinite, done = False, 0
+    # step by step (the neurons, the robot and the pending commands carry over exactly, the
+    # neurons reset only where a network's turn begins), to know when each collision was
     while done < total and not nonfinite:
-        steps = min(turn, total - done)
-        net = population[i % size][None]
-        draws = task.random_numbers(1, steps, rng) if task.noisy else None
-        turns = task.drive(net, trace=True, draws=draws, steps=steps, home=False)
+        net = population[(done // turn) % size][None]
+        task.reset_potentials = reset and done % turn == 0
+        draws = task.random_numbers(1, 1, rng) if task.noisy else None
+        turns = task.drive(net, trace=True, draws=draws, steps=1, home=False)
         assert turns.trace is not None
-        taken = int(turns.steps[0])
-        pieces.append(turns.trace[0, 1:taken + 1])
-        collisions += int(turns.onsets[0])
         nonfinite = bool(turns.nonfinite[0])
-        done += steps if not nonfinite else taken
-        i += 1
+        if int(turns.steps[0]):
+            pieces.append(turns.trace[0, 1:2])
+            onsets[done] = int(turns.onsets[0])
+            done += 1
     path = np.concatenate(pieces)
-    return summarise(world, path, system.sensorperiod, done * system.sensorperiod, collisions,
-                     nonfinite)
+    return summarise(world, path, system.sensorperiod, onsets[:done], nonfinite)
 
 
-def summarise(world: World, path: np.ndarray, period: float, seconds: float, collisions: int,
+def summarise(world: World, path: np.ndarray, period: float, onsets: np.ndarray,
               nonfinite: bool = False) -> DriveResult:
     """The :class:`DriveResult` of a trajectory ``path`` ``(steps + 1, 2)`` (one point per
-    control step of ``period`` seconds) driven in ``world`` from its start pose."""
+    control step of ``period`` seconds) driven in ``world`` from its start pose, with
+    ``onsets`` ``(steps,)`` the contact onsets of each step."""
     x0, y0, heading = world.start
     ux, uy = math.cos(heading), math.sin(heading)
     along = (path[:, 0] - x0) * ux + (path[:, 1] - y0) * uy
@@ -135,9 +139,10 @@ def summarise(world: World, path: np.ndarray, period: float, seconds: float, col
         elif name in behind:
             behind.remove(name)
     return DriveResult(
-        world=world.name, seconds=seconds, period=period, trajectory=path,
+        world=world.name, seconds=(path.shape[0] - 1) * period, period=period, trajectory=path,
         distance=float(along.max()), path_length=float(np.hypot(*steps.T).sum()),
-        collisions=collisions, reached_goal=bool(in_goal),
+        collisions=int(onsets.sum()), reached_goal=bool(in_goal),
+        collisions_before_goal=int(onsets[:in_goal[0]].sum()) if in_goal else None,
         goal_time=in_goal[0] * period if in_goal else None,
         opening=away[0] if away else None, ended_behind=behind[-1] if behind else None,
         crossings=crossings, nonfinite=nonfinite)
