@@ -205,7 +205,7 @@ class TestModel:
 
         np.testing.assert_array_equal(fitness(5), fitness(5))
         assert not np.array_equal(fitness(5), fitness(6))
-        with pytest.raises(RunError, match="random numbers"):
+        with pytest.raises(RunError, match="random numbers of the task.s draw"):
             NavigationTask(cfg, spec).drive(pop)
 
     def test_check_task_passes_with_the_model_on(self):

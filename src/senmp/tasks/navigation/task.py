@@ -234,8 +234,9 @@ class NavigationTask(Task):
         steps = self.system.time if steps is None else int(steps)
         if self.noisy:
             if draws is None or draws.shape != (size, steps, self.system.sonarcount, 2):
-                raise RunError("sonar noise and dropouts need their random numbers: "
-                               "(networks, steps, sonars, 2) from the task's draw")
+                raise RunError("with sonar noise or dropouts the networks drive only with "
+                               "the random numbers of the task's draw (networks, steps, "
+                               "sonars, 2), which a run does not record")
             rand = np.ascontiguousarray(draws, dtype=np.float64)
         else:
             rand = np.zeros((0, 0, 0, 0))
