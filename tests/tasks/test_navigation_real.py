@@ -283,6 +283,7 @@ class TestCorridor80:
         assert r.opening == r.ended_behind == "door-left-end"
         assert r.reached_goal and r.goal_time == pytest.approx(0.2)
         assert (r.collisions, r.collisions_before_goal, r.seconds) == (3, 1, 0.5)
+        np.testing.assert_array_equal(r.collision_points, path[[2, 5, 5]])
         assert r.distance == pytest.approx(78.25)
         assert [(name, away) for _, name, away in r.crossings] == [("door-left-end", True)]
         # into the elevator hall and back out: taken, but not where it ended

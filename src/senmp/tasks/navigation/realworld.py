@@ -40,6 +40,7 @@ class DriveResult:
     collisions: int  # contact onsets (eq. 7.1's c)
     reached_goal: bool  # the centre entered the world's goal region at some step
     collisions_before_goal: int | None  # the onsets until it first did
+    collision_points: np.ndarray  # (collisions, 2): where the robot's centre was after each
     goal_time: float | None  # when it first did
     opening: str | None  # the first of the world's openings the robot went through
     ended_behind: str | None  # the opening it was last through and not back, at the end
@@ -55,7 +56,7 @@ class DriveResult:
     def row(self) -> dict[str, object]:
         """The scalar fields, for a table."""
         return {f.name: getattr(self, f.name) for f in fields(self)
-                if f.name not in ("trajectory", "crossings")}
+                if f.name not in ("trajectory", "crossings", "collision_points")}
 
 
 def drive_world(config: Config, genome: np.ndarray, world: World | str | None = None,
@@ -142,6 +143,7 @@ def summarise(world: World, path: np.ndarray, period: float, onsets: np.ndarray,
         world=world.name, seconds=(path.shape[0] - 1) * period, period=period, trajectory=path,
         distance=float(along.max()), path_length=float(np.hypot(*steps.T).sum()),
         collisions=int(onsets.sum()), reached_goal=bool(in_goal),
+        collision_points=path[1:][np.repeat(np.arange(onsets.size), onsets)],
         collisions_before_goal=int(onsets[:in_goal[0]].sum()) if in_goal else None,
         goal_time=in_goal[0] * period if in_goal else None,
         opening=away[0] if away else None, ended_behind=behind[-1] if behind else None,
