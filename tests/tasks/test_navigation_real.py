@@ -344,6 +344,19 @@ class TestDriveWorld:
         np.testing.assert_array_equal(journey.trajectory, once.trace[0])
         assert journey.collisions == once.onsets[0]
 
+    def test_a_controller_of_a_run_drives_as_its_genome(self, tmp_path):
+        from senmp.run import Run, load_run
+        from senmp.run.controller import controller_from_run
+
+        cfg = config(time="50").with_epochs(2)
+        Run(cfg, seed=3, out=tmp_path / "run", workers=1).run()
+        record = load_run(tmp_path / "run")
+        controller = controller_from_run(tmp_path / "run", generation=2)
+        genome = record.ensembles[1][int(np.argmax(record.fitness[1]))]
+        a = drive_world(record.config, controller, world="corridor-80m", seconds=20)
+        b = drive_world(record.config, genome, world="corridor-80m", seconds=20)
+        np.testing.assert_array_equal(a.trajectory, b.trajectory)
+
     def test_bad_genome(self):
         cfg = config()
         with pytest.raises(Exception, match="does not fit this network"):

@@ -18,6 +18,7 @@ import numpy as np
 from senmp.config.types import Config
 from senmp.errors import SenmpError
 from senmp.model.network import NetworkSpec
+from senmp.tasks.navigation.controller import NavigationController
 from senmp.tasks.navigation.simulator import Simulator
 from senmp.tasks.navigation.spec import SIM_TO_REAL, RobotServerConfig
 from senmp.tasks.navigation.task import NavigationTask, robot_of
@@ -59,14 +60,17 @@ class DriveResult:
                 if f.name not in ("trajectory", "crossings", "collision_points")}
 
 
-def drive_world(config: Config, genome: np.ndarray, world: World | str | None = None,
+def drive_world(config: Config, genome: np.ndarray | NavigationController,
+                world: World | str | None = None,
                 seconds: float = THESIS_SECONDS, rng: np.random.Generator | None = None,
                 sim_to_real: bool = True) -> DriveResult:
     """Drive ``genome`` in ``world`` (default: the configuration's) for ``seconds`` of simulated
     time from the world's start pose, the neurons at rest, without evolution.
 
-    ``genome`` is one network ``(n, 6)`` (or ``(1, n, 6)``), which drives the whole time, or an
-    ensemble ``(N, n, 6)``, whose networks take turns of ``time`` steps in order, as in the run.
+    ``genome`` is one network ``(n, 6)`` (or ``(1, n, 6)``, or a :class:`NavigationController`,
+    e.g. of :func:`senmp.run.controller.controller_from_run`), which drives the whole time, or
+    an ensemble ``(N, n, 6)``, whose networks take turns of ``time`` steps in order, as in the
+    run.
     ``sim_to_real`` keeps the configuration's sim-to-real attributes (sonar noise, dropouts,
     specular reflection, sensor period, command latency, speed limit); ``False`` drives the
     ideal simulator. The noise comes from ``rng`` alone (default: seed 0), so a journey is
@@ -85,6 +89,8 @@ def drive_world(config: Config, genome: np.ndarray, world: World | str | None = 
     system = config.system
     assert isinstance(system, RobotServerConfig)
     spec = NetworkSpec.from_config(config.network)
+    if isinstance(genome, NavigationController):
+        genome = genome.genome
     population = np.asarray(genome, dtype=np.float64)
     if population.ndim == 2:
         population = population[None]
