@@ -225,6 +225,29 @@ class TestModel:
         np.testing.assert_array_equal(fresh.pending, task.pending)
         assert "pending" not in NavigationTask(config(), spec).state_dict()
 
+    def test_a_run_with_the_model_resumes_exactly(self, tmp_path):
+        """Noise from each generation's generator, the pending commands in the checkpoint."""
+        from senmp.run import Hook, Run, load_run
+
+        cfg = config(sonarnoise="0.03", sonardropout="0.05", sonarcriticalangle="50",
+                     commandlatency="3", speedlimit="0.3").with_epochs(4)
+        Run(cfg, seed=9, out=tmp_path / "a", workers=1).run()
+
+        class Crash(Hook):
+            def after_generation(self, run, result):
+                if result.generation == 2:
+                    raise KeyboardInterrupt
+
+        with pytest.raises(KeyboardInterrupt):
+            Run(cfg, seed=9, out=tmp_path / "b", workers=1, hooks=[Crash()]).run()
+        Run.resume(tmp_path / "b").run()
+        a, b = load_run(tmp_path / "a"), load_run(tmp_path / "b")
+        np.testing.assert_array_equal(a.fitness, b.fitness)
+        assert np.array_equal(a.log("start_robot"), b.log("start_robot"))
+        other = Run(cfg, seed=10, out=tmp_path / "c", workers=1)
+        other.run()
+        assert not np.array_equal(load_run(tmp_path / "c").fitness, a.fitness)
+
     @pytest.mark.parametrize("attribute, value, allowed", [
         ("sonardropout", "1.5", "allowed: a number >= 0 and <= 1"),
         ("sonarnoise", "-0.1", "allowed: a number >= 0 and <= 1"),
