@@ -248,6 +248,19 @@ class TestModel:
         other.run()
         assert not np.array_equal(load_run(tmp_path / "c").fitness, a.fitness)
 
+    def test_an_exported_controller_says_what_the_model_was(self):
+        from senmp.tasks.navigation.task import controller_io
+
+        cfg = config(sensorperiod="0.2", speedlimit="0.3")
+        spec = NetworkSpec.from_config(cfg.network)
+        io = controller_io(cfg, spec)
+        assert io.environment["control_period_s"] == 0.2
+        assert io.environment["sim_to_real"] == {"sensorperiod": 0.2, "speedlimit": 0.3}
+        assert "one step per 0.2 s" in io.description
+        plain = controller_io(config(), spec)
+        assert "sim_to_real" not in plain.environment
+        assert plain.environment["control_period_s"] == 0.1
+
     @pytest.mark.parametrize("attribute, value, allowed", [
         ("sonardropout", "1.5", "allowed: a number >= 0 and <= 1"),
         ("sonarnoise", "-0.1", "allowed: a number >= 0 and <= 1"),

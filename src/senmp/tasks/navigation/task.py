@@ -42,7 +42,7 @@ from senmp.tasks.navigation.robot import (
 )
 from senmp.tasks.navigation.rosmap import MapError
 from senmp.tasks.navigation.simulator import Simulator
-from senmp.tasks.navigation.spec import RobotServerConfig
+from senmp.tasks.navigation.spec import RobotServerConfig, sim_to_real
 from senmp.tasks.navigation.turns import real_parameters, turn_fitness, wheel_commands
 from senmp.tasks.navigation.world import World, WorldError, load_world
 
@@ -453,9 +453,13 @@ def controller_io(config: Config, spec: NetworkSpec, history: Any = None) -> Con
     if robot.bumpers:
         segments.append(pol.identity(robot.bumpers, [f"bumper {k + 1} (0 or 1)"
                                                      for k in range(robot.bumpers)]))
+    environment = {"system": "robotserver", "world": system.world, "time": system.time,
+                   "control_period_s": system.sensorperiod, "robot": robot.describe()}
+    model = sim_to_real(system)
+    if model:  # what the run's simulator did beyond the ideal one (docs/navigation.md)
+        environment["sim_to_real"] = {a: getattr(system, a) for a in model}
     return ControllerIO(
         tuple(segments), pol.wheels(spec.n_outputs, robot.max_wheel_speed),
-        environment={"system": "robotserver", "world": system.world, "time": system.time,
-                     "control_period_s": CONTROL_PERIOD, "robot": robot.describe()},
+        environment=environment,
         description="navigation: sonar (and infrared) distances in m and bumpers -> left and "
-                    "right wheel speeds (m/s), one step per 0.1 s")
+                    f"right wheel speeds (m/s), one step per {system.sensorperiod:g} s")
