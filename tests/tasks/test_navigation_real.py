@@ -247,6 +247,8 @@ class TestModel:
         other = Run(cfg, seed=10, out=tmp_path / "c", workers=1)
         other.run()
         assert not np.array_equal(load_run(tmp_path / "c").fitness, a.fitness)
+        Run(cfg, seed=9, out=tmp_path / "d", workers=2).run()  # one process or many: the same
+        np.testing.assert_array_equal(load_run(tmp_path / "d").fitness, a.fitness)
 
     def test_an_exported_controller_says_what_the_model_was(self):
         from senmp.tasks.navigation.task import controller_io
