@@ -131,6 +131,10 @@ def test_a_first_navigation_run_compiles_the_motion_kernels_in_a_second_process(
     assert len(senmp_compiled) == len(set(senmp_compiled)), parallel["compiled"]
     assert "run_turns" in parallel["compiled"] and "step" in parallel["compiled"]
     assert parallel["fitness"] == serial["fitness"]
+    # the sim-to-real model is off in the thesis file: none of its kernels is compiled in
+    model = {"sense_real", "sonar_scan_specular", "corrupt_readings", "cap_speed",
+             "delay_command"}
+    assert not model & set(parallel["compiled"]) and not model & set(serial["compiled"])
 
 
 def test_processes_compiling_the_same_kernels_at_once_both_succeed(tmp_path):

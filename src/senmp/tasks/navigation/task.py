@@ -188,6 +188,8 @@ class NavigationTask(Task):
                                     system.sonarcriticalangle, system.sensorperiod,
                                     system.speedlimit)
         self.noisy = system.sonarnoise > 0 or system.sonardropout > 0
+        #: whether the model changes anything (else the loop is the one compiled without it)
+        self.modelled = bool(sim_to_real(system))
         self.pending = np.zeros((system.commandlatency, 2))
         #: generations evaluated so far, and the world they are in (0: ``world``, 1:
         #: ``nextworld``, entered after ``changeafter`` generations)
@@ -272,7 +274,8 @@ class NavigationTask(Task):
                   sim.reach, sim.angles, sim.offsets, sim.max_range,
                   sim.robot.closehighmeasurements, sim.sectors, sim.robot.max_wheel_speed,
                   out_slice.start, out_slice.stop - out_slice.start, goal, start,
-                  sim.ir_angles, sim.ir_range, self.real, rand, self.pending, node_y, node_v,
+                  sim.ir_angles, sim.ir_range, self.real if self.modelled else None, rand,
+                  self.pending, node_y, node_v,
                   path, out.fitness, out.distance,
                   out.onsets, out.steps, out.homed, out.start_pose, out.nonfinite)
         sim.distances[:] = sim.sonar_distances()

@@ -158,7 +158,8 @@ def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
     ``(N, steps, n)`` and the trace ``(N, steps + 1, 2)`` are written when non-empty; steps
     after a ``collideanddie`` end stay as they were.
 
-    ``real`` is the sim-to-real model (:func:`real_parameters`): sonar noise (m), dropout
+    ``real`` is the sim-to-real model (:func:`real_parameters`), or ``None`` without it (then
+    none of its kernels is compiled in): sonar noise (m), dropout
     probability, the cosine of the specular critical angle (0: no specular reflection), the
     control period (s) and the speed limit (m/s, 0: none); ``rand`` ``(N, steps, sonars, 2)``
     the random numbers of :func:`~.geometry.corrupt_readings` (empty: no noise, no dropouts);
@@ -179,13 +180,6 @@ def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
     want_y = log_y.shape[0] > 0
     want_v = log_v.shape[0] > 0
     want_trace = trace.shape[0] > 0
-    noisy = rand.shape[0] > 0
-    noise = real[0]
-    dropout = real[1]
-    cos_critical = real[2]
-    period = real[3]
-    limit = real[4]
-    real_sensing = noisy or cos_critical > 0.0
     no_draws = np.zeros((0, 2))
     for i in range(size):
         if reset:
@@ -203,14 +197,21 @@ def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
         done = 0
         for t in range(steps):
             ensure_local(pose[0], pose[1], segs, reach, cull, local, nloc)
-            if real_sensing:
-                draws = rand[i, t] if noisy else no_draws
-                sense_real(pose, segs, local, nloc, angles, offsets, max_range, close_high,
-                           ir_angles, ir_ray, ir_range, bumpers, dist, ir_dist, inputs,
-                           cos_critical, draws, noise, dropout)
-            else:
+            # ``real is None`` is decided when the loop is compiled (Numba prunes the branch
+            # not taken): the simulator without the model compiles none of its kernels
+            if real is None:
                 sense(pose, segs, local, nloc, angles, offsets, max_range, close_high,
                       ir_angles, ir_ray, ir_range, bumpers, dist, ir_dist, inputs)
+            else:
+                noisy = rand.shape[0] > 0
+                if noisy or real[2] > 0.0:
+                    draws = rand[i, t] if noisy else no_draws
+                    sense_real(pose, segs, local, nloc, angles, offsets, max_range,
+                               close_high, ir_angles, ir_ray, ir_range, bumpers, dist,
+                               ir_dist, inputs, real[2], draws, real[0], real[1])
+                else:
+                    sense(pose, segs, local, nloc, angles, offsets, max_range, close_high,
+                          ir_angles, ir_ray, ir_range, bumpers, dist, ir_dist, inputs)
             step(wf[i], wr[i], tau[i], v, y, inputs)
             if not _outputs_finite(y, out0, n_out):
                 nonfinite[i] = True
@@ -222,10 +223,14 @@ def run_turns(wf, wr, tau, v, y, reset, steps, die, penalty,
                 for k in range(v.shape[0]):
                     log_v[i, t, k] = v[k]
             left, right = wheel_commands(y, out0, n_out, top_speed)
-            if limit > 0.0:
-                left, right = cap_speed(left, right, limit)
-            if pending.shape[0] > 0:
-                left, right = delay_command(pending, left, right)
+            if real is None:
+                period = CONTROL_PERIOD
+            else:
+                period = real[3]
+                if real[4] > 0.0:
+                    left, right = cap_speed(left, right, real[4])
+                if pending.shape[0] > 0:
+                    left, right = delay_command(pending, left, right)
             new = drive(pose, left, right, period, WHEEL_BASE, RADIUS, reach, segs, cull,
                         local, nloc, sectors, bumpers, flags)
             count += new
