@@ -110,7 +110,10 @@ def test_mlflow_holds_each_generation_once_across_a_resume(xor, tmp_path, monkey
     assert run.data.params["seed"] == "5"
     assert run.data.tags["summary.solved"] in ("True", "False")
     names = {a.path for a in client.list_artifacts(run.info.run_id)}
-    assert {"config.xml", "summary.json", "generations.csv"} <= names
+    assert {"config.xml", "summary.json", "generations.csv", "champion-policy.json"} <= names
+    local = client.download_artifacts(run.info.run_id, "champion-policy.json", str(tmp_path))
+    policy = senmp.load_policy(local)  # the champion leaves with the run's record
+    assert policy.provenance["run"] == str(out.resolve())
 
 
 def test_an_interrupted_mlflow_run_is_marked_killed(xor, tmp_path, monkeypatch):

@@ -6,12 +6,14 @@ the full ``mlflow`` package, or a folder, MLflow's file store, which MLflow 3 ac
 Each senmp run is one MLflow run tagged ``senmp.run`` with its run directory's absolute path: a
 resumed run finds it again, continues after its last step and ends it once more; parameters are
 the configuration's attributes; at the end the summary's figures are metrics and tags, and
-``config.xml``, ``summary.json`` and ``generations.csv`` artefacts.
+``config.xml``, ``summary.json`` and ``generations.csv`` artefacts, and the champion as a
+controller file, ``champion-policy.json`` (``senmp.load_policy``; docs/policy.md).
 """
 
 from __future__ import annotations
 
 import os
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -29,6 +31,8 @@ TAG = "senmp.run"
 """The tag naming the senmp run (its directory's absolute path) an MLflow run records."""
 STATUS = {"finished": "FINISHED", "interrupted": "KILLED", "failed": "FAILED"}
 BATCH = 100  # MLflow's limit of parameters in one log_batch
+CONTROLLER = "champion-policy.json"
+"""The artefact holding the run's champion as a controller file (``senmp.load_policy``)."""
 
 
 class MlflowLogger(Logger):
@@ -102,6 +106,23 @@ class MlflowLogger(Logger):
     def files(self, paths: list[Path]) -> None:
         for path in paths:
             self._call(f"storing {path.name}", self.client.log_artifact, self.run_id, str(path))
+        if paths:
+            self._controller(paths[0].parent)
+
+    def _controller(self, run_dir: Path) -> None:
+        """The run's champion as a controller file (``champion-policy.json``, docs/policy.md),
+        or a tag saying why the run's system exports none."""
+        from senmp.run.export import export
+
+        with tempfile.TemporaryDirectory() as tmp:
+            try:
+                path, _ = export(run_dir, Path(tmp) / CONTROLLER)
+            except SenmpError as exc:
+                self._call("tagging the controller", self.client.set_tag, self.run_id,
+                           "senmp.controller", f"not exported: {exc}"[:5000])
+                return
+            self._call(f"storing {CONTROLLER}", self.client.log_artifact, self.run_id,
+                       str(path))
 
     def close(self, status: str) -> None:
         if self.run_id is not None:
