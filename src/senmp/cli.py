@@ -110,7 +110,7 @@ def _new_run(task_state: Any = None, **kwargs: Any) -> Any:
     run = None
     try:
         with interrupts.deferred():
-            run = Run(**kwargs)
+            run = Run(quiet=True, **kwargs)  # the command shows its own progress
             if task_state is not None and hasattr(run.task, "continue_from"):
                 run.task.continue_from(task_state)
     except KeyboardInterrupt as exc:  # held until the directory was whole: it exists now
@@ -170,7 +170,7 @@ def cmd_resume(args: argparse.Namespace) -> int:
     try:
         with interrupts.deferred():
             run = Run.resume(args.dir, workers=args.workers, backend=args.backend,
-                             loggers=args.log)
+                             loggers=args.log, quiet=True)
     except KeyboardInterrupt as exc:  # held until the resume was set up
         if run is not None:
             run.close()

@@ -190,7 +190,7 @@ def senmp_workers(workers: int | None, config: Config) -> int | None:
 def run_senmp(config: Config, seed: int, workers: int | None = 1) -> dict[str, Any]:
     from senmp.run import Run
 
-    run = Run(config, seed=seed, workers=workers)
+    run = Run(config, seed=seed, workers=workers, quiet=True)
     summary = run.run()
     solved = bool(summary["solved"])
     return {

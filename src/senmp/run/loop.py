@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import signal
+import sys
 import threading
 import time
 from collections.abc import Iterator, Sequence
@@ -34,6 +35,33 @@ from senmp.tasks.base import Task, make_task
 
 if TYPE_CHECKING:
     from senmp.tasks.function import Fitness
+
+
+def in_notebook() -> bool:
+    """Whether this process is a Jupyter kernel (IPython's ZMQ shell)."""
+    shell = getattr(sys.modules.get("IPython"), "get_ipython", lambda: None)()
+    return type(shell).__name__ == "ZMQInteractiveShell"
+
+
+def _shows_progress(quiet: bool | None) -> bool:
+    if quiet is None:
+        return in_notebook() or sys.stderr.isatty()
+    return not quiet
+
+
+def progress_display(run: Run) -> Hook:
+    """The progress display of ``run``: a Rich bar in a notebook's cell or on a terminal,
+    plain lines otherwise (:mod:`senmp.progress`)."""
+    from senmp.progress import PlainProgress, RichProgress, system_name
+
+    total, title = run.state.epochs or run.config.epochs, system_name(run.config)
+    if in_notebook():
+        from rich.console import Console
+
+        return RichProgress(total, title, run.generation, console=Console())
+    if sys.stderr.isatty():
+        return RichProgress(total, title, run.generation)
+    return PlainProgress(total, title, run.generation)
 
 
 def _task_of(config: Config, spec: NetworkSpec, task: Task | None,
@@ -72,6 +100,10 @@ class Run:
     loggers, called after ``hooks``; ``state`` is the
     run's :class:`~senmp.run.state.RunState`, ``resumed`` whether it continues a recorded run.
 
+    ``quiet``: ``None`` (the default) shows a progress display where someone watches — in a
+    notebook (a Rich bar in the cell) or on a terminal — and nothing in a script whose
+    standard error goes to a file; ``True`` never, ``False`` always (plain lines to a file).
+
     ``exist_ok`` says what a run with ``out`` does when ``out`` already holds a run:
     ``'error'`` (the default) refuses it, ``'resume'`` continues it (:meth:`resume`) when it
     is the run of this configuration and seed, so that a script can simply be run again.
@@ -91,6 +123,7 @@ class Run:
         fitness: Fitness | None = None,
         exist_ok: str = "error",
         loggers: Sequence[str | Hook] = (),
+        quiet: bool | None = None,
         _directory: RunDirectory | None = None,
     ) -> None:
         check_backend(backend)  # before anything is built or written
@@ -100,7 +133,7 @@ class Run:
         if exist_ok == "resume" and out is not None and _directory is None and (
                 Path(out) / CONFIG).is_file():
             self._continue_existing(config, seed, out, workers=workers, backend=backend,
-                                    hooks=hooks, task=task, fitness=fitness)
+                                    hooks=hooks, task=task, fitness=fitness, quiet=quiet)
             return
         if seed is None:
             seed = config.senmp.seed if config.senmp.seed is not None else fresh_seed()
@@ -112,6 +145,7 @@ class Run:
         self.workers = workers
         self.backend = backend
         self.hooks: list[Hook] = list(hooks)
+        self.quiet = quiet
         self.resumed = False
         if initial_population is not None:
             expected = (self.config.senmp.configs, self.spec.n, 6)
@@ -149,7 +183,8 @@ class Run:
     @classmethod
     def resume(cls, path: str | Path, *, workers: int | None = 1, backend: str = "local",
                hooks: Sequence[Hook] = (), task: Task | None = None,
-               fitness: Fitness | None = None, loggers: Sequence[str | Hook] = ()) -> Run:
+               fitness: Fitness | None = None, loggers: Sequence[str | Hook] = (),
+               quiet: bool | None = None) -> Run:
         """The run recorded in ``path``, positioned after its last checkpointed generation
         (a run of a task or fitness function given in Python needs it again); ``loggers``
         continue their own record of it (:mod:`senmp.run.loggers`).
@@ -160,7 +195,7 @@ class Run:
         check_backend(backend)  # before the directory is locked or cut
         hooks = [*hooks, *make_loggers(loggers)]
         directory = RunDirectory.open(path)
-        given = {"task": task, "fitness": fitness}
+        given = {"task": task, "fitness": fitness, "quiet": quiet}
         try:
             if not directory.has_checkpoint():
                 return cls._restart(directory, workers, backend, hooks, given)
@@ -268,7 +303,8 @@ class Run:
         """The run directory's :class:`Recorder` first (every other hook sees a generation
         once it is recorded and checkpointed, the summary once written), then ``hooks``."""
         recorder = [Recorder(self.directory)] if self.directory is not None else []
-        return [*recorder, *(as_hook(hook) for hook in self.hooks)]
+        shown = [progress_display(self)] if _shows_progress(self.quiet) else []
+        return [*recorder, *(as_hook(hook) for hook in self.hooks), *shown]
 
     def _loop(self, epochs: int, hooks: list[Hook]) -> None:
         self.task.prepare()

@@ -194,18 +194,19 @@ def _one(xml: str, seed: int, out: str | None, resume: bool,
         resume = False
     if resume:
         assert out is not None
-        summary = Run.resume(out, workers=1, loggers=loggers).run()
+        summary = Run.resume(out, workers=1, loggers=loggers, quiet=True).run()
         return {**summary, "first_run": first, "sweep_run": "resumed"}
     config = loads_config(xml, "<sweep config>")
     if source is None:
-        summary = Run(config, seed=seed, out=out, workers=1, loggers=loggers).run()
+        summary = Run(config, seed=seed, out=out, workers=1, loggers=loggers,
+                      quiet=True).run()
         return {**summary, "first_run": first, "sweep_run": "new"}
     where, generation = source
     record = load_run(where)
     if len(record.ensembles) < generation:
         raise SenmpError(f"{where}: the run has {len(record.ensembles)} evaluated generations, "
                          f"not {generation}")
-    run = Run(config, seed=seed, out=out, workers=1, loggers=loggers,
+    run = Run(config, seed=seed, out=out, workers=1, loggers=loggers, quiet=True,
               initial_population=np.array(record.ensembles[generation - 1]))
     if hasattr(run.task, "continue_from"):
         run.task.continue_from(RunDirectory(where).read_checkpoint()[2])
