@@ -9,8 +9,8 @@ from PIL import Image
 from senmp.errors import SenmpError
 from senmp.model.genome import PHASE, SIGMA, X, Y
 from senmp.viz.animation import mp4_encoder, render_frames, write_animation
-from senmp.viz.distribution import plane_limits
 from senmp.viz.generations import frame_generations
+from senmp.viz.neurons import plane_limits
 
 KINDS = np.array([0, 0, 1, 1, 2])
 

@@ -17,7 +17,7 @@ from senmp.model.genome import FEEDBACK, PHASE, SIGMA, X, Y
 from senmp.model.network import KIND_BIAS, KIND_HIDDEN, KIND_INPUT, KIND_OUTPUT
 from senmp.viz._mpl import new_figure, png_bytes, save_figure
 from senmp.viz.curves import Series, average_over_runs, cubic_fit, diameter_figure, fitness_figure
-from senmp.viz.distribution import (
+from senmp.viz.neurons import (
     draw_neuron_distribution,
     neuron_distribution_figure,
     plane_limits,

@@ -11,7 +11,7 @@ from senmp.model.genome import SIGMA, X, Y
 from senmp.model.network import KIND_HIDDEN
 from senmp.viz._mpl import new_figure
 from senmp.viz.curves import Series, cubic_fit, curves_figure, fitness_figure
-from senmp.viz.distribution import draw_neuron_distribution
+from senmp.viz.neurons import draw_neuron_distribution
 
 
 def crowded_ensemble(sigma: float = 0.5) -> np.ndarray:

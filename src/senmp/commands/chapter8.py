@@ -19,7 +19,7 @@ from senmp.analysis.tables import Table
 from senmp.run.records import RunRecord
 from senmp.viz._mpl import Figure, new_figure
 from senmp.viz.curves import Series, average_over_runs
-from senmp.viz.distribution import draw_neuron_distribution, legend_handles, plane_limits
+from senmp.viz.neurons import draw_neuron_distribution, legend_handles, plane_limits
 from senmp.viz.style import run_colour
 
 FIG48_SETS = ("()", "(θ)", "(θ;φ)", "(θ;φ;τ)")

@@ -194,6 +194,13 @@ class Config:
     def with_senmp(self, **changes: Any) -> Config:
         return replace(self, senmp=self.senmp.changed(**changes))
 
+    def to_xml(self) -> str:
+        """This configuration as an experiment file (thesis Appendix A format) that
+        ``senmp.loads_config`` reads back to an equal configuration."""
+        from senmp.config.loader import config_to_xml
+
+        return config_to_xml(self)
+
     def with_system(self, **changes: Any) -> Config:
         system: Any = self.system  # every system configuration is a frozen dataclass
         return replace(self, system=replace(system, **changes))

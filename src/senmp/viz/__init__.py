@@ -4,3 +4,17 @@ Needs the optional extra ``pip install 'senmp[viz]'`` (Matplotlib, Pillow, image
 never imports this package. Figure functions take plain arrays and return Matplotlib figures;
 ``senmp.viz.runs`` draws them from run directories.
 """
+
+from typing import Any
+
+_NOTEBOOK = ("fitness", "diameter", "distribution", "animate", "Animation")
+
+
+def __getattr__(name: str) -> Any:
+    """``senmp.viz.fitness`` and the other notebook figures (:mod:`senmp.viz.notebook`),
+    imported on first use so that importing ``senmp.viz.cli`` loads no Matplotlib."""
+    if name in _NOTEBOOK:
+        from senmp.viz import notebook
+
+        return getattr(notebook, name)
+    raise AttributeError(f"module 'senmp.viz' has no attribute {name!r}")

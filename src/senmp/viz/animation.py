@@ -16,7 +16,7 @@ from senmp._optional import missing_extra
 from senmp.errors import SenmpError
 from senmp.model.genome import diameters
 from senmp.viz._mpl import new_figure, rgb_array
-from senmp.viz.distribution import draw_neuron_distribution, legend_handles, plane_limits
+from senmp.viz.neurons import draw_neuron_distribution, legend_handles, plane_limits
 from senmp.viz.output import output_dir
 
 try:

@@ -26,8 +26,8 @@ from senmp.run.records import ENSEMBLES, RunRecord, load_run
 from senmp.viz._mpl import Figure, save_figure
 from senmp.viz.animation import write_animation
 from senmp.viz.curves import Series, curves_figure, diameter_figure, fitness_figure
-from senmp.viz.distribution import neuron_distribution_figure
 from senmp.viz.generations import frame_generations
+from senmp.viz.neurons import neuron_distribution_figure
 from senmp.viz.output import output_dir, output_file
 
 
