@@ -213,3 +213,22 @@ def test_a_logger_without_its_extra_names_it(monkeypatch, thesis_file, tmp_path,
     assert code == 2 and not (tmp_path / "run").exists()
     assert err.strip() == ("senmp: --log tensorboard:tb needs the optional tensorboard extra: "
                            "pip install 'senmp[tensorboard]'")
+
+
+def test_an_analysis_logs_each_of_its_runs(tmp_path, capsys):
+    pytest.importorskip("tensorboardX")
+    tb = tmp_path / "tb"
+    assert main(["analysis", "population", "--systems", "dpnv", "--values", "6", "--runs", "2",
+                 "--epochs", "2", "--workers", "1", "--quiet", "--out", str(tmp_path / "an"),
+                 "--log", f"tensorboard:{tb}"]) == 0, capsys.readouterr()
+    folders = sorted(str(p.parent.relative_to(tb)) for p in tb.rglob("senmp-run.json"))
+    assert folders == ["dpnv-configs=6/seed-1", "dpnv-configs=6/seed-2"]
+    for folder in folders:
+        assert [s for s, _ in _tensorboard(tb / folder)["best_fitness"]][:1] == [1]
+
+
+def test_a_bad_log_option_on_an_analysis_runs_nothing(tmp_path, capsys):
+    out = tmp_path / "an"
+    assert main(["analysis", "population", "--systems", "dpnv", "--values", "6", "--runs", "1",
+                 "--epochs", "2", "--quiet", "--out", str(out), "--log", "nosuch:x"]) == 2
+    assert "unknown logger 'nosuch'" in capsys.readouterr().err and not out.exists()

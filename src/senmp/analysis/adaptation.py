@@ -164,18 +164,21 @@ def experiment_dir(base: Path, design: PlasticityDesign, e: int) -> Path:
 
 
 def run_plasticity(design: PlasticityDesign, base: Path, *, workers: int, backend: str,
-                   progress: Any = None) -> dict[str, list[dict[str, Any]]]:
+                   progress: Any = None, loggers: Sequence[str] = ()
+                   ) -> dict[str, list[dict[str, Any]]]:
     """The source runs, then every experiment from its source (the caller holds the lock)."""
     src_cases = list(design.sources.values())
     rows = run_cases(src_cases, {c.label: [design.source_seed(k)]
                                  for k, c in design.sources.items()},
-                     base, workers=workers, backend=backend, progress=progress)
+                     base, workers=workers, backend=backend, progress=progress,
+                     loggers=loggers)
     exp_cases = [design.cases[e] for e in design.experiments]
     sources = {design.cases[e].label: (str(source_dir(base, design, source_of(e))),
                                        design.source_generations) for e in design.experiments}
     rows |= run_cases(exp_cases, {design.cases[e].label: [design.experiment_seed(e)]
                                   for e in design.experiments},
-                      base, workers=workers, backend=backend, progress=progress, sources=sources)
+                      base, workers=workers, backend=backend, progress=progress, sources=sources,
+                      loggers=loggers)
     return rows
 
 

@@ -98,10 +98,11 @@ def plan(cases: Sequence[Case], seeds: Seeds, base: Path,
 
 def run_cases(cases: Sequence[Case], seeds: Seeds, base: Path, *, workers: int,
               backend: str = "local", progress: Progress | None = None,
-              sources: Mapping[str, tuple[str, int]] | None = None
-              ) -> dict[str, list[dict[str, Any]]]:
+              sources: Mapping[str, tuple[str, int]] | None = None,
+              loggers: Sequence[str] = ()) -> dict[str, list[dict[str, Any]]]:
     """Run every case with every seed (or its own seeds) into ``base`` (continuing what is
-    there) and return each case's run rows by label, sorted by seed. The caller holds
+    there) and return each case's run rows by label, sorted by seed; ``loggers``
+    (``KIND:TARGET`` texts, :mod:`senmp.run.loggers`) log each run. The caller holds
     ``base``'s lock."""
     if backend not in ("local", "ray"):
         raise SenmpError(f"unknown backend '{backend}' (known: local, ray)")
@@ -119,7 +120,7 @@ def run_cases(cases: Sequence[Case], seeds: Seeds, base: Path, *, workers: int,
 
     execute = _run_ray if backend == "ray" else _run_local
     try:
-        execute(jobs, max(1, workers), finished)
+        execute(jobs, max(1, workers), finished, tuple(loggers))
     finally:
         for case in cases:  # what has finished is on disk even after Ctrl-C
             _write_case_tables(case_directory(base, case), done[case.label])
@@ -144,15 +145,15 @@ def _xml(job: Job) -> str:
     return config_to_xml(job.case.config)
 
 
-def _run_local(jobs: list[Job], workers: int, finished: Callable[[Job, dict[str, Any]], None]
-               ) -> None:
+def _run_local(jobs: list[Job], workers: int, finished: Callable[[Job, dict[str, Any]], None],
+               loggers: tuple[str, ...] = ()) -> None:
     """The runs in a local process pool (forked on Linux), one run per process at a time."""
     if not jobs:
         return
     pool = process_pool(pool_size(workers, len(jobs)))
     try:
         futures: dict[Future[dict[str, Any]], Job] = {
-            pool.submit(_one, _xml(j), j.seed, str(j.out), j.resume, j.source): j
+            pool.submit(_one, _xml(j), j.seed, str(j.out), j.resume, j.source, loggers): j
             for j in jobs}
         for fut in as_completed(futures):
             finished(futures[fut], fut.result())
@@ -162,8 +163,8 @@ def _run_local(jobs: list[Job], workers: int, finished: Callable[[Job, dict[str,
     pool.shutdown()
 
 
-def _run_ray(jobs: list[Job], workers: int, finished: Callable[[Job, dict[str, Any]], None]
-             ) -> None:
+def _run_ray(jobs: list[Job], workers: int, finished: Callable[[Job, dict[str, Any]], None],
+             loggers: tuple[str, ...] = ()) -> None:
     """The runs as Ray tasks (one CPU each), at most ``workers`` at once. The cluster is the
     one ``RAY_ADDRESS`` names, else a local instance; every node must see ``--out`` (a shared
     file system) and have senmp installed."""
@@ -179,7 +180,8 @@ def _run_ray(jobs: list[Job], workers: int, finished: Callable[[Job, dict[str, A
         while waiting or running:
             while waiting and len(running) < workers:
                 j = waiting.pop(0)
-                running[remote.remote(_xml(j), j.seed, str(j.out), j.resume, j.source)] = j
+                running[remote.remote(_xml(j), j.seed, str(j.out), j.resume, j.source,
+                                      loggers)] = j
             ready, _ = ray.wait(list(running), num_returns=1)
             for ref in ready:
                 finished(running.pop(ref), ray.get(ref))

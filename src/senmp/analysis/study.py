@@ -9,7 +9,7 @@ again continues it: finished runs are reused, interrupted ones resumed
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -73,7 +73,7 @@ command layer's: this package draws nothing)."""
 
 def run_analysis(design: Design, out: str | Path, *, workers: int = 1, backend: str = "local",
                  quiet: bool = False, rich: bool | None = None,
-                 figures: Drawer | None = None) -> AnalysisResult:
+                 figures: Drawer | None = None, loggers: Sequence[str] = ()) -> AnalysisResult:
     """Run (or continue) ``design`` in ``out`` and write its table and, with ``figures``, its
     figures."""
     from senmp._atomic import atomic_write_text
@@ -86,7 +86,7 @@ def run_analysis(design: Design, out: str | Path, *, workers: int = 1, backend: 
             f"{design.name} ({design.table})", design.cases, len(design.seeds), rich=rich)
         try:
             rows = run_cases(design.cases, design.seeds, base, workers=workers,
-                             backend=backend, progress=progress)
+                             backend=backend, progress=progress, loggers=loggers)
         finally:
             if progress is not None:
                 progress.stop()
@@ -125,6 +125,7 @@ def _kept(saved: Saved) -> tuple[list[Path], list[tuple[str, str]]]:
 
 def run_plasticity_analysis(design: PlasticityDesign, out: str | Path, *, workers: int = 1,
                             backend: str = "local", quiet: bool = False,
+                            loggers: Sequence[str] = (),
                             rich: bool | None = None,
                             figures: Drawer | None = None) -> AnalysisResult:
     """Run (or continue) the plasticity study (:mod:`senmp.analysis.adaptation`) in ``out``:
@@ -142,6 +143,7 @@ def run_plasticity_analysis(design: PlasticityDesign, out: str | Path, *, worker
             "plasticity (Tables 9-11)", cases, 1, rich=rich)
         try:
             rows = ad.run_plasticity(design, base, workers=workers, backend=backend,
+                                     loggers=loggers,
                                      progress=progress)
         finally:
             if progress is not None:

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 from senmp._optional import require
 from senmp.analysis.base import ANALYSES, Analysis
 from senmp.arguments import at_least
+from senmp.run.loggers import make_loggers
 
 if TYPE_CHECKING:
     from senmp.analysis.study import AnalysisResult, Drawer, Saved
@@ -60,12 +61,15 @@ def cmd_analysis(args: argparse.Namespace) -> int:
     workers = (usable_workers(args.workers, total, f"the analysis has {total} run"
                               f"{'s' if total != 1 else ''}",
                               args.backend) if args.workers else default_workers())
+    make_loggers(args.log)  # a bad --log is refused before any run
     # the figures need the viz extra, a Ray backend its extra: say so before any run
     for module, what in (("matplotlib", "the analysis figures"), ("PIL", "the analysis figures"),
                          *((("ray", "the Ray backend"),) if args.backend == "ray" else ())):
         require(module, what)
     try:
-        result = run(analysis, d, out, workers=workers, backend=args.backend, quiet=args.quiet)
+        logged = {"loggers": args.log} if args.log else {}  # a writer of its own may not log
+        result = run(analysis, d, out, workers=workers, backend=args.backend, quiet=args.quiet,
+                     **logged)
     except KeyboardInterrupt as exc:  # every run directory stays resumable
         verb = "terminated" if isinstance(exc, interrupts.Terminated) else "interrupted"
         print(f"senmp: {verb} during the {args.name} analysis ({total} runs); continue it "
@@ -158,6 +162,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "left out")
     p.add_argument("--out", metavar="DIR", help="analysis directory (default analyses/NAME)")
     p.add_argument("--quiet", action="store_true", help="no progress and no table printed")
+    p.add_argument("--log", action="append", default=[], metavar="KIND:TARGET",
+                   help="log every run, e.g. tensorboard:DIR or mlflow:URI (docs/logging.md); "
+                        "may be repeated")
     p.set_defaults(func=cmd_analysis)
     report = sub.choices.get("report")  # senmp.viz.cli's, registered before this module
     if report is not None:
