@@ -38,6 +38,7 @@ EXTENSIONS = (
     "senmp.bench.cli",
     "senmp.viz.cli",
     "senmp.commands.analysis",
+    "senmp.commands.replicate",
 )
 DEBUG_ENV = "SENMP_DEBUG"
 EXIT_CODES = f"""\

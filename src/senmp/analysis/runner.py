@@ -194,13 +194,16 @@ def _run_ray(jobs: list[Job], workers: int, finished: Callable[[Job, dict[str, A
 
 class AnalysisProgress:
     """One display for the whole analysis: runs done of all, and per row ``done/runs``
-    (solved). A Rich bar on a terminal, else one plain ``senmp:`` line per finished run."""
+    (solved). A Rich bar on a terminal, else one plain ``senmp:`` line per finished run.
+    ``runs_per_case`` is one count for every case or each case's own (by label)."""
 
-    def __init__(self, title: str, cases: Sequence[Case], runs_per_case: int,
+    def __init__(self, title: str, cases: Sequence[Case], runs_per_case: int | Mapping[str, int],
                  stream: TextIO | None = None, rich: bool | None = None) -> None:
         self.title = title
-        self.per_case = runs_per_case
-        self.total = runs_per_case * len(cases)
+        self.runs = {c.label: runs_per_case[c.label] if isinstance(runs_per_case, Mapping)
+                     else runs_per_case for c in cases}
+        self.per_case = max(self.runs.values(), default=0)
+        self.total = sum(self.runs.values())
         self.done = 0
         self.counts = {c.label: [0, 0] for c in cases}  # finished, solved
         self.names = {c.label: _short(c) for c in cases}
@@ -228,7 +231,7 @@ class AnalysisProgress:
         if self.per_case == 1:
             solved = sum(s for _, s in self.counts.values())
             return f"{self.done} of {self.total} runs" + (f", {solved} solved" if solved else "")
-        return "  ".join(f"{self.names[k]} {n}/{self.per_case} ({s})"
+        return "  ".join(f"{self.names[k]} {n}/{self.runs[k]} ({s})"
                          for k, (n, s) in self.counts.items())
 
     def __call__(self, case: Case, row: dict[str, Any]) -> None:
@@ -251,7 +254,7 @@ class AnalysisProgress:
             result = f"not solved in {row['generations']} generations"
         solved = "" if case.system == "navigation" else f", {count[1]} solved"
         print(f"senmp: {self.title} [{self.done}/{self.total}] {self.names[case.label]} "
-              f"seed {row['seed']}: {result}{how}; this row {count[0]}/{self.per_case} "
+              f"seed {row['seed']}: {result}{how}; this row {count[0]}/{self.runs[case.label]} "
               f"done{solved}", file=self.stream, flush=True)
 
     def stop(self) -> None:
