@@ -60,7 +60,7 @@ def test_published_figures_are_the_thesis_text(key, mean, sd, n, section):
 def test_plasticity_figures_from_the_printed_rows():
     # Table 9 (§8.5): experiment 1 pp .43, nn .51; the Mean row .40 / .46 (the rows give .445)
     pp = BY_KEY["t9-pp"]
-    assert pp.n == 23 and pp.section == "§8.5, Table 9" and pp.printed == "Mean row 0.4"
+    assert pp.n == 23 and pp.section == "§8.5, Table 9" and pp.printed == "Mean row 0.40"
     rows = [0.43, 0.44, 0.37, 0.39, 0.46, 0.39, 0.30, 0.41, 0.35, 0.40, 0.35, 0.37, 0.36, 0.50,
             0.44, 0.43, 0.50, 0.30, 0.39, 0.39, 0.47, 0.37, 0.31]  # Table 9's pp column
     assert pp.mean == pytest.approx(np.mean(rows)) and pp.sd == pytest.approx(np.std(rows, ddof=1))
@@ -167,7 +167,7 @@ def test_not_comparable_rows_say_why():
     assert rp.compare(BY_KEY["f46"], rp.Ours()).detail == "the thesis gives no number"
     one = rp.compare(t2, rp.Ours.sample([2000.0]))
     assert one.verdict == rp.NOT_COMPARABLE and "a test needs 2" in one.detail
-    assert rp.compare(t2, rp.Ours(missing="not run")).detail == "not run"
+    assert rp.compare(t2, rp.Ours(missing=rp.NOT_RUN)).detail == rp.NOT_RUN
     flat = rp.compare(BY_KEY["t2-generations"], rp.Ours.sample([40.0, 40.0, 40.0]))
     assert flat.detail == "our values do not vary"
     approx = rp.compare(BY_KEY["f45-ro0.3"], rp.Ours.sample([0.85, 0.86, 0.87]))
@@ -211,7 +211,7 @@ def test_a_tiny_ledger_end_to_end_and_again(tmp_path):
     n5 = next(r for k, r in first.items() if k[:2] == ("Table 5", "N = 2"))
     assert n5["ours_n"] == "2" and n5["test"] == "Fisher's exact" and n5["p"]
     n6 = next(r for k, r in first.items() if k[:2] == ("Table 5", "N = 6"))
-    assert n6["verdict"] == rp.NOT_COMPARABLE and n6["detail"] == "not run"
+    assert n6["verdict"] == rp.NOT_COMPARABLE and n6["detail"] == rp.NOT_RUN
     t9 = next(r for k, r in first.items() if k[:2] == ("Table 9", "pp"))
     assert "window runs to 100" in t9["detail"]
     t11 = next(r for k, r in first.items() if k[:2] == ("Table 11", "pp"))
@@ -236,3 +236,26 @@ def test_tables_and_directory_are_checked(tmp_path):
     (other / "notes.txt").write_text("mine")
     with pytest.raises(RunError, match="not a replication"):
         rr.replicate(["2"], TINY, other, quiet=True)
+
+
+def test_the_command_quick_table_2_and_its_one_line_errors(tmp_path, capsys):
+    from senmp import cli
+
+    out = tmp_path / "q"
+    assert cli.main(["replicate", "--tables", "2", "--scale", "quick", "--workers", "2",
+                     "--out", str(out), "--quiet"]) == 0
+    with open(out / "ledger.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    senmp = [r for r in rows if r["method"] == "SENMP"]
+    assert [r["quantity"] for r in senmp] == ["evaluations", "generations"]
+    assert all(r["ours_n"] == "10" and r["detail"].endswith("(small n: 10)") for r in senmp)
+    assert len(list((out / "chapter7" / "runs" / "dpv").glob("seed-*/summary.json"))) == 10
+    capsys.readouterr()
+    assert cli.main(["replicate", "--tables", "2,12", "--out", str(out)]) == 2
+    assert capsys.readouterr().err == ("senmp: --tables: '12' is not a table (2-11, xor or "
+                                       "all)\n")
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("x")
+    assert cli.main(["replicate", "--tables", "2", "--out", str(tmp_path / "mine")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is not a replication" in err

@@ -199,8 +199,9 @@ def _tables9_11() -> list[Published]:
     for table, (rows, printed_mean) in tt.PLASTICITY_TABLES.items():
         for q in PLASTICITY_QUANTITIES:
             vals = np.array(plasticity_values(rows, q))
-            printed = ("not printed (from the rows)" if q == "association"
-                       else f"Mean row {getattr(printed_mean, q):g}")
+            mean = getattr(printed_mean, q, math.nan)
+            printed = ("not printed (from the rows)" if q == "association" else
+                       f"Mean row {mean:.2f}" if q in ("pp", "nn") else f"Mean row {mean:g}")
             out.append(Published(
                 f"t{table}-{q}", f"Table {table}", q if q != "association" else "pp + nn − 1",
                 "navigation", q, float(vals.mean()), float(vals.std(ddof=1)), int(vals.size),
@@ -269,6 +270,7 @@ class Ours:
 
 
 WITHIN, DIFFERS, NOT_COMPARABLE = "within spread", "differs", "not comparable"
+NOT_RUN = "not run at this scale"
 
 
 @dataclass(frozen=True)
@@ -314,12 +316,14 @@ def fisher(a_solved: int, a_runs: int, b_solved: int, b_runs: int) -> float:
 
 def _decide(test: str, p: float, ours: float, thesis: float, statistic: float | None,
             alpha: float, note: str) -> Verdict:
-    ratio = ours / thesis if thesis != 0 else (math.inf if ours > 0 else 1.0)
+    # a ratio means something between two positive figures; otherwise the difference is given
+    ratio = ours / thesis if thesis > 0 and ours >= 0 else None
     if p >= alpha:
         return Verdict(test, p, WITHIN, f"p ≥ {alpha:g}{note}", statistic, ratio)
     way = "higher" if ours > thesis else "lower"
-    times = f"{ratio:.2f}×" if math.isfinite(ratio) else "thesis 0"
-    return Verdict(test, p, DIFFERS, f"ours {way}, {times}{note}", statistic, ratio)
+    size = (f"{ratio:.2f}×" if ratio is not None else
+            "thesis 0" if thesis == 0 and ours >= 0 else f"ours − thesis {ours - thesis:+.3g}")
+    return Verdict(test, p, DIFFERS, f"ours {way}, {size}{note}", statistic, ratio)
 
 
 def compare(pub: Published, ours: Ours, *, alpha: float = ALPHA, small: bool = False
@@ -327,8 +331,7 @@ def compare(pub: Published, ours: Ours, *, alpha: float = ALPHA, small: bool = F
     """The test ``pub`` allows against ``ours`` and its verdict. With ``small``, a verdict
     says the n it was reached on is small (a quick ledger's low power)."""
     if pub.method != "SENMP":
-        return _not("—", f"another method ({pub.method}): senmp bench runs the peers under "
-                         "the thesis's protocol")
+        return _not("—", "another method (senmp bench runs peers)")
     if pub.mean is None:
         return _not("—", "the thesis gives no number")
     if ours.missing:
@@ -429,8 +432,14 @@ class Ledger:
                  f"comparable", "",
                  "| table | row | quantity | thesis | ours | test | p | verdict |",
                  "| --- | --- | --- | --- | --- | --- | ---: | --- |"]
+        not_run: dict[str, list[str]] = {}
         for r in self.rows:
             pub, v = r.published, r.verdict
+            if r.ours.missing == NOT_RUN:
+                not_run.setdefault(pub.table, []).append(
+                    pub.row + (f" {pub.system.upper()} {pub.quantity}"
+                               if pub.table in ("Table 7", "Table 8") else ""))
+                continue
             what = pub.quantity + (f" ({pub.system.upper()})" if pub.table in ("Table 7",
                                                                                "Table 8") else "")
             ours = _ours_text(pub, r.ours)
@@ -438,6 +447,10 @@ class Ledger:
             verdict = v.verdict + (f": {v.detail}" if v.detail else "")
             lines.append(f"| {pub.table} | {pub.row} | {what} | {pub.printed} | {ours} | "
                          f"{v.test} | {p} | {verdict} |")
+        if not_run:
+            lines += ["", "Not run at this scale (not comparable; every one is a row of "
+                          "ledger.csv): " + "; ".join(f"{t}: {', '.join(rows)}"
+                                                       for t, rows in not_run.items()) + "."]
         if self.notes:
             lines.append("")
             lines += [f"- {n}" for n in self.notes]
@@ -485,7 +498,7 @@ def build_ledger(ours: dict[str, list[Ours]], scale: str, *, keys: Sequence[str]
     chosen = [p for p in PUBLISHED if keys is None or p.key in set(keys)]
     rows: list[LedgerRow] = []
     for pub in chosen:
-        for o in ours.get(pub.key) or [Ours(missing="not run")]:
+        for o in ours.get(pub.key) or [Ours(missing=NOT_RUN)]:
             rows.append(LedgerRow(pub, o, compare(pub, o, alpha=alpha, small=small)))
     adjusted = holm([r.verdict.p for r in rows])
     rows = [LedgerRow(r.published, r.ours, r.verdict, h)
