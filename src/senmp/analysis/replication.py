@@ -433,12 +433,16 @@ class Ledger:
                  "| table | row | quantity | thesis | ours | test | p | verdict |",
                  "| --- | --- | --- | --- | --- | --- | ---: | --- |"]
         not_run: dict[str, list[str]] = {}
+        peers: dict[str, list[str]] = {}
         for r in self.rows:
             pub, v = r.published, r.verdict
-            if r.ours.missing == NOT_RUN:
-                not_run.setdefault(pub.table, []).append(
-                    pub.row + (f" {pub.system.upper()} {pub.quantity}"
-                               if pub.table in ("Table 7", "Table 8") else ""))
+            if pub.method != "SENMP":
+                peers.setdefault(pub.table, []).append(f"{pub.row} {pub.printed}")
+                continue
+            if r.ours.missing == NOT_RUN and pub.mean is not None:
+                rows = not_run.setdefault(pub.table, [])
+                if pub.row not in rows:
+                    rows.append(pub.row)
                 continue
             what = pub.quantity + (f" ({pub.system.upper()})" if pub.table in ("Table 7",
                                                                                "Table 8") else "")
@@ -447,10 +451,14 @@ class Ledger:
             verdict = v.verdict + (f": {v.detail}" if v.detail else "")
             lines.append(f"| {pub.table} | {pub.row} | {what} | {pub.printed} | {ours} | "
                          f"{v.test} | {p} | {verdict} |")
+        if peers:
+            lines += ["", "The other methods' rows of Tables 2–4 (not comparable: `senmp bench` "
+                          "runs peers under the thesis's protocol): " + "; ".join(
+                              f"{t}: {', '.join(rows)}" for t, rows in peers.items()) + "."]
         if not_run:
-            lines += ["", "Not run at this scale (not comparable; every one is a row of "
+            lines += ["", "Rows not run at this scale (not comparable; each is a row of "
                           "ledger.csv): " + "; ".join(f"{t}: {', '.join(rows)}"
-                                                       for t, rows in not_run.items()) + "."]
+                                                      for t, rows in not_run.items()) + "."]
         if self.notes:
             lines.append("")
             lines += [f"- {n}" for n in self.notes]
