@@ -168,8 +168,12 @@ def test_not_comparable_rows_say_why():
     one = rp.compare(t2, rp.Ours.sample([2000.0]))
     assert one.verdict == rp.NOT_COMPARABLE and "a test needs 2" in one.detail
     assert rp.compare(t2, rp.Ours(missing=rp.NOT_RUN)).detail == rp.NOT_RUN
+    # no spread on either side: the limit of the one-sample t (p 0, or 1 for equal means)
     flat = rp.compare(BY_KEY["t2-generations"], rp.Ours.sample([40.0, 40.0, 40.0]))
-    assert flat.detail == "our values do not vary"
+    assert (flat.verdict, flat.p) == (rp.DIFFERS, 0.0)
+    assert flat.detail == "ours lower, 0.43× (our values all equal)"
+    never = rp.compare(BY_KEY["t8-dpnv-0.2250-generations"], rp.Ours.sample([1000.0] * 20))
+    assert (never.verdict, never.p) == (rp.WITHIN, 1.0)
     approx = rp.compare(BY_KEY["f45-ro0.3"], rp.Ours.sample([0.85, 0.86, 0.87]))
     assert approx.verdict == rp.NOT_COMPARABLE and approx.p is None
     assert approx.ratio == pytest.approx(0.86 / (2 * math.sqrt(2) * 0.31))

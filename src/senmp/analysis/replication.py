@@ -351,8 +351,12 @@ def compare(pub: Published, ours: Ours, *, alpha: float = ALPHA, small: bool = F
                        f"spread; ours/thesis {ratio:.2f}×", None, ratio)
     if ours.n < 2:
         return _not("—", f"{ours.n} run{'s' if ours.n != 1 else ''} of ours (a test needs 2)")
-    if ours.sd == 0:
-        return _not("—", "our values do not vary")
+    if ours.sd == 0 and not pub.sd:
+        # no spread on either side (e.g. every run unsolved at 1,000): t is 0 or infinite
+        same = ours.mean == pub.mean
+        return _decide("one-sample t", 1.0 if same else 0.0, ours.mean, pub.mean,
+                       0.0 if same else math.copysign(math.inf, ours.mean - pub.mean), alpha,
+                       " (our values all equal)" + note)
     if pub.sd is not None and pub.n is not None:
         if pub.n < 2:
             return _not("Welch t", "the thesis's n is below 2")
