@@ -55,7 +55,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scale", choices=("quick", "thesis"), default="quick",
                    help="quick: a few rows at a few runs each, under 10 minutes on 2 cores "
                         "(verdicts at small n); thesis: the thesis's run counts (hours)")
-    p.add_argument("--workers", type=at_least(1),
+    p.add_argument("--workers", type=at_least(1), metavar="K",
                    help="runs at once (default: all cores; with ray: as many tasks in flight)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="a local process pool, or Ray tasks on the cluster RAY_ADDRESS names")
