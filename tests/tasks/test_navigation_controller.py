@@ -131,6 +131,30 @@ def test_bad_choices_are_one_line(nav_run, xor_run):
         controller_from_run(xor_run)
 
 
+def test_an_exported_policy_file_drives_the_runs_path(nav_run, xor_run, tmp_path):
+    """The JSON (and NPZ) file exported from the run drives the robot along the run's own
+    compiled path, bit for bit: the controller of senmp drive and senmp ros-bridge given a
+    FILE instead of a RUN."""
+    from senmp.run.export import export
+
+    run_controller = controller_from_run(nav_run)
+    compiled, compiled_onsets = compiled_path(run_controller, "corridor-turns", STEPS)
+    for suffix in (".json", ".npz"):
+        path, doc = export(nav_run, tmp_path / f"nav{suffix}")
+        controller = controller_from_run(path)
+        assert controller.genome is None and controller.robot == run_controller.robot
+        assert controller.provenance["fitness"] == run_controller.provenance["fitness"]
+        assert str(path) in controller.source
+        route, onsets = python_path(controller, "corridor-turns", STEPS)
+        assert np.array_equal(route, compiled), suffix
+        assert onsets == compiled_onsets
+    with pytest.raises(SenmpError, match="a policy file is one network already"):
+        controller_from_run(path, generation=1)
+    xor_path, _ = export(xor_run, tmp_path / "xor.json")
+    with pytest.raises(SenmpError, match=r"a policy of <xorsystem>, not of a navigation run"):
+        controller_from_run(xor_path)
+
+
 def test_twists_and_scans():
     assert twist_of(0.2, 0.4) == pytest.approx((0.3, 0.2 / 0.345))
     assert wheels_of(*twist_of(0.2, 0.4)) == pytest.approx((0.2, 0.4))
@@ -190,6 +214,23 @@ def test_drive_follows_the_simulator_over_tcp(nav_run, robot_server, tmp_path, c
     left, right = controller(sim.distances, sim.bumpers)
     assert (float(rows[0]["left_mps"]), float(rows[0]["right_mps"])) == (left, right)
     assert [float(rows[0][f"sonar{i}_m"]) for i in range(7)] == list(sim.distances)
+    # the run's exported file drives the server's robot the same way
+    from senmp.run.export import export
+
+    policy, _ = export(nav_run, tmp_path / "nav.json")
+    fresh = RobotServer(load_world("corridor-turns"), "127.0.0.1", 0, idle_timeout=10,
+                        read_timeout=5)
+    fresh.start()
+    try:
+        host, port = fresh.address
+        rc = main(["drive", str(policy), "--connect", f"{host}:{port}", "--duration", "10",
+                   "--log", str(tmp_path / "file.csv")])
+    finally:
+        fresh.close()
+    assert rc == 0, capsys.readouterr().err
+    rows = list(csv.DictReader((tmp_path / "file.csv").open()))
+    logged = np.array([[float(r["x_m"]), float(r["y_m"])] for r in rows])
+    assert np.array_equal(logged, path[:100])
 
 
 def _free_port() -> int:
@@ -212,6 +253,8 @@ def test_drive_bad_inputs_are_one_line(nav_run, xor_run, tmp_path, capsys):
         (["drive", str(nav_run), "--connect", f"127.0.0.1:{port}", "--generation", "7"],
          "--generation 7 is outside"),
     ]
+    cases.append((["drive", str(tmp_path / "missing.json"), "--connect", f"127.0.0.1:{port}"],
+                  "missing.json"))
     for argv, text in cases:
         rc = main(argv)
         err = capsys.readouterr().err

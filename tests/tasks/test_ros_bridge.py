@@ -147,8 +147,17 @@ def reference_path(nav_run: Path, steps: int, ros: bool, scan: bool = False) -> 
 
 
 @needs_ros
-def test_bridge_drives_the_simulated_scout_along_the_controllers_path(master, nav_run, tmp_path):
-    scout, bridge, out = _start(tmp_path, master, nav_run, STEPS, 0.0, 30.0)
+@pytest.mark.parametrize("exported", [False, True], ids=["run", "policy-file"])
+def test_bridge_drives_the_simulated_scout_along_the_controllers_path(master, nav_run, tmp_path,
+                                                                     exported):
+    """The bridge given the run, or the policy file exported from it, drives the scout along
+    the path of the run's controller."""
+    source = nav_run
+    if exported:
+        from senmp.run.export import export
+
+        source, _ = export(nav_run, tmp_path / "nav.json")
+    scout, bridge, out = _start(tmp_path, master, source, STEPS, 0.0, 30.0)
     try:
         _, scout_err = scout.communicate(timeout=120)
     finally:

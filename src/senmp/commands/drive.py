@@ -1,5 +1,6 @@
-"""``senmp drive`` and ``senmp ros-bridge``: a navigation run's network drives a robot, without
-evolution — a robot server (docs/robot-protocol.md) or a ROS robot (docs/ros.md)."""
+"""``senmp drive`` and ``senmp ros-bridge``: a navigation run's network (or its exported policy
+file) drives a robot, without evolution — a robot server (docs/robot-protocol.md) or a ROS
+robot (docs/ros.md)."""
 
 from __future__ import annotations
 
@@ -55,7 +56,9 @@ def _topics(text: str) -> list[str]:
 
 
 def _choice_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("run", metavar="RUN", help="a navigation run directory")
+    p.add_argument("run", metavar="RUN|FILE",
+                   help="a navigation run directory, or a policy file exported from one "
+                        "(senmp export)")
     p.add_argument("--generation", type=_generation, default=BEST, metavar="G|best",
                    help="the generation whose network drives (default: best, the generation "
                         "of the run's best fitness)")

@@ -1,8 +1,8 @@
 """A navigation run's network as a controller for a robot (``senmp drive``, ``senmp ros-bridge``).
 
 :func:`controller_from_run` is the one place that builds the controller: from a run directory
-today; from an exported controller file (``senmp.load_policy``) by changing the line that reads
-the genome and robot out of the run.
+(its genome and robot), or from an exported controller file (``senmp.load_policy``: its
+weights, and the robot of the configuration it carries).
 """
 
 from __future__ import annotations
@@ -64,15 +64,17 @@ def controller_from_run(run: str | Path, generation: int | str = BEST,
     """The controller of one network of the navigation run directory ``run`` (see
     :func:`choose_network`), for the robot the run evolved it for.
 
-    This is the single construction of the controller: once exported controller files exist,
-    ``senmp.load_policy(path)`` replaces the two lines that read the genome and the robot out
-    of the run, and everything downstream (``senmp drive``, ``senmp ros-bridge``) follows.
-    A run of another system is one :class:`~senmp.errors.SenmpError` line.
+    ``run`` may also be an exported policy file (``.json``, ``.npz``, ``.onnx``): its weights
+    drive the robot of the configuration in its provenance, exactly as the run's genome
+    does; ``generation`` and ``network`` then stay at their defaults. A run or policy of
+    another system is one :class:`~senmp.errors.SenmpError` line.
     """
     from senmp.tasks.navigation.controller import NavigationController
     from senmp.tasks.navigation.spec import RobotServerConfig
     from senmp.tasks.navigation.task import robot_of
 
+    if is_policy_file(run):
+        return _controller_from_policy(run, generation, network)
     record = load_run(run)
     system = record.config.system
     if not isinstance(system, RobotServerConfig):
@@ -85,4 +87,42 @@ def controller_from_run(run: str | Path, generation: int | str = BEST,
     controller = NavigationController(record.spec, genome, robot, source=source)
     controller.provenance = {"run": str(record.path), "generation": g, "network": i,
                              "fitness": fit, "seed": record.config.senmp.seed}
+    return controller
+
+
+def is_policy_file(path: str | Path) -> bool:
+    """Whether ``path`` names a policy file rather than a run directory (by its suffix, or
+    being a file)."""
+    from senmp.policy import SUFFIXES
+
+    p = Path(path)
+    return not p.is_dir() and (p.is_file() or p.suffix in SUFFIXES)
+
+
+def _controller_from_policy(path: str | Path, generation: int | str,
+                            network: int | str) -> NavigationController:
+    from senmp.model.network import NetworkSpec
+    from senmp.run.export import load_policy, policy_config
+    from senmp.tasks.navigation.controller import NavigationController
+    from senmp.tasks.navigation.spec import RobotServerConfig
+    from senmp.tasks.navigation.task import robot_of
+
+    if generation != BEST or network != CHAMPION:
+        raise SenmpError(f"{path}: a policy file is one network already (--generation and "
+                         "--network choose one of a run directory)")
+    policy = load_policy(path)
+    config = policy_config(policy)
+    if not isinstance(config.system, RobotServerConfig):
+        raise SenmpError(f"{path}: a policy of <{config.system.tag}>, not of a navigation run "
+                         "(<robotserver>): only a navigation network drives a robot")
+    spec = NetworkSpec.from_config(config.network)
+    forward, recurrent = policy.weights
+    prov = policy.provenance
+    source = (f"{path} (generation {prov.get('generation', '?')} network "
+              f"{prov.get('network', '?')}, fitness {prov.get('fitness', float('nan')):.6g})")
+    controller = NavigationController(spec, None, robot_of(config, spec), source=source,
+                                      weights=(forward, recurrent, policy.tau))
+    controller.provenance = {key: prov[key] for key in ("run", "generation", "network",
+                                                        "fitness", "seed") if key in prov}
+    controller.provenance["policy"] = str(path)
     return controller

@@ -195,6 +195,18 @@ def export(run: str | Path, out: str | Path | None = None, generation: int | str
     return write_policy(document, target), document
 
 
+def policy_config(policy: Policy) -> Config:
+    """The configuration of the run a policy came from (its provenance's ``config.xml``), for
+    what needs the run's task (``senmp play``, ``senmp drive``); one line when it has none."""
+    from senmp.config.loader import loads_config
+
+    text = policy.provenance.get("config_xml")
+    if not isinstance(text, str) or not text.strip():
+        raise SenmpError(f"{policy.source}: the policy has no provenance.config_xml, the run's "
+                         "configuration this needs (export it from its run directory)")
+    return loads_config(text, f"{policy.source} (provenance.config_xml)")
+
+
 def load_policy(path_or_run: str | Path, generation: int | str = BEST,
                 network: int | str = CHAMPION) -> Policy:
     """The :class:`~senmp.policy.Policy` of a policy file (``.json``, ``.npz``, ``.onnx``), or

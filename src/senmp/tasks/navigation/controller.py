@@ -42,18 +42,28 @@ class NavigationController:
     """One network of a navigation run driving a robot, step by step (see the module).
 
     ``genome`` ``(n, 6)`` is the network's genes, ``robot`` the robot it was evolved for (its
-    sonars, bumpers, infrared sensors, sonar range and top speed). The neurons start at rest;
-    :meth:`reset` puts them back there (the run's ``resetactionpotential`` reset them at each
-    network's turn, so a controller driving one long turn resets only when asked).
+    sonars, bumpers, infrared sensors, sonar range and top speed); an exported controller
+    gives ``weights`` instead, ``(forward, recurrent, tau)`` of eq. 6.1 already computed. The
+    neurons start at rest; :meth:`reset` puts them back there (the run's
+    ``resetactionpotential`` reset them at each network's turn, so a controller driving one
+    long turn resets only when asked).
     ``source`` says where the network came from, for messages and logs.
     """
 
-    def __init__(self, spec: NetworkSpec, genome: np.ndarray, robot: RobotSpec,
-                 source: str = "") -> None:
-        genome = np.ascontiguousarray(genome, dtype=np.float64)
-        if genome.shape != (spec.n, 6):
-            raise RobotError(f"a genome of this network has shape ({spec.n}, 6), not "
-                             f"{genome.shape}")
+    def __init__(self, spec: NetworkSpec, genome: np.ndarray | None, robot: RobotSpec,
+                 source: str = "",
+                 weights: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None:
+        if weights is None:
+            genome = np.ascontiguousarray(genome, dtype=np.float64)
+            if genome.shape != (spec.n, 6):
+                raise RobotError(f"a genome of this network has shape ({spec.n}, 6), not "
+                                 f"{genome.shape}")
+            wf, wr = lateral_weights(spec, genome[None])
+            weights = (wf[0], wr[0], genome[:, TAU])
+        arrays = [np.ascontiguousarray(a, dtype=np.float64) for a in weights]
+        if [a.shape for a in arrays] != [(spec.n, spec.n), (spec.n, spec.n), (spec.n,)]:
+            raise RobotError(f"the weights of this network are ({spec.n}, {spec.n}) twice and "
+                             f"tau ({spec.n},), got {', '.join(str(a.shape) for a in arrays)}")
         if spec.n_sensory != robot.n_inputs:
             raise RobotError(f"the network has {spec.n_sensory} sensory inputs, the robot "
                              f"{robot.n_inputs} (sonars, infrared sensors, bumpers)")
@@ -61,10 +71,7 @@ class NavigationController:
             raise RobotError(f"the network has {spec.n_outputs} outputs, the robot's wheels "
                              f"take {robot.outputs}")
         self.spec, self.genome, self.robot, self.source = spec, genome, robot, source
-        wf, wr = lateral_weights(spec, genome[None])
-        self.wf = np.ascontiguousarray(wf[0])
-        self.wr = np.ascontiguousarray(wr[0])
-        self.tau = np.ascontiguousarray(genome[:, TAU])
+        self.wf, self.wr, self.tau = arrays
         self.step_kernel: Callable[..., None] = spec.step
         self.v = np.zeros(spec.n)
         self.y = np.zeros(spec.n)
