@@ -346,17 +346,41 @@ class DoublePoleTask(Task):
             if theta1 is None:
                 theta1 = s.start_theta1 if s.protocol != "thesis" else 0.0
             start = physics.initial_state(theta1)
-        state = np.array(start, dtype=np.float64)
         wf, wr = self.weights(genome[None])
-        tau = np.ascontiguousarray(genome[:, TAU])
+        return self.trajectory_of(wf[0], wr[0], np.ascontiguousarray(genome[:, TAU]), steps,
+                                  start)
+
+    def trajectory_of(self, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray, steps: int,
+                      start: np.ndarray) -> np.ndarray:
+        """:meth:`trajectory` of a network given by its weights ``(n, n)`` and τ (an exported
+        controller's), from rest and the cart state ``start``."""
+        s = self.setup
+        state = np.array(start, dtype=np.float64)
         record = np.full((steps + 1, 7), np.nan)
         v, y = np.zeros(self.spec.n), np.zeros(self.spec.n)
         done = self.kernels.episode(
-            wf[0], wr[0], tau, v, y, state, s.markov, steps, s.track_limit,
-            s.half_length_1, s.out0, s.n_out, s.midpoint, np.empty(0), record, s.continuous,
-            s.min_force, s.force_gain,
+            np.ascontiguousarray(wf), np.ascontiguousarray(wr), np.ascontiguousarray(tau), v,
+            y, state, s.markov, steps, s.track_limit, s.half_length_1, s.out0, s.n_out,
+            s.midpoint, np.empty(0), record, s.continuous, s.min_force, s.force_gain,
         )
         return record[: done + 1]
+
+    def solution_tests(self, wf: np.ndarray, wr: np.ndarray, tau: np.ndarray,
+                       theta1: float) -> tuple[int, int]:
+        """The two tests of a finished controller, each from rest: the steps it balances of the
+        100,000-step long test (0.02 s each: 33 minutes, the thesis's test of a solution) from
+        θ1 = ``theta1``, and how many of the 625 generalisation starts it balances for 1,000
+        steps (Gruau et al. 1996), whatever the long test gave."""
+        s = self.setup
+        args = (s.markov, s.track_limit, s.half_length_1, s.out0, s.n_out, s.midpoint,
+                s.continuous, s.min_force, s.force_gain)
+        wf, wr = np.ascontiguousarray(wf), np.ascontiguousarray(wr)
+        tau = np.ascontiguousarray(tau)
+        lasted, _ = self.kernels.gruau_solution_test(wf, wr, tau, float(theta1),
+                                                     gruau.LONG_TEST_STEPS, NO_STARTS, *args)
+        _, score = self.kernels.gruau_solution_test(wf, wr, tau, float(theta1), 0,
+                                                    gruau.GENERALISATION_STARTS, *args)
+        return int(lasted), int(score)
 
 
 def controller_io(config: Config, spec: NetworkSpec, history: Any = None) -> ControllerIO:

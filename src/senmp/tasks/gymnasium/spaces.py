@@ -116,8 +116,10 @@ def registry_id(system: GymnasiumSystemConfig) -> str:
     return env_id
 
 
-def make_env(system: GymnasiumSystemConfig, max_steps: int | None = None) -> Any:
-    """``gymnasium.make(env, max_episode_steps=…, **envargs)``, or :class:`EnvError`.
+def make_env(system: GymnasiumSystemConfig, max_steps: int | None = None,
+             render_mode: str | None = None) -> Any:
+    """``gymnasium.make(env, max_episode_steps=…, **envargs)`` (and ``render_mode`` when
+    given: ``'rgb_array'`` for a video), or :class:`EnvError`.
 
     Gymnasium's passive env checker is left out (``disable_env_checker``): it warns once, in
     colour, and lets the run go on, where senmp checks every reset and step itself
@@ -131,6 +133,8 @@ def make_env(system: GymnasiumSystemConfig, max_steps: int | None = None) -> Any
     if steps is not None:
         kwargs["max_episode_steps"] = steps
     kwargs["disable_env_checker"] = True
+    if render_mode is not None:
+        kwargs["render_mode"] = render_mode
     try:
         return gymnasium.make(env_id, **kwargs)
     except gymnasium.error.DependencyNotInstalled as exc:
