@@ -39,6 +39,7 @@ EXTENSIONS = (
     "senmp.viz.cli",
     "senmp.commands.analysis",
     "senmp.commands.drive",
+    "senmp.commands.play",
 )
 DEBUG_ENV = "SENMP_DEBUG"
 EXIT_CODES = f"""\
