@@ -225,3 +225,26 @@ def test_bad_play_inputs_are_one_line_exit_2(dpv_run, nav_run, tmp_path, capsys,
             main(["play", str(path), *argv])
         assert exit_.value.code == 2
         capsys.readouterr()
+
+
+def test_play_an_xor_run_prints_the_tasks_responses(tmp_path, capsys):
+    """The four patterns' outputs are the XOR task's own responses of the champion's genome;
+    an XOR controller has no video (one line)."""
+    from senmp.tasks.xor import PATTERNS, responses
+
+    out_dir = tmp_path / "xor"
+    Run(load_config(EXAMPLES / "thesis" / "xor.xml"), seed=1, out=out_dir).run(2)
+    record = load_run(out_dir)
+    fitness = np.asarray(record.fitness)
+    g, i = np.unravel_index(int(np.argmax(fitness)), fitness.shape)
+    expected = responses(record.spec, np.array(record.ensembles[g, i])[None])[0]
+    out = _play(capsys, out_dir)
+    rows = re.findall(r"^\d  (\S+)  (\S+)  (\S+)  (\S+)  (\S+)$", out, re.M)
+    assert [(float(a), float(b)) for a, b, *_ in rows] == [tuple(p) for p in PATTERNS]
+    outputs = np.array([float(r[3]) for r in rows])
+    assert outputs == pytest.approx(expected[:, 0], rel=1e-5, abs=1e-12)
+    mse = float(np.mean((expected[:, 0] - np.array([0.0, 1.0, 1.0, 0.0])) ** 2))
+    assert f"mean squared_error: {mse:.6g}" in out
+    rc = main(["play", str(out_dir), "--video", str(tmp_path / "x.gif")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "an XOR controller has nothing to draw" in err

@@ -10,6 +10,9 @@ from senmp.arguments import positive, positive_float
 from senmp.commands.drive import _generation, _network
 from senmp.run.controller import BEST, CHAMPION
 
+NO_MEAN = ("seed", "a", "b", "target", "output", "theta1_rad")
+"""Columns whose mean over the episodes says nothing."""
+
 
 def _seed(text: str) -> int:
     if text.isascii() and text.isdigit() and len(text) <= 18:
@@ -72,7 +75,7 @@ def cmd_play(args: argparse.Namespace) -> int:
         print("  ".join([str(k), *(_number(row[c]) for c in played.columns)]))
     print(f"mean {played.headline}: {played.mean(played.headline):.6g}"
           + "".join(f", mean {c}: {played.mean(c):.6g}" for c in played.columns
-                    if c not in (played.headline, "seed", "a", "b", "target")))
+                    if c not in (played.headline, *NO_MEAN)))
     if played.recorded is not None and math.isfinite(played.recorded):
         what = "mean return" if played.system == "gymnasiumsystem" else "fitness"
         print(f"recorded by the run: {what} {played.recorded:.6g}")
@@ -88,9 +91,7 @@ def cmd_play(args: argparse.Namespace) -> int:
     if args.video is not None:
         from senmp.viz.play import write_video
 
-        if played.video is None:
-            print(f"no video: a <{played.system}> controller does not render")
-        else:
-            frames = write_video(played.video, args.video)
-            print(f"video: {args.video} ({frames} frames)")
+        assert played.video is not None  # every system that play() plays with a video draws
+        frames = write_video(played.video, args.video)
+        print(f"video: {args.video} ({frames} frames)")
     return 0

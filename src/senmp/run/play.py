@@ -120,6 +120,9 @@ def play(path: str | Path, episodes: int | None = None, seed: int | None = None,
     if duration is not None and source.tag != "robotserver":
         raise SenmpError(f"{path}: --duration is for navigation controllers, this one is "
                          f"<{source.tag}>")
+    if video and source.tag == "xorsystem":
+        raise SenmpError(f"{path}: an XOR controller has nothing to draw (--video is for the "
+                         "double pole, navigation and Gymnasium)")
     if source.tag == "doublepolesystem":
         return _double_pole(source, episodes, seed, video)
     if source.tag == "robotserver":
@@ -204,7 +207,7 @@ def _navigation(source: Source, episodes: int | None, world: str | None,
     from senmp.tasks.navigation.world import load_world
 
     system: Any = source.config.system
-    if system.connect:
+    if system.connect and world is None:
         raise SenmpError(f"{source.policy.source}: the run drove a robot server; senmp play "
                          "drives the simulator: give --world")
     the_world = load_world(world if world is not None else system.world)
@@ -342,11 +345,13 @@ def _xor(source: Source) -> Played:
 
     policy = source.policy
     played = Played("xorsystem", _label(source), "the four patterns, each from rest",
-                    ("a", "b", "target", "output"), "output")
+                    ("a", "b", "target", "output", "squared_error"), "squared_error")
     for a, b in PATTERNS:
         policy.reset(force=True)
         out = np.asarray(policy(np.array([a, b])), dtype=np.float64).reshape(-1)
-        played.rows.append({"a": float(a), "b": float(b), "target": float(a != b),
-                            "output": float(out[0])})
+        target = float(a != b)
+        played.rows.append({"a": float(a), "b": float(b), "target": target,
+                            "output": float(out[0]),
+                            "squared_error": (float(out[0]) - target) ** 2})
     return played
 
