@@ -248,3 +248,34 @@ def test_play_an_xor_run_prints_the_tasks_responses(tmp_path, capsys):
     rc = main(["play", str(out_dir), "--video", str(tmp_path / "x.gif")])
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "an XOR controller has nothing to draw" in err
+
+
+def test_a_users_own_double_pole_loop_is_plays_episode(dpv_run, tmp_path, capsys):
+    """The exported DPV controller in a user's own ``gymnasium.make('senmp/DoublePole-v0')``
+    loop (docs/policy.md) goes through the very states of the episode ``senmp play --seed 0``
+    plays: the same start angle from the same seed, the same cart, bit for bit."""
+    import gymnasium as gym
+
+    import senmp
+    from senmp.run.play import open_source
+    from senmp.tasks.double_pole import physics
+
+    path, _ = export(dpv_run, tmp_path / "dpv.json")
+    out = _play(capsys, path, "--seed", 0, "--episodes", 1)
+    theta1 = float(re.search(r"^1  (\S+)  100000  ", out, re.M).group(1))
+    controller = senmp.load_policy(path)
+    cart = gym.make("senmp/DoublePole-v0", markov=True, protocol="thesis")
+    _, info = cart.reset(seed=0)
+    assert info["state"][2] == pytest.approx(theta1, rel=1e-5)  # printed to 6 digits
+    source = open_source(path)
+    task = make_task(source.config, source.spec)
+    played = task.trajectory_of(*controller.weights, controller.tau, 2000,
+                                physics.initial_state(float(info["state"][2])))
+    controller.reset()
+    for t in range(2000):
+        assert np.array_equal(info["state"], played[t, :6]), t
+        force = controller(info["state"])
+        assert force == played[t, 6]
+        _, _, terminated, _, info = cart.step(0 if force > 0 else 1)
+        assert not terminated
+    cart.close()
