@@ -120,6 +120,10 @@ def play(path: str | Path, episodes: int | None = None, seed: int | None = None,
     if duration is not None and source.tag != "robotserver":
         raise SenmpError(f"{path}: --duration is for navigation controllers, this one is "
                          f"<{source.tag}>")
+    if seed is not None and source.tag in ("robotserver", "xorsystem"):
+        raise SenmpError(f"{path}: --seed is for the double pole's and Gymnasium's episodes; "
+                         f"a <{source.tag}> controller's are drawn from nothing (each one is "
+                         "the same)")
     if video and source.tag == "xorsystem":
         raise SenmpError(f"{path}: an XOR controller has nothing to draw (--video is for the "
                          "double pole, navigation and Gymnasium)")
