@@ -40,6 +40,7 @@ EXTENSIONS = (
     "senmp.commands.analysis",
     "senmp.commands.drive",
     "senmp.commands.replicate",
+    "senmp.commands.play",
 )
 DEBUG_ENV = "SENMP_DEBUG"
 EXIT_CODES = f"""\
