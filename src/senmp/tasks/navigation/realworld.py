@@ -90,6 +90,9 @@ def drive_world(config: Config, genome: np.ndarray | NavigationController,
     assert isinstance(system, RobotServerConfig)
     spec = NetworkSpec.from_config(config.network)
     if isinstance(genome, NavigationController):
+        if genome.genome is None:
+            raise SenmpError("drive_world drives a network's genome; this controller was built "
+                             "from a policy file's weights (give the run's genome)")
         genome = genome.genome
     population = np.asarray(genome, dtype=np.float64)
     if population.ndim == 2:
