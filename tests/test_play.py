@@ -280,3 +280,39 @@ def test_a_users_own_double_pole_loop_is_plays_episode(dpv_run, tmp_path, capsys
         _, _, terminated, _, info = cart.step(0 if force > 0 else 1)
         assert not terminated
     cart.close()
+
+
+def test_play_under_the_real_robots_conditions_drives_with_the_sim_to_real_model(
+        nav_run, tmp_path, capsys):
+    """``--sim-to-real FILE``: the champion drives FILE's world with its sim-to-real model
+    (thesis §7.3.3), the drive of ``drive_world`` with the model on, episode k's noise seeded
+    by k; the exported file's weights drive the same; a video is refused in one line."""
+    from senmp.run.controller import controller_from_run
+    from senmp.tasks.navigation.realworld import drive_world
+
+    conditions = EXAMPLES / "navigation" / "real-world.xml"
+    out = _play(capsys, nav_run, "--sim-to-real", conditions, "--duration", 20,
+                "--episodes", 2)
+    assert "with the sim-to-real model (sonarnoise" in out and "corridor-80m" in out
+    drive = loads_config(load_config(nav_run / "config.xml").to_xml(), "x")
+    real = load_config(conditions).system
+    from senmp.tasks.navigation.spec import SIM_TO_REAL
+
+    drive = drive.with_system(world=real.world, **{a: getattr(real, a) for a in SIM_TO_REAL})
+    rows = re.findall(r"^(\d)  (\S+)  (\S+)  (\d+)  ", out, re.M)
+    assert [r[0] for r in rows] == ["1", "2"]
+    for k, (_, along, _, collisions) in enumerate(rows):
+        want = drive_world(drive, controller_from_run(nav_run), None, 20.0,
+                           np.random.default_rng(k + 1), sim_to_real=True)
+        assert float(along) == pytest.approx(want.distance, rel=1e-5)
+        assert int(collisions) == want.collisions
+    policy = tmp_path / "nav.json"
+    assert main(["export", str(nav_run), "--out", str(policy)]) == 0
+    capsys.readouterr()
+    again = _play(capsys, policy, "--sim-to-real", conditions, "--duration", 20,
+                  "--episodes", 2)
+    assert again.splitlines()[1:] == out.splitlines()[1:]  # the weights drive the same
+    assert main(["play", str(nav_run), "--sim-to-real", str(conditions), "--video",
+                 str(tmp_path / "v.gif")]) == 2
+    err = capsys.readouterr().err
+    assert "--video draws the ideal simulator" in err and len(err.strip().splitlines()) == 1

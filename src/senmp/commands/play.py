@@ -45,6 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=positive_float, metavar="S",
                    help="navigation: seconds of simulated time per drive (default: the run's "
                         "turn)")
+    p.add_argument("--sim-to-real", dest="sim_to_real", metavar="FILE",
+                   help="navigation: drive in the world and with the sim-to-real model of this "
+                        "file's <robotserver> (e.g. examples/navigation/real-world.xml)")
     p.add_argument("--generation", type=_generation, default=BEST, metavar="G|best",
                    help="of a run directory: the generation (default: best)")
     p.add_argument("--network", type=_network, default=CHAMPION, metavar="I|champion",
@@ -67,7 +70,7 @@ def cmd_play(args: argparse.Namespace) -> int:
         check_video_path(args.video)  # before playing: a bad suffix or missing extra is quick
     played = play(args.source, episodes=args.episodes, seed=args.seed, world=args.world,
                   generation=args.generation, network=args.network, duration=args.duration,
-                  video=args.video is not None)
+                  video=args.video is not None, sim_to_real=args.sim_to_real)
     print(played.source)
     print(f"episodes: {played.episodes_from}")
     print("  ".join(["episode", *played.columns]))

@@ -109,11 +109,16 @@ def _has_run_draws(source: Source) -> bool:
 def play(path: str | Path, episodes: int | None = None, seed: int | None = None,
          world: str | None = None, generation: int | str = BEST,
          network: int | str = CHAMPION, duration: float | None = None,
-         video: bool = False) -> Played:
+         video: bool = False, sim_to_real: str | Path | None = None) -> Played:
     """Play one controller (see the module); ``video`` collects the first episode's frames.
     ``world`` (navigation only) and ``duration`` (simulated seconds per episode, navigation
-    only) replace the run's own."""
+    only) replace the run's own. ``sim_to_real`` (navigation only) is an experiment file whose
+    ``<robotserver>`` gives the drive its world and sim-to-real model (e.g.
+    ``examples/navigation/real-world.xml``): a champion evolved in the ideal simulator then
+    drives under the real robot's conditions (thesis §7.3.3)."""
     source = open_source(path, generation, network)
+    if sim_to_real is not None:
+        source = _with_conditions(source, path, sim_to_real)
     if world is not None and source.tag != "robotserver":
         raise SenmpError(f"{path}: --world is for navigation controllers, this one is "
                          f"<{source.tag}>")
@@ -134,6 +139,24 @@ def play(path: str | Path, episodes: int | None = None, seed: int | None = None,
     if source.tag == "gymnasiumsystem":
         return _gymnasium(source, episodes, seed, video)
     return _xor(source)
+
+
+def _with_conditions(source: Source, path: str | Path, conditions: str | Path) -> Source:
+    """``source`` with the world and the sim-to-real attributes of ``conditions``."""
+    from dataclasses import replace
+
+    from senmp.config import load_config
+    from senmp.tasks.navigation.spec import SIM_TO_REAL
+
+    if source.tag != "robotserver":
+        raise SenmpError(f"{path}: --sim-to-real is for navigation controllers, this one is "
+                         f"<{source.tag}>")
+    given = load_config(conditions)
+    if given.system.tag != "robotserver":
+        raise SenmpError(f"{conditions}: --sim-to-real takes a file with a <robotserver>, this "
+                         f"one has <{given.system.tag}>")
+    changes = {a: getattr(given.system, a) for a in (*SIM_TO_REAL, "world")}
+    return replace(source, config=source.config.with_system(**changes))
 
 
 def _label(source: Source) -> str:
@@ -206,6 +229,7 @@ def _navigation(source: Source, episodes: int | None, world: str | None,
     from senmp.tasks.navigation.controller import NavigationController
     from senmp.tasks.navigation.robot import CONTROL_PERIOD
     from senmp.tasks.navigation.simulator import Simulator
+    from senmp.tasks.navigation.spec import sim_to_real
     from senmp.tasks.navigation.task import robot_of
     from senmp.tasks.navigation.turns import turn_fitness
     from senmp.tasks.navigation.world import load_world
@@ -219,9 +243,16 @@ def _navigation(source: Source, episodes: int | None, world: str | None,
     forward, recurrent = source.policy.weights
     controller = NavigationController(source.spec, None, robot, source=source.policy.source,
                                       weights=(forward, recurrent, source.policy.tau))
+    count = 1 if episodes is None else episodes
+    model = sim_to_real(system)
+    if model:
+        if video:
+            raise SenmpError(f"{source.policy.source}: --video draws the ideal simulator; this "
+                             f"controller's run has the sim-to-real model ({', '.join(model)}), "
+                             "which a video does not show yet")
+        return _navigation_modelled(source, controller, the_world, count, duration, model)
     steps = (int(system.time) if duration is None
              else max(1, int(round(duration / CONTROL_PERIOD))))
-    count = 1 if episodes is None else episodes
     played = Played("robotserver", _label(source),
                     f"{count} drive{'s' * (count > 1)} of {steps} steps ({steps * CONTROL_PERIOD:g}"
                     f" s) from the start of {the_world.name}, the neurons at rest",
@@ -254,6 +285,36 @@ def _navigation(source: Source, episodes: int | None, world: str | None,
             played.video = {"kind": "navigation", "world": the_world, "robot": robot,
                             "poses": np.array(poses), "ranges": np.array(ranges_seen),
                             "angles": controller.sonar_angles, "dt": CONTROL_PERIOD}
+    return played
+
+
+def _navigation_modelled(source: Source, controller: Any, world: Any, count: int,
+                         duration: float | None, model: list[str]) -> Played:
+    """The drives of a controller whose run had the sim-to-real model (docs/navigation.md):
+    through :func:`~senmp.tasks.navigation.realworld.drive_world` with the model on — sonar
+    noise and dropouts drawn from a generator seeded by the episode's number, the sensor
+    period, the command latency and the speed limit of the run's configuration."""
+    from senmp.tasks.navigation.realworld import drive_world
+
+    system: Any = source.config.system
+    seconds = (float(system.time) * float(system.sensorperiod) if duration is None
+               else float(duration))
+    played = Played("robotserver", _label(source),
+                    f"{count} drive{'s' * (count > 1)} of {seconds:g} s from the start of "
+                    f"{world.name}, the neurons at rest, with the sim-to-real model "
+                    f"({', '.join(model)}; noise seeded by the episode's number)",
+                    ("distance_m", "path_m", "collisions", "collisions_before_goal",
+                     "reached_goal", "goal_s"), "distance_m")
+    for k in range(count):
+        result = drive_world(source.config, controller, world, seconds,
+                             np.random.default_rng(k + 1), sim_to_real=True)
+        played.rows.append({
+            "distance_m": result.distance, "path_m": result.path_length,
+            "collisions": float(result.collisions),
+            "collisions_before_goal": (math.nan if result.collisions_before_goal is None
+                                       else float(result.collisions_before_goal)),
+            "reached_goal": float(result.reached_goal),
+            "goal_s": math.nan if result.goal_time is None else float(result.goal_time)})
     return played
 
 

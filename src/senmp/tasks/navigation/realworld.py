@@ -89,11 +89,13 @@ def drive_world(config: Config, genome: np.ndarray | NavigationController,
     system = config.system
     assert isinstance(system, RobotServerConfig)
     spec = NetworkSpec.from_config(config.network)
+    weights = None
     if isinstance(genome, NavigationController):
-        if genome.genome is None:
-            raise SenmpError("drive_world drives a network's genome; this controller was built "
-                             "from a policy file's weights (give the run's genome)")
-        genome = genome.genome
+        if genome.genome is None:  # an exported controller: its weights drive
+            weights = (genome.wf[None], genome.wr[None], genome.tau[None])
+            genome = np.zeros((1, spec.n, 6))
+        else:
+            genome = genome.genome
     population = np.asarray(genome, dtype=np.float64)
     if population.ndim == 2:
         population = population[None]
@@ -119,7 +121,7 @@ def drive_world(config: Config, genome: np.ndarray | NavigationController,
         net = population[(done // turn) % size][None]
         task.reset_potentials = reset and done % turn == 0
         draws = task.random_numbers(1, 1, rng) if task.noisy else None
-        turns = task.drive(net, trace=True, draws=draws, steps=1, home=False)
+        turns = task.drive(net, trace=True, draws=draws, steps=1, home=False, weights=weights)
         assert turns.trace is not None
         nonfinite = bool(turns.nonfinite[0])
         if int(turns.steps[0]):

@@ -222,17 +222,25 @@ class NavigationTask(Task):
         return np.ascontiguousarray(np.stack([rng.standard_normal(shape), rng.random(shape)],
                                              axis=-1))
 
-    def drive(self, population: np.ndarray, trace: bool = False,
+    def drive(self, population: np.ndarray | None, trace: bool = False,
               draws: np.ndarray | None = None, steps: int | None = None,
-              home: bool = True) -> Turns:
+              home: bool = True,
+              weights: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> Turns:
         """Let every network of ``population`` drive its turn (``steps`` control steps, by
         default ``time``), in order; ``draws`` are the random numbers of :meth:`draw`, needed
         with sonar noise or dropouts. ``home=False`` ignores the goal region (no return to
-        the start pose)."""
-        population = np.ascontiguousarray(population, dtype=np.float64)
-        wf, wr = lateral_weights(self.spec, population)
-        tau = np.ascontiguousarray(population[..., TAU])
-        size, n = population.shape[0], self.spec.n
+        the start pose). ``weights`` ``(forward, recurrent, tau)``, each with networks on axis
+        0, drive instead of a population's genes (an exported controller's, eq. 6.1 already
+        computed)."""
+        if weights is None:
+            population = np.ascontiguousarray(population, dtype=np.float64)
+            wf, wr = lateral_weights(self.spec, population)
+            tau = np.ascontiguousarray(population[..., TAU])
+            finite = finite_networks(population, wf, wr)
+        else:
+            wf, wr, tau = (np.ascontiguousarray(a, dtype=np.float64) for a in weights)
+            finite = finite_networks(wf, wr, tau)
+        size, n = wf.shape[0], self.spec.n
         steps = self.system.time if steps is None else int(steps)
         if self.noisy:
             if draws is None or draws.shape != (size, steps, self.system.sonarcount, 2):
@@ -248,7 +256,7 @@ class NavigationTask(Task):
         out = Turns(fitness=np.zeros(size), distance=np.zeros(size),
                     onsets=np.zeros(size, dtype=np.int64), steps=np.zeros(size, dtype=np.int64),
                     homed=np.zeros(size, dtype=np.int64), start_pose=np.zeros((size, 3)),
-                    nonfinite=~finite_networks(population, wf, wr))
+                    nonfinite=~finite)
         if isinstance(self.robot, Simulator):
             self._drive_compiled(wf, wr, tau, node_y, node_v, path, out, rand, steps, home)
         else:
