@@ -725,10 +725,12 @@ class TestHandshake:
 
     def test_the_remote_robot_proves_the_token(self, guarded, monkeypatch):
         monkeypatch.delenv(TOKEN_ENV, raising=False)
+        # wait: the server may still be ending the previous test's session (busy) on a
+        # loaded machine; a wrong or missing token is refused as soon as it is heard
         with pytest.raises(RobotServerError, match="requires a token.*--token-file"):
-            RemoteRobot(*guarded.address, wait=0.0)
+            RemoteRobot(*guarded.address, wait=5.0)
         with pytest.raises(RobotServerError, match="unauthorized: wrong token"):
-            RemoteRobot(*guarded.address, wait=0.0, token="not-the-token-but-long-enough")
+            RemoteRobot(*guarded.address, wait=5.0, token="not-the-token-but-long-enough")
         time.sleep(0.2)
         monkeypatch.setenv(TOKEN_ENV, TOKEN)
         robot = RemoteRobot(*guarded.address, wait=2.0)
