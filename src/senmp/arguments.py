@@ -42,3 +42,20 @@ def float_between(low: float, high: float) -> Callable[[str], float]:
     beyond that)."""
     parse = _typed(Attr("value", "float", low=low, high=high))
     return lambda text: float(parse(text))
+
+
+def generation_choice(text: str) -> int | str:
+    """``best`` or a generation number >= 1: the ``--generation`` of the commands that take one
+    network of a run (export, play, drive, ros-bridge)."""
+    if text == "best":
+        return text
+    value: int | str = at_least(1)(text)
+    return value
+
+
+def network_choice(text: str) -> int | str:
+    """``champion`` or a network index >= 0 (``--network``, as :func:`generation_choice`)."""
+    if text == "champion":
+        return text
+    value: int | str = at_least(0)(text)
+    return value

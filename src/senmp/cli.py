@@ -29,7 +29,7 @@ from types import ModuleType  # noqa: E402
 from typing import Any  # noqa: E402
 
 from senmp._optional import missing_extra_of  # noqa: E402
-from senmp.arguments import at_least, positive  # noqa: E402
+from senmp.arguments import at_least, generation_choice, network_choice, positive  # noqa: E402
 from senmp.config.schema import listing, quoted  # noqa: E402
 from senmp.errors import ConfigError, SenmpError, command_line  # noqa: E402
 
@@ -317,20 +317,6 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _generation(text: str) -> int | str:
-    if text == "best":
-        return text
-    value: int | str = at_least(1)(text)
-    return value
-
-
-def _network(text: str) -> int | str:
-    if text == "champion":
-        return text
-    value: int | str = at_least(0)(text)
-    return value
-
-
 _positive = positive
 _workers = positive
 _seed = at_least(0)
@@ -398,9 +384,9 @@ def build_parser() -> argparse.ArgumentParser:
                                       "(.json, .npz, .onnx; docs/policy.md)")
     p.add_argument("run", metavar="RUN", help="run directory (or a policy file, written "
                                               "again as --out: .json to .onnx, say)")
-    p.add_argument("--generation", type=_generation, default="best", metavar="G|best",
+    p.add_argument("--generation", type=generation_choice, default="best", metavar="G|best",
                    help="generation, from 1 (default best: the best champion's)")
-    p.add_argument("--network", type=_network, default="champion", metavar="I|champion",
+    p.add_argument("--network", type=network_choice, default="champion", metavar="I|champion",
                    help="network of the ensemble, from 0 (default: the generation's champion)")
     p.add_argument("--out", help="the file, by suffix .json, .npz or .onnx (.onnx needs the "
                                  "onnx extra); default RUN-policy.json here")

@@ -10,31 +10,13 @@ import math
 import sys
 
 from senmp import interrupts
-from senmp.arguments import positive_float
+from senmp.arguments import generation_choice, network_choice, positive_float
 from senmp.config.schema import comma_items
 from senmp.errors import SenmpError
 from senmp.run.controller import BEST, CHAMPION, controller_from_run
 
 DEFAULT_DURATION = 60.0
 DEFAULT_TIMEOUT = 1.0
-
-
-def _generation(text: str) -> int | str:
-    """``best`` or a generation number >= 1 (argparse type)."""
-    if text == BEST:
-        return text
-    if text.isascii() and text.isdigit() and len(text) <= 9 and int(text) >= 1:
-        return int(text)
-    raise argparse.ArgumentTypeError(f"{text[:40]!r} is not 'best' or a generation number >= 1")
-
-
-def _network(text: str) -> int | str:
-    """``champion`` or a network index >= 0 (argparse type)."""
-    if text == CHAMPION:
-        return text
-    if text.isascii() and text.isdigit() and len(text) <= 9:
-        return int(text)
-    raise argparse.ArgumentTypeError(f"{text[:40]!r} is not 'champion' or a network index >= 0")
 
 
 def _address(text: str) -> tuple[str, int]:
@@ -59,10 +41,10 @@ def _choice_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run", metavar="RUN|FILE",
                    help="a navigation run directory, or a policy file exported from one "
                         "(senmp export)")
-    p.add_argument("--generation", type=_generation, default=BEST, metavar="G|best",
+    p.add_argument("--generation", type=generation_choice, default=BEST, metavar="G|best",
                    help="the generation whose network drives (default: best, the generation "
                         "of the run's best fitness)")
-    p.add_argument("--network", type=_network, default=CHAMPION, metavar="I|champion",
+    p.add_argument("--network", type=network_choice, default=CHAMPION, metavar="I|champion",
                    help="the network of that generation, 0-based (default: champion, its "
                         "fittest)")
 

@@ -6,8 +6,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from senmp.arguments import positive, positive_float
-from senmp.commands.drive import _generation, _network
+from senmp.arguments import generation_choice, network_choice, positive, positive_float
 from senmp.run.controller import BEST, CHAMPION
 
 NO_MEAN = ("seed", "a", "b", "target", "output", "theta1_rad")
@@ -48,9 +47,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sim-to-real", dest="sim_to_real", metavar="FILE",
                    help="navigation: drive in the world and with the sim-to-real model of this "
                         "file's <robotserver> (e.g. examples/navigation/real-world.xml)")
-    p.add_argument("--generation", type=_generation, default=BEST, metavar="G|best",
+    p.add_argument("--generation", type=generation_choice, default=BEST, metavar="G|best",
                    help="of a run directory: the generation (default: best)")
-    p.add_argument("--network", type=_network, default=CHAMPION, metavar="I|champion",
+    p.add_argument("--network", type=network_choice, default=CHAMPION, metavar="I|champion",
                    help="of a run directory: the network, 0-based (default: champion)")
     p.set_defaults(func=cmd_play)
 
