@@ -79,16 +79,13 @@ def _finite(a):
     return True
 
 
-@njit(cache=True)
-def sense(pose, segs, local, nloc, angles, offsets, max_range, close_high, ir_angles, ir_ray,
-          ir_range, bumpers, dist, ir_dist, inputs):
-    """The network's inputs at ``pose`` into ``inputs``: the sonars (``dist`` their ranges),
-    the infrared sensors (``ir_dist``) and the bumpers' last reading (thesis §7.3.2), the
-    segments near the robot (``local``, :func:`~.geometry.ensure_local`) being current."""
-    n_s = angles.shape[0]
+@njit(cache=True, inline="always")
+def _inputs(pose, segs, local, nloc, dist, max_range, close_high, ir_angles, ir_ray, ir_range,
+            bumpers, ir_dist, inputs):
+    """The network's inputs from the sonar ranges ``dist`` (read already), then the infrared
+    sensors and the bumpers' last reading: what :func:`sense` and :func:`sense_real` share."""
+    n_s = dist.shape[0]
     n_ir = ir_angles.shape[0]
-    sonar_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], angles, offsets, RADIUS,
-               max_range, dist)
     normalise(dist, max_range, close_high, inputs, 0)
     if n_ir > 0:
         sonar_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], ir_angles, ir_ray,
@@ -96,6 +93,18 @@ def sense(pose, segs, local, nloc, angles, offsets, max_range, close_high, ir_an
         proximity(ir_dist, ir_range, IR_CONTACT, inputs, n_s)
     for k in range(bumpers.shape[0]):
         inputs[n_s + n_ir + k] = bumpers[k]
+
+
+@njit(cache=True)
+def sense(pose, segs, local, nloc, angles, offsets, max_range, close_high, ir_angles, ir_ray,
+          ir_range, bumpers, dist, ir_dist, inputs):
+    """The network's inputs at ``pose`` into ``inputs``: the sonars (``dist`` their ranges),
+    the infrared sensors (``ir_dist``) and the bumpers' last reading (thesis §7.3.2), the
+    segments near the robot (``local``, :func:`~.geometry.ensure_local`) being current."""
+    sonar_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], angles, offsets, RADIUS,
+               max_range, dist)
+    _inputs(pose, segs, local, nloc, dist, max_range, close_high, ir_angles, ir_ray, ir_range,
+            bumpers, ir_dist, inputs)
 
 
 @njit(cache=True)
@@ -106,8 +115,6 @@ def sense_real(pose, segs, local, nloc, angles, offsets, max_range, close_high, 
     critical angle (``cos_critical`` > 0, :func:`~.geometry.sonar_scan_specular`), and noise
     and dropouts from ``draws`` ``(sonars, 2)`` (:func:`~.geometry.corrupt_readings`; none
     when empty)."""
-    n_s = angles.shape[0]
-    n_ir = ir_angles.shape[0]
     if cos_critical > 0.0:
         sonar_scan_specular(pose[0], pose[1], pose[2], segs, local, nloc[0], angles, offsets,
                             RADIUS, max_range, cos_critical, dist)
@@ -116,13 +123,8 @@ def sense_real(pose, segs, local, nloc, angles, offsets, max_range, close_high, 
                    max_range, dist)
     if draws.shape[0] > 0:
         corrupt_readings(dist, draws, noise, dropout, max_range)
-    normalise(dist, max_range, close_high, inputs, 0)
-    if n_ir > 0:
-        sonar_scan(pose[0], pose[1], pose[2], segs, local, nloc[0], ir_angles, ir_ray,
-                   RADIUS, ir_range, ir_dist)
-        proximity(ir_dist, ir_range, IR_CONTACT, inputs, n_s)
-    for k in range(bumpers.shape[0]):
-        inputs[n_s + n_ir + k] = bumpers[k]
+    _inputs(pose, segs, local, nloc, dist, max_range, close_high, ir_angles, ir_ray, ir_range,
+            bumpers, ir_dist, inputs)
 
 
 @njit(cache=True)
