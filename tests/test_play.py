@@ -254,7 +254,9 @@ def test_play_an_xor_run_prints_the_tasks_responses(tmp_path, capsys):
 def test_a_users_own_double_pole_loop_is_plays_episode(dpv_run, tmp_path, capsys):
     """The exported DPV controller in a user's own ``gymnasium.make('senmp/DoublePole-v0')``
     loop (docs/policy.md) goes through the very states of the episode ``senmp play --seed 0``
-    plays: the same start angle from the same seed, the same cart, bit for bit."""
+    plays: the same start angle from the same seed, the same cart and forces, its states within
+    1e-9 (the policy's NumPy step against the compiled one: equal on this machine, another
+    libm may differ in the last bits)."""
     import gymnasium as gym
 
     import senmp
@@ -274,7 +276,7 @@ def test_a_users_own_double_pole_loop_is_plays_episode(dpv_run, tmp_path, capsys
                                 physics.initial_state(float(info["state"][2])))
     controller.reset()
     for t in range(2000):
-        assert np.array_equal(info["state"], played[t, :6]), t
+        assert np.allclose(info["state"], played[t, :6], rtol=0.0, atol=1e-9), t
         force = controller(info["state"])
         assert force == played[t, 6]
         _, _, terminated, _, info = cart.step(0 if force > 0 else 1)

@@ -2,7 +2,8 @@
 
 The NumPy runtime performs the compiled kernel's operations in its order (``math.tanh`` and
 ``math.exp`` are the C library's, as the kernel calls them), so its states and actions are
-compared with the compiled paths bit for bit: the task's episode kernels (double pole), the
+compared with the compiled paths within a stated tolerance (TOL; equal on this machine):
+the task's episode kernels (double pole), the
 turn kernel (navigation), the lane kernel (Gymnasium) and ``Networks`` (the compiled step).
 The ONNX graph sums each edge slot as one matrix product, in another order: it is compared
 within 1e-6.
@@ -34,6 +35,16 @@ from senmp.tasks.gymnasium.episodes import SEED_BOUND, lane_kernels
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 STEPS = 10_000
+TOL = 1e-9
+"""How far the NumPy policy (CPython's math) may stand from the compiled kernels it is checked
+against: the same operations in the same order give equal values on this machine, but another
+libm, or a Numba build with vectorised math, may differ in the last bits."""
+
+
+def _close(a, b) -> bool:
+    """Equal within :data:`TOL` (absolute), element by element."""
+    return bool(np.allclose(np.asarray(a, np.float64), np.asarray(b, np.float64), rtol=0.0,
+                            atol=TOL))
 
 
 def _config(path: Path, **replace: str):
@@ -125,7 +136,7 @@ def test_the_exported_cartpole_champion_gives_the_runs_return(cartpole_run, tmp_
 
 def test_the_cartpole_policy_steps_as_the_lane_kernel(cartpole_run):
     """Over >= 10,000 CartPole steps, the policy's inputs, network state and actions equal the
-    compiled lane kernel's (the task's own evaluation path) bit for bit."""
+    compiled lane kernel's (the task's own evaluation path), within TOL."""
     record = load_run(cartpole_run)
     doc = export_document(record, 3)
     policy = Policy(doc)
@@ -154,7 +165,7 @@ def test_the_cartpole_policy_steps_as_the_lane_kernel(cartpole_run):
                               1.0, np.zeros(2), np.zeros(2), np.zeros(4), actions, bad)
             action = policy(obs)
             pv, py = policy.state
-            assert np.array_equal(pv, v[0]) and np.array_equal(py, y[0]), steps
+            assert _close(pv, v[0]) and _close(py, y[0]), steps
             assert int(action) == int(actions[0, 0])
             obs, _, terminated, truncated, _ = env.step(action)
             done = terminated or truncated
@@ -166,7 +177,7 @@ def test_the_cartpole_policy_steps_as_the_lane_kernel(cartpole_run):
 def _check_against_kernels(config, genome, theta1s, steps_wanted):
     """Episodes of the task's compiled kernel (``trajectory``: states and forces) and the
     compiled step (``Networks``), against the policy fed the same states: forces, action
-    potentials and outputs equal bit for bit; the number of steps compared."""
+    potentials and outputs equal within TOL; the number of steps compared."""
     spec = NetworkSpec.from_config(config.network)
     task = make_task(config, spec)
     policy = Policy(genome_document(config, genome))
@@ -183,12 +194,11 @@ def _check_against_kernels(config, genome, theta1s, steps_wanted):
         net.reset()
         scaled = np.zeros(6 if markov else 3)
         for state, force in zip(states, forces, strict=True):
-            assert policy(state[picked]) == force
+            assert _close(policy(state[picked]), force)
             physics.scaled_inputs(state, markov, scaled)
             net.step(scaled[None])
             pv, py = policy.state
-            assert np.array_equal(pv, net.potentials[0]) and np.array_equal(
-                py, net.activations[0])
+            assert _close(pv, net.potentials[0]) and _close(py, net.activations[0])
         compared += len(forces)
         if compared >= steps_wanted:
             break
@@ -224,7 +234,10 @@ def test_dpnv_networks_step_as_the_episode_kernel():
 def test_the_exported_dpv_controller_passes_the_thirty_minute_test(dpv_run, tmp_path):
     """The thesis's test of a solution (§7.2): the exported controller of the solved run,
     read from its JSON file, keeps both poles up for 100,000 steps of 0.02 s (33 minutes) in a
-    plain loop over the physics, through the very states of the compiled episode."""
+    plain loop over the physics, as the compiled episode of its genome does (the two are not
+    compared state by state here: over 100,000 chaotic steps a last-bit difference of another
+    machine's libm would part them; the step-by-step check against the kernels is
+    :func:`test_the_dpv_champion_steps_as_the_episode_kernel`)."""
     path, doc = export(dpv_run, tmp_path / "dpv.json")
     record = load_run(dpv_run)
     g, i = doc["provenance"]["generation"], doc["provenance"]["network"]
@@ -238,14 +251,14 @@ def test_the_exported_dpv_controller_passes_the_thirty_minute_test(dpv_run, tmp_
         force = float(policy(state))
         physics.act(state, force, 0.5)
         assert not physics.failed(state, 2.4), t
-    assert len(compiled) == 100_001 and np.array_equal(state, compiled[-1, :6])
+    assert len(compiled) == 100_001 and not physics.failed(compiled[-1, :6], 2.4)
 
 
 # -- navigation ------------------------------------------------------------------------------------
 def _drive_both(config, steps: int, seed: int) -> int:
     """One random network drives ``steps`` control steps through the compiled turn kernel and,
     from the same pose, through the simulator's Python interface under the policy: outputs and
-    path compared bit for bit; the contact onsets."""
+    path compared within TOL; the contact onsets."""
     from senmp.tasks.navigation.task import make_robot, robot_state, set_robot_state
 
     spec = NetworkSpec.from_config(config.network)
@@ -261,9 +274,9 @@ def _drive_both(config, steps: int, seed: int) -> int:
     for t in range(steps):
         obs = np.concatenate([sim.distances, sim.ir_distances, sim.bumpers])
         left, right = policy(obs)
-        assert np.array_equal(policy.outputs, turns.node_outputs[0, t, out]), t
+        assert _close(policy.outputs, turns.node_outputs[0, t, out]), t
         onsets += sim.step(left, right)
-        assert np.array_equal(sim.pose[:2], turns.trace[0, t + 1]), t
+        assert _close(sim.pose[:2], turns.trace[0, t + 1]), t
     assert turns.steps[0] == steps and onsets == turns.onsets[0]
     return onsets
 
@@ -306,7 +319,7 @@ def test_an_xor_policy_answers_as_the_task(tmp_path):
         policy = Policy(genome_document(config, genome))
         for p, pattern in enumerate(PATTERNS):
             policy.reset(force=True)
-            assert np.array_equal(policy(pattern), expected[k, p])
+            assert _close(policy(pattern), expected[k, p])
 
 
 # -- the file and the runtime ----------------------------------------------------------------------
@@ -547,8 +560,8 @@ def test_every_gymnasium_kind_acts_as_the_lane_kernel(name, replace, tmp_path):
                 expected = act_map.to_env(actions[0])
                 action = policy(obs)
                 assert np.asarray(action).dtype == np.asarray(expected).dtype
-                assert np.array_equal(action, expected), (steps, action, expected)
-                assert np.array_equal(policy.state[0], v[0])
+                assert _close(action, expected), (steps, action, expected)
+                assert _close(policy.state[0], v[0])
                 feed = (np.array([obs], np.int64) if obs_map.discrete_start is not None
                         else np.asarray(obs, np.float64)[None])
                 onnx_action, _, ov, oy = session.run(None, {"observation": feed, "v": ov,
@@ -681,7 +694,7 @@ def test_a_fitness_functions_champion_exports(tmp_path):
     record = load_run(tmp_path / "f")
     net = Networks(record.spec, np.array(record.ensembles[policy.provenance["generation"] - 1,
                                                           i])[None])
-    assert np.array_equal(policy(np.array([1.0, 0.0])), net.step(np.array([1.0, 0.0]))[0])
+    assert _close(policy(np.array([1.0, 0.0])), net.step(np.array([1.0, 0.0]))[0])
     assert policy.action.kind == "outputs" and policy.observation_size == 2
 
 
