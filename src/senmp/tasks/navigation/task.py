@@ -172,9 +172,10 @@ class NavigationTask(Task):
         system = config.system
         assert isinstance(system, RobotServerConfig)
         self.system = system
-        if robot is None and not system.connect:
-            self.kernels = spec.kernels(TURNS)
-            _compile_first_run(self)
+        if isinstance(robot, Simulator) or (robot is None and not system.connect):
+            self.kernels = spec.kernels(TURNS)  # the embedded simulator's turn loop
+            if robot is None:
+                _compile_first_run(self)
         self.robot = robot if robot is not None else make_robot(config, spec)
         self.reset_potentials = config.senmp.resetactionpotential
         self.log_outputs = config.senmp.enablenodeoutputlog
@@ -197,8 +198,6 @@ class NavigationTask(Task):
         self.world_index = 0
         self.next_world = (configured_world(config, "nextworld")
                            if system.nextworld and robot is None else None)
-        if isinstance(self.robot, Simulator):
-            self.kernels = spec.kernels(TURNS)
 
     def prepare(self) -> None:
         if isinstance(self.robot, Simulator):
